@@ -1,0 +1,292 @@
+"""Choosing the next flip (Algorithm 1), engine-free.
+
+A candidate flip is a pivot (a bonded sphere) and a direction in the pivot's
+joint space, ``(d roll, d hinge) = (sin phi, cos phi)``. Along it the free
+spheres sweep known paths (``kinematics.flip_centers``); the flip ends at the
+first new contact of either free sphere with the environment or a joined
+robot's sphere. That contact is found by sampling the path every
+``GaitParams.sample_angle`` (a free sphere moves at most about 0.1 radius per
+sample, far less than any obstacle's size, so nothing is tunnelled through)
+and refining by bisection. The physics engine then executes only the chosen
+flip (``gait.py``).
+
+Policies:
+
+* ``lookahead`` (default): every feasible candidate is scored by the
+  distance from the robot's center to the goal after it, and, looking one flip
+  further, by the best distance reachable in two flips. The robot takes the
+  candidate with the best two-flip score; it stops with ``reversal`` when no
+  candidate brings it closer than its best distance so far by ``margin``:
+  its best next step would take it back.
+* ``greedy``: the same with a one-flip horizon.
+* ``naive``: the paper's literal reading: pivot on the bonded sphere closest
+  to the goal; stop when the same sphere comes up as pivot twice in a row.
+
+``joints="hinge"`` restricts directions to the pure hinge (roll locked): the
+1-DOF baseline.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from . import robot
+from .env import Environment
+from .kinematics import OFFSETS, THETA, Pose, flip_centers, pose_after, rot_y, rot_z
+
+POLICIES = ("search", "lookahead", "greedy", "naive")
+JOINTS = ("2dof", "hinge")
+DIAM = 2.0 * robot.SPHERE_RADIUS
+#: Free spheres stay within this distance of the pivot's center during a flip.
+REACH = float(np.max(np.linalg.norm(robot.sphere_offsets()[1:] - robot.sphere_offsets()[0], axis=1)))
+
+
+@dataclass(frozen=True)
+class GaitParams:
+    """How a robot chooses its flips. Defaults are the adopted policy."""
+
+    policy: str = "search"
+    joints: str = "2dof"
+    directions: int = 16
+    max_angle: float = 1.2 * np.pi
+    sample_angle: float = np.radians(6.0)
+    margin: float = 0.05
+    contact_tol: float = 1e-3
+    beam: int = 8
+    search_nodes: int = 40
+    max_flips: int = 200
+
+    def __post_init__(self):
+        if self.policy not in POLICIES:
+            raise ValueError(f"unknown policy {self.policy!r}; choose one of {', '.join(POLICIES)}")
+        if self.joints not in JOINTS:
+            raise ValueError(f"unknown joints {self.joints!r}; choose one of {', '.join(JOINTS)}")
+        if int(self.directions) != self.directions or self.directions < 2:
+            raise ValueError(f"directions must be an integer >= 2, got {self.directions!r}")
+        for name in ("max_angle", "sample_angle", "margin", "contact_tol"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be positive and finite, got {v!r}")
+        if int(self.max_flips) != self.max_flips or self.max_flips < 1:
+            raise ValueError(f"max_flips must be an integer >= 1, got {self.max_flips!r}")
+
+    def joint_dirs(self) -> np.ndarray:
+        """Candidate directions (m, 2) in (d roll, d hinge)."""
+        if self.joints == "hinge":
+            return np.array([[0.0, 1.0], [0.0, -1.0]])
+        phi = 2 * np.pi * np.arange(self.directions) / self.directions
+        return np.stack([np.sin(phi), np.cos(phi)], axis=1)
+
+
+class Obstacles:
+    """What a climbing robot can touch: the environment and joined robots' spheres."""
+
+    def __init__(self, env: Environment, spheres: np.ndarray | None = None, owners: np.ndarray | None = None):
+        """Args: env; spheres (m, 3) joined sphere centers; owners (m, 2) their (robot, sphere) ids."""
+        self.env = env
+        self.spheres = np.zeros((0, 3)) if spheres is None else np.asarray(spheres, dtype=float).reshape(-1, 3)
+        self.owners = np.zeros((0, 2), dtype=int) if owners is None else np.asarray(owners, dtype=int).reshape(-1, 2)
+        self.tree = cKDTree(self.spheres) if len(self.spheres) else None
+
+    def near(self, point: np.ndarray, radius: float) -> np.ndarray:
+        """Indices of joined spheres within ``radius`` of ``point``."""
+        if self.tree is None:
+            return np.zeros(0, dtype=int)
+        return np.asarray(self.tree.query_ball_point(point, radius), dtype=int)
+
+    def clearance(self, centers: np.ndarray, idx: np.ndarray) -> np.ndarray:
+        """Gap (...,) between robot spheres at ``centers`` (..., 3) and the nearest obstacle."""
+        g = self.env.sdf(centers) - robot.SPHERE_RADIUS
+        if len(idx):
+            d = np.linalg.norm(centers[..., None, :] - self.spheres[idx], axis=-1) - DIAM
+            g = np.minimum(g, d.min(axis=-1))
+        return g
+
+    def partner(self, center: np.ndarray, tol: float):
+        """What a robot sphere at ``center`` touches: ``("env", point)``, ``((r, s), point)`` or None."""
+        best, what = tol, None
+        g_env = float(self.env.sdf(center)) - robot.SPHERE_RADIUS
+        if g_env <= best:
+            best, what = g_env, ("env", self.env.closest(center))
+        idx = self.near(center, DIAM + tol)
+        for i in idx:
+            g = float(np.linalg.norm(center - self.spheres[i])) - DIAM
+            if g <= best:
+                best, what = g, (tuple(int(x) for x in self.owners[i]), 0.5 * (center + self.spheres[i]))
+        return what
+
+
+@dataclass
+class Flip:
+    """A planned flip: pivot, joint-space direction, travel, and where it lands."""
+
+    pivot: int
+    dq: np.ndarray
+    angle: float
+    lands: int
+    pose: Pose
+    score: float
+    value: float = np.inf
+
+
+def find_flips(pose: Pose, k: int, obs: Obstacles, params: GaitParams, refine: bool = True,
+               build: bool = True):
+    """Every feasible flip about sphere ``k``: one per direction that ends in a new contact.
+
+    A direction is infeasible when a free sphere that touches something at the
+    start does not move clear within the first sample (it would push into or
+    drag along the surface), or when no contact comes within ``max_angle``.
+    With ``refine`` the contact angle is bisected to well below
+    ``contact_tol``; without, it is the first sample in contact (a look-ahead
+    estimate, within one sample).
+    """
+    dirs = params.joint_dirs()
+    h = params.sample_angle
+    s = np.arange(1, int(np.ceil(params.max_angle / h)) + 1) * h
+    others = [j for j in range(3) if j != k]
+    pivot = pose.p + pose.R @ OFFSETS[k]
+    idx = obs.near(pivot, REACH + DIAM + params.contact_tol)
+    _, cen = flip_centers(pose, k, dirs, s)              # (m, ns, 3, 3)
+    gmin = obs.clearance(cen[:, :, others, :], idx).min(axis=-1)   # (m, ns)
+    touch = gmin <= params.contact_tol
+    ok = (~touch[:, 0]) & touch.any(axis=1)
+    m_ok = np.nonzero(ok)[0]
+    if len(m_ok) == 0:
+        return [] if build else np.zeros((0, 3))
+    first = np.argmax(touch[m_ok], axis=1)
+    hi = s[first]
+    d = dirs[m_ok]
+    if refine:
+        lo = s[first - 1]
+        for _ in range(16):  # bisection, all directions at once: 6 deg / 2**16 ~ 2e-6 rad
+            mid = 0.5 * (lo + hi)
+            _, c = _centers_at(pose, k, d, mid)
+            hit = obs.clearance(c[:, others, :], idx).min(axis=-1) <= 0.5 * params.contact_tol
+            hi = np.where(hit, mid, hi)
+            lo = np.where(hit, lo, mid)
+    R, c = _centers_at(pose, k, d, hi)
+    gj = obs.clearance(c[:, others, :], idx)
+    centers = pivot - np.einsum("mij,j->mi", R, OFFSETS[k])
+    if not build:
+        return centers
+    out = []
+    for i, m in enumerate(m_ok):
+        q = pose.q.copy()
+        q[2 * k] += d[i, 0] * hi[i]
+        q[2 * k + 1] += d[i, 1] * hi[i]
+        new = Pose(centers[i], R[i], q)
+        out.append(Flip(k, d[i].copy(), float(hi[i]), others[int(np.argmin(gj[i]))], new, np.inf))
+    return out
+
+
+def _centers_at(pose: Pose, k: int, dirs: np.ndarray, s: np.ndarray):
+    """Sphere centers (m, 3, 3) after flipping along each ``dirs[i]`` by its own ``s[i]``."""
+    rs = pose.sphere_rotation(k)
+    ps = pose.p + pose.R @ OFFSETS[k]
+    roll = pose.q[2 * k] + dirs[:, 0] * s
+    hinge = pose.q[2 * k + 1] + dirs[:, 1] * s
+    R = rs @ (rot_y(-hinge) @ rot_z(-THETA[k] - roll))
+    return R, ps + np.einsum("mij,sj->msi", R, OFFSETS - OFFSETS[k])
+
+
+def bonded_spheres(pose: Pose, obs: Obstacles, tol: float) -> list[int]:
+    """Spheres of ``pose`` that touch something (candidate pivots)."""
+    c = pose.spheres()
+    return [k for k in range(3) if obs.partner(c[k], tol) is not None]
+
+
+def _dist(pose: Pose, goal: np.ndarray) -> float:
+    return float(np.linalg.norm(pose.p - goal))
+
+
+def candidates(pose: Pose, bonded, obs: Obstacles, goal: np.ndarray, params: GaitParams) -> list[Flip]:
+    """All feasible flips from ``pose``, each scored; ``value`` holds the policy's look-ahead."""
+    flips = [f for k in bonded for f in find_flips(pose, k, obs, params)]
+    for f in flips:
+        f.score = _dist(f.pose, goal)
+        f.value = f.score
+    if params.policy == "lookahead" and flips:
+        order = sorted(range(len(flips)), key=lambda i: flips[i].score)[: params.beam]
+        for i in order:
+            f = flips[i]
+            nxt = [find_flips(f.pose, k, obs, params, refine=False, build=False) for k in (f.pivot, f.lands)]
+            nxt = np.vstack(nxt)
+            if len(nxt):
+                f.value = min(f.score, float(np.min(np.linalg.norm(nxt - goal, axis=1))))
+    return flips
+
+
+def choose(pose: Pose, bonded, obs: Obstacles, goal: np.ndarray, params: GaitParams,
+           best_so_far: float, last_pivot: int | None = None):
+    """The next flip, or the reason to stop: returns ``(flip | None, reason | None)``.
+
+    Reasons: ``reversal`` (no candidate gets closer than ``best_so_far`` by
+    ``margin``, or, for the naive policy, the same pivot twice) and ``stuck``
+    (no feasible candidate at all).
+    """
+    goal = np.asarray(goal, dtype=float)
+    if params.policy == "naive":
+        c = pose.spheres()
+        k = min(bonded, key=lambda j: float(np.linalg.norm(c[j] - goal)))
+        if last_pivot is not None and k == last_pivot:
+            return None, "reversal"
+        flips = find_flips(pose, k, obs, params)
+        if not flips:
+            return None, "stuck"
+        for f in flips:
+            f.score = f.value = _dist(f.pose, goal)
+        return min(flips, key=lambda f: f.score), None
+    flips = candidates(pose, bonded, obs, goal, params)
+    if not flips:
+        return None, "stuck"
+    best = min(flips, key=lambda f: (f.value, f.score))
+    if best.value >= best_so_far - params.margin:
+        return None, "reversal"
+    return best, None
+
+
+def search(pose: Pose, bonded, obs: Obstacles, goal: np.ndarray, params: GaitParams) -> tuple[list[Flip], float]:
+    """Best-first search over flip sequences on the collision-only model.
+
+    Expands up to ``params.search_nodes`` poses, nearest the goal first,
+    each by all its feasible flips (about the pivot and the sphere that
+    landed); poses already seen (center within 0.05, same plane normal within
+    0.05) are not expanded again. Returns the flip sequence to the reached
+    pose nearest the goal, and that pose's distance.
+    """
+    import heapq
+
+    goal = np.asarray(goal, dtype=float)
+
+    def key(p: Pose):
+        return tuple(np.round(p.p / 0.05).astype(int)) + tuple(np.round(p.normal() / 0.05).astype(int))
+
+    start_d = _dist(pose, goal)
+    heap = [(start_d, 0, pose, tuple(bonded), None)]
+    nodes = {0: (None, None)}  # id -> (parent id, flip)
+    seen = {key(pose)}
+    best_id, best_d, counter, expanded = 0, start_d, 1, 0
+    while heap and expanded < params.search_nodes:
+        d, nid, p, piv, _ = heapq.heappop(heap)
+        expanded += 1
+        for k in piv:
+            for f in find_flips(p, k, obs, params):
+                kk = key(f.pose)
+                if kk in seen:
+                    continue
+                seen.add(kk)
+                f.score = f.value = _dist(f.pose, goal)
+                nodes[counter] = (nid, f)
+                if f.score < best_d:
+                    best_id, best_d = counter, f.score
+                heapq.heappush(heap, (f.score, counter, f.pose, (f.pivot, f.lands), None))
+                counter += 1
+    path = []
+    nid = best_id
+    while nid:
+        parent, f = nodes[nid]
+        path.append(f)
+        nid = parent
+    return path[::-1], best_d
