@@ -40,6 +40,11 @@ POLICIES = ("search", "lookahead", "greedy", "naive")
 JOINTS = ("2dof", "hinge")
 DIAM = 2.0 * robot.SPHERE_RADIUS
 #: Free spheres stay within this distance of the pivot's center during a flip.
+#: A free sphere within this gap of something at a flip's start counts as resting on it.
+LIFT_TOL = 0.05
+#: Least rate (radii per radian of travel) at which a resting sphere must lift off, and a
+#: landing sphere come in; slower is sliding or grazing, which the gait does not do.
+MIN_RATE = 0.1
 REACH = float(np.max(np.linalg.norm(robot.sphere_offsets()[1:] - robot.sphere_offsets()[0], axis=1)))
 
 
@@ -149,13 +154,23 @@ def find_flips(pose: Pose, k: int, obs: Obstacles, params: GaitParams, refine: b
     pivot = pose.p + pose.R @ OFFSETS[k]
     idx = obs.near(pivot, REACH + DIAM + params.contact_tol)
     _, cen = flip_centers(pose, k, dirs, s)              # (m, ns, 3, 3)
-    gmin = obs.clearance(cen[:, :, others, :], idx).min(axis=-1)   # (m, ns)
+    gj = obs.clearance(cen[:, :, others, :], idx)        # (m, ns, 2)
+    g0 = obs.clearance(pose.spheres()[others], idx)      # (2,)
+    gmin = gj.min(axis=-1)                               # (m, ns)
     touch = gmin <= params.contact_tol
-    ok = (~touch[:, 0]) & touch.any(axis=1)
+    # a sphere resting on something must lift off, not slide or push
+    resting = g0 <= LIFT_TOL
+    lifts = np.all(~resting | (gj[:, 0, :] - g0 >= MIN_RATE * h), axis=1)
+    ok = lifts & (~touch[:, 0]) & touch.any(axis=1)
+    first = np.argmax(touch, axis=1)
+    # and the landing sphere must come in, not graze the surface
+    i = np.maximum(first, 1)
+    rows = np.arange(len(dirs))
+    ok &= (gmin[rows, i - 1] - gmin[rows, i]) >= MIN_RATE * h
     m_ok = np.nonzero(ok)[0]
     if len(m_ok) == 0:
         return [] if build else np.zeros((0, 3))
-    first = np.argmax(touch[m_ok], axis=1)
+    first = first[m_ok]
     hi = s[first]
     d = dirs[m_ok]
     if refine:
@@ -167,7 +182,7 @@ def find_flips(pose: Pose, k: int, obs: Obstacles, params: GaitParams, refine: b
             hi = np.where(hit, mid, hi)
             lo = np.where(hit, lo, mid)
     R, c = _centers_at(pose, k, d, hi)
-    gj = obs.clearance(c[:, others, :], idx)
+    gj = obs.clearance(c[:, others, :], idx)  # at the landing
     centers = pivot - np.einsum("mij,j->mi", R, OFFSETS[k])
     if not build:
         return centers

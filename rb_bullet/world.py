@@ -1,0 +1,173 @@
+"""The Bullet side of a simulation: one client, the static environment, the
+joined (frozen) robots, and bonds as fixed constraints.
+
+Units in Bullet are the project's own: lengths in sphere radii, one sphere has
+mass 1, gravity is 1 (so a sphere weighs 1, as in the FEM), and time is in
+``tau = sqrt(radius / g)``. A flip is quasi-static at the default speeds
+(see ``gait.ExecParams``).
+
+Joined robots are frozen: each is one static body (mass 0) made of its three
+sphere collision shapes, so a hundred of them cost almost nothing per step.
+Because they never move, a bond to a frozen robot is a fixed constraint to
+the world frame at the contact.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pybullet as pb
+from pybullet_utils import bullet_client
+
+from . import robot
+from .env import Box, Cylinder, Environment, Plane
+from .kinematics import Pose, matrix_to_quat, quat_to_matrix
+from .planner import Obstacles
+
+ENV_COLOR = (0.72, 0.72, 0.70, 1.0)
+FROZEN_COLOR = (0.55, 0.55, 0.60, 1.0)
+#: Default time step, in tau = sqrt(radius / g).
+DT = 1.0 / 15.0
+
+
+class World:
+    """A Bullet client holding the environment and the frozen robots.
+
+    Args:
+        env: the static environment.
+        gui: open Bullet's GUI instead of the headless DIRECT mode.
+        dt: time step, in tau.
+        gravity: gravity along -z, in radii / tau^2 (1 makes a sphere weigh 1).
+    """
+
+    def __init__(self, env: Environment, gui: bool = False, dt: float = DT, gravity: float = 1.0):
+        if not (dt > 0 and np.isfinite(dt)):
+            raise ValueError(f"dt must be positive, got {dt!r}")
+        self.env = env
+        self.bc = bullet_client.BulletClient(connection_mode=pb.GUI if gui else pb.DIRECT)
+        self.bc.setGravity(0, 0, -gravity)
+        self.bc.setTimeStep(dt)
+        self.bc.setPhysicsEngineParameter(numSolverIterations=50, deterministicOverlappingPairs=1, erp=0.9)
+        self.dt = dt
+        self.env_bodies = [self._add_primitive(prim) for prim in env.primitives]
+        self.frozen_bodies: list[int] = []
+        self.frozen_poses: list[Pose] = []
+        self._sphere_col = self.bc.createCollisionShapeArray(
+            [pb.GEOM_SPHERE] * 3, radii=[robot.SPHERE_RADIUS] * 3,
+            collisionFramePositions=[list(c) for c in robot.sphere_offsets()])
+        self._obstacles: Obstacles | None = None
+        self.sim_steps = 0
+
+    # -- environment ------------------------------------------------------
+    def _add_primitive(self, prim) -> int:
+        bc = self.bc
+        orn = (0, 0, 0, 1)
+        if isinstance(prim, Plane):
+            col = bc.createCollisionShape(pb.GEOM_PLANE)
+            vis = bc.createVisualShape(pb.GEOM_BOX, halfExtents=[60, 60, 0.01], rgbaColor=ENV_COLOR,
+                                       visualFramePosition=[0, 0, -0.01])
+            pos = (0, 0, prim.height)
+        elif isinstance(prim, Box):
+            col = bc.createCollisionShape(pb.GEOM_BOX, halfExtents=list(prim.half))
+            vis = bc.createVisualShape(pb.GEOM_BOX, halfExtents=list(prim.half), rgbaColor=ENV_COLOR)
+            pos = prim.center
+        elif isinstance(prim, Cylinder):
+            h = 2.0 * prim.half_length
+            col = bc.createCollisionShape(pb.GEOM_CYLINDER, radius=prim.radius, height=h)
+            vis = bc.createVisualShape(pb.GEOM_CYLINDER, radius=prim.radius, length=h, rgbaColor=ENV_COLOR)
+            # Bullet's cylinder lies along its local z; turn it onto x or y
+            orn = bc.getQuaternionFromEuler([np.pi / 2, 0, 0] if prim.axis == "y" else [0, np.pi / 2, 0])
+            pos = prim.center
+        else:  # pragma: no cover - Environment only holds the three kinds
+            raise TypeError(f"unknown primitive {prim!r}")
+        return bc.createMultiBody(0, col, vis, basePosition=list(pos), baseOrientation=orn)
+
+    # -- frozen robots ----------------------------------------------------
+    def add_frozen(self, pose: Pose, color=FROZEN_COLOR) -> int:
+        """Freeze a joined robot at ``pose`` as one static body; returns its body id."""
+        vis = self.bc.createVisualShapeArray(
+            [pb.GEOM_SPHERE] * 4, radii=[robot.SPHERE_RADIUS] * 3 + [robot.CENTER_RADIUS * 2],
+            visualFramePositions=[list(c) for c in robot.sphere_offsets()] + [[0, 0, 0]],
+            rgbaColors=[list(color)] * 4)
+        body = self.bc.createMultiBody(0, self._sphere_col, vis, basePosition=list(pose.p),
+                                       baseOrientation=matrix_to_quat(pose.R))
+        self.frozen_bodies.append(body)
+        self.frozen_poses.append(pose.copy())
+        self._obstacles = None
+        return body
+
+    def set_robot_color(self, i: int, rgba) -> None:
+        """Recolor frozen robot ``i`` (all its shapes)."""
+        self.bc.changeVisualShape(self.frozen_bodies[i], -1, rgbaColor=list(rgba))
+
+    def frozen_spheres(self) -> tuple[np.ndarray, np.ndarray]:
+        """Joined sphere centers (m, 3) and their (robot, sphere) owners (m, 2)."""
+        if not self.frozen_poses:
+            return np.zeros((0, 3)), np.zeros((0, 2), dtype=int)
+        c = np.vstack([p.spheres() for p in self.frozen_poses])
+        own = np.array([(i, k) for i in range(len(self.frozen_poses)) for k in range(3)])
+        return c, own
+
+    def obstacles(self) -> Obstacles:
+        """The planner's view of everything static (rebuilt after a join)."""
+        if self._obstacles is None:
+            self._obstacles = Obstacles(self.env, *self.frozen_spheres())
+        return self._obstacles
+
+    # -- the climbing robot -----------------------------------------------
+    def load_robot(self, pose: Pose) -> int:
+        """Load a FireAnt3D multibody at ``pose``; returns its body id."""
+        body = self.bc.loadURDF(str(robot.urdf_path()), list(pose.p), matrix_to_quat(pose.R),
+                                flags=pb.URDF_USE_INERTIA_FROM_FILE)
+        for j in range(6):
+            self.bc.resetJointState(body, j, float(pose.q[j]))
+            # continuous joints: no damping, no friction, motors off until driven
+            self.bc.setJointMotorControl2(body, j, pb.VELOCITY_CONTROL, force=0)
+        return body
+
+    def read_pose(self, body: int) -> Pose:
+        """The multibody's current pose, read back from Bullet."""
+        p, q = self.bc.getBasePositionAndOrientation(body)
+        joints = np.array([s[0] for s in self.bc.getJointStates(body, list(range(6)))])
+        return Pose(np.array(p), quat_to_matrix(q), joints)
+
+    def sphere_centers(self, body: int) -> np.ndarray:
+        """World centers (3, 3) of the multibody's spheres."""
+        ls = self.bc.getLinkStates(body, [robot.sphere_link(k) for k in range(3)])
+        return np.array([s[0] for s in ls])
+
+    def bond(self, body: int, k: int) -> int:
+        """Fix sphere ``k`` of ``body`` where it is now; returns the constraint id."""
+        ls = self.bc.getLinkState(body, robot.sphere_link(k))
+        cid = self.bc.createConstraint(body, robot.sphere_link(k), -1, -1, pb.JOINT_FIXED, [0, 0, 0],
+                                       [0, 0, 0], ls[0], [0, 0, 0, 1], ls[1])
+        self.bc.changeConstraint(cid, maxForce=1e6)
+        return cid
+
+    def release(self, cid: int) -> None:
+        self.bc.removeConstraint(cid)
+
+    def penetration(self, body: int) -> float:
+        """Deepest penetration of the robot into anything (0 when none), from Bullet's contacts."""
+        pts = self.bc.getContactPoints(bodyA=body)
+        return max([0.0] + [-c[8] for c in pts])
+
+    def touching(self, body: int, k: int, tol: float = 0.02) -> bool:
+        """Whether Bullet sees sphere ``k`` of ``body`` within ``tol`` of anything static."""
+        link = robot.sphere_link(k)
+        for other in self.env_bodies + self.frozen_bodies:
+            if self.bc.getClosestPoints(body, other, tol, linkIndexA=link):
+                return True
+        return False
+
+    def close(self) -> None:
+        if self.bc is not None:
+            try:
+                self.bc.disconnect()
+            except pb.error:
+                pass
+            self.bc = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
