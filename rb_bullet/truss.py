@@ -1,0 +1,404 @@
+"""The truss FEM of the ReactiveBuild paper, section 3: forces in robots and bonds.
+
+What it models. Four nodes in a regular tetrahedron sit at every robot
+center, every sphere center and every environment contact point (the last
+fixed). Pin-jointed linear truss elements (tension/compression only) join:
+the nodes of each tetrahedron among themselves (6 per tetrahedron, stiffness
+``k_sphere``); each sphere's nodes to its robot's center nodes (16 per arm,
+``k_arm``); the nodes of two bonded spheres (16 per bond, ``k_bond``); a
+sphere's nodes to its environment contact's nodes (16, ``k_bond``). Every
+sphere node carries ``node_load`` along gravity; center nodes carry none.
+One sparse linear solve (small deflections) gives the displacements; the
+element forces then give, per connection, an axial and a shear force and a
+torsion and a bending moment.
+
+What it does not model: contact without a bond, friction, large
+deflections, dynamics. It imports no physics engine.
+
+Units: lengths in sphere radii; forces in sphere weights (a sphere weighs
+``4 * node_load``, 1 by default); moments in weight x sphere radius, divided
+by ``moment_unit`` where they enter ``sensed_force``; stress in weight per
+sphere radius squared. Stiffnesses are EA (force), so an element of length
+L has axial stiffness EA / L.
+
+Sign conventions. A connection joins tetrahedron A to tetrahedron B: A is
+the robot's center for an arm (B its sphere) and sphere ``bond.a`` for a
+bond (B sphere ``bond.b`` or the environment contact). The connection's
+force F is the sum of its element forces acting on A's nodes: the force B
+exerts on A. Its axis is the unit vector from A's point to B's point
+(center -> sphere, sphere a -> sphere b, sphere -> contact point). Axial =
+F . axis, positive in tension (B pulls A towards it), negative in
+compression; shear = |F - axial axis| >= 0. The moment M of those forces is
+taken about the robot's center for an arm and about the bond's contact
+point for a bond, so that a bond's values do not depend on which sphere is
+called ``a`` (the paper does not say; about sphere a's center the bending
+would change with the order the bonds were recorded in); torsion = M . axis
+(signed, right hand about the axis); bending = |M - torsion axis| >= 0.
+
+Robots with no load path to the environment are left out of the solve and
+reported (``TrussResult.floating``), or refused with ``strict=True``; the
+grounded part is one sparse LU solve (SuperLU, symmetric mode, minimum
+degree on K + K^T: the fastest of SuperLU's orderings measured on piles).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.sparse import bsr_matrix, csc_matrix
+from scipy.sparse.linalg import splu
+
+from rb_bullet.robot import N_SPHERES
+from rb_bullet.structure import Structure
+
+#: Backward error |K u - f|_inf / (|K|_inf |u|_inf + |f|_inf) above which a
+#: solve is rejected (a stable solve gives about 1e-16; a singular one, O(1)).
+RESIDUAL_TOL = 1e-9
+#: Shortest element accepted, in sphere radii (shorter means coincident nodes).
+MIN_ELEMENT_LENGTH = 1e-6
+
+# Regular tetrahedron, circumradius 1, on alternate corners of a cube aligned
+# with the world axes. Every tetrahedron uses this same world-fixed
+# orientation (it does not turn with its robot), so the mesh of a structure
+# depends on positions only. Half turns about the world axes map it onto
+# itself (so they are exact symmetries of the mesh); mirrors do not.
+_TET = np.array([[1, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1]], dtype=float) / math.sqrt(3.0)
+_IN_TET = np.array([(i, j) for i in range(4) for j in range(i + 1, 4)])      # (6, 2)
+_CROSS = np.array([(i, j) for i in range(4) for j in range(4)])              # (16, 2)
+_TETS_PER_ROBOT = 1 + N_SPHERES  # center, then spheres 0..2
+
+
+class StructureError(ValueError):
+    """The structure cannot be solved: floating robots (strict mode), degenerate
+    geometry or a singular or inaccurate solve. The message names the cause."""
+
+
+@dataclass(frozen=True)
+class TrussParams:
+    """FEM parameters; the defaults are the paper's (section 3).
+
+    Attributes:
+        tet_radius: circumradius of each node tetrahedron, in sphere radii;
+            in (0, 0.5) so tetrahedra of touching parts cannot overlap. All
+            tetrahedra share one world-fixed orientation.
+        k_sphere: EA of the elements inside a tetrahedron (the paper's
+            "in-sphere" elements), in weights.
+        k_bond: EA of sphere-sphere and sphere-environment elements.
+        k_arm: EA of the robot-structure elements (sphere nodes to the
+            robot's center nodes).
+        node_load: load on each sphere node along ``gravity``, in weights
+            (0.25: a sphere weighs 1). Center nodes carry none.
+        contact_radius: radius of the circular contact used for bond stress,
+            in sphere radii.
+        moment_unit: length (sphere radii) by which bending moments are
+            divided before they enter ``sensed_force``. The paper does not
+            say in which unit moments enter; 1 (weight x sphere radius) is
+            our choice, and it scales every threshold F.
+        gravity: direction of the load (3,); only its direction is used.
+    """
+
+    tet_radius: float = 0.25
+    k_sphere: float = 5e10
+    k_bond: float = 1e10
+    k_arm: float = 2e9
+    node_load: float = 0.25
+    contact_radius: float = 0.5
+    moment_unit: float = 1.0
+    gravity: tuple[float, float, float] = (0.0, 0.0, -1.0)
+
+    def __post_init__(self) -> None:
+        for name in ("tet_radius", "k_sphere", "k_bond", "k_arm", "node_load",
+                     "contact_radius", "moment_unit"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)) \
+                    or not math.isfinite(v) or v <= 0:
+                raise ValueError(f"TrussParams.{name} must be a positive finite number, got {v!r}")
+        if self.tet_radius >= 0.5:
+            raise ValueError("TrussParams.tet_radius must be below 0.5 (sphere radii), "
+                             f"got {self.tet_radius!r}")
+        try:
+            g = np.asarray(self.gravity, dtype=float)
+        except (TypeError, ValueError):
+            g = np.zeros(0)
+        if g.shape != (3,) or not np.all(np.isfinite(g)) or not np.any(g):
+            raise ValueError(f"TrussParams.gravity must be a finite nonzero 3-vector, got {self.gravity!r}")
+        object.__setattr__(self, "gravity", tuple(float(x) for x in g))
+
+    @property
+    def load_vector(self) -> np.ndarray:
+        """(3,) load on one sphere node, in weights."""
+        g = np.asarray(self.gravity)
+        return self.node_load * g / np.linalg.norm(g)
+
+
+@dataclass(frozen=True)
+class TrussResult:
+    """What ``solve`` returns. n robots, m bonds (in ``Structure.bonds`` order).
+
+    Floating robots (listed in ``floating``) are left out of the solve: all
+    their values, and those of bonds among them, are 0.
+
+    Attributes:
+        sensed_force: (n,) per robot, the mean over its three arms of
+            |axial| + |bending| / moment_unit.
+        arm_axial: (n, 3) signed axial force per arm [robot, sphere], in
+            weights (positive = tension).
+        arm_shear: (n, 3) shear force magnitude.
+        arm_bending: (n, 3) bending moment magnitude about the center, in
+            weight x sphere radius.
+        arm_torsion: (n, 3) signed torsion about the arm's axis.
+        bond_axial: (m,) signed axial force (positive = tension).
+        bond_shear: (m,) shear force magnitude.
+        bond_bending: (m,) bending moment magnitude about the contact point.
+        bond_torsion: (m,) signed torsion.
+        bond_force: (m, 3) force that ``b`` (or the environment) exerts on ``a``.
+        bond_moment: (m, 3) its moment about the contact point.
+        bond_stress: (m,) von Mises stress on a circular contact of radius
+            a = contact_radius: sigma = |N|/A + |M_b| a / I, tau = |V|/A +
+            |T| a / J_p, A = pi a^2, I = pi a^4 / 4, J_p = pi a^4 / 2,
+            stress = sqrt(sigma^2 + 3 tau^2), in weight / sphere radius^2.
+        peak_stress: max of ``bond_stress`` (0 without bonds).
+        env_reaction: (3,) total force the environment exerts, in weights.
+        displacements: (n, 4, 3) mean displacement of each tetrahedron
+            [robot, 0 = center / 1 + k = sphere k, xyz], in sphere radii.
+        floating: ids of robots with no load path to the environment.
+    """
+
+    sensed_force: np.ndarray
+    arm_axial: np.ndarray
+    arm_shear: np.ndarray
+    arm_bending: np.ndarray
+    arm_torsion: np.ndarray
+    bond_axial: np.ndarray
+    bond_shear: np.ndarray
+    bond_bending: np.ndarray
+    bond_torsion: np.ndarray
+    bond_force: np.ndarray
+    bond_moment: np.ndarray
+    bond_stress: np.ndarray
+    peak_stress: float
+    env_reaction: np.ndarray
+    displacements: np.ndarray
+    floating: tuple[int, ...]
+
+
+def _connections(structure: Structure):
+    """Tetrahedron points and the A/B tetrahedra of every connection.
+
+    Returns:
+        ``(points, tet_a, tet_b, ref)``: ``points`` (T, 3) tetrahedron centers
+        (4 per robot, then one per environment bond); per connection (3n arms
+        in [robot, sphere] order, then m bonds): A and B tetrahedron indices
+        and the (3,) point the connection's moment is taken about.
+    """
+    n = structure.n_robots
+    a, b, bpts = structure.bond_table()
+    env = b[:, 0] < 0
+    points = np.concatenate([
+        np.concatenate([structure.centers[:, None], structure.spheres], axis=1).reshape(-1, 3),
+        bpts[env]])
+    robot_tet = _TETS_PER_ROBOT * np.arange(n)
+    arm_a = np.repeat(robot_tet, N_SPHERES)
+    arm_b = (robot_tet[:, None] + 1 + np.arange(N_SPHERES)).ravel()
+    bond_a = _TETS_PER_ROBOT * a[:, 0] + 1 + a[:, 1]
+    bond_b = np.empty(len(a), dtype=np.int64)
+    bond_b[~env] = _TETS_PER_ROBOT * b[~env, 0] + 1 + b[~env, 1]
+    bond_b[env] = _TETS_PER_ROBOT * n + np.arange(int(env.sum()))
+    tet_a = np.concatenate([arm_a, bond_a])
+    tet_b = np.concatenate([arm_b, bond_b])
+    ref = np.concatenate([points[arm_a], bpts])
+    return points, tet_a, tet_b, ref
+
+
+def _tet_block(params: TrussParams) -> np.ndarray:
+    """(12, 12) stiffness of one tetrahedron's 6 inner elements (the same for all)."""
+    x = params.tet_radius * _TET
+    i, j = _IN_TET[:, 0], _IN_TET[:, 1]
+    d = x[j] - x[i]
+    length = np.linalg.norm(d, axis=1)
+    w = np.sqrt(params.k_sphere / length)[:, None] * d / length[:, None]
+    blk = w[:, :, None] * w[:, None, :]                                  # (6, 3, 3)
+    inc = np.zeros((6, 4))
+    inc[np.arange(6), i], inc[np.arange(6), j] = 1.0, -1.0
+    return np.einsum("ep,eq,eab->paqb", inc, inc, blk).reshape(12, 12)
+
+
+def _connection_blocks(e, kl):
+    """Stiffness blocks of fully connected tetrahedron pairs.
+
+    Args:
+        e: (G, 16, 3) element unit vectors, A node -> B node, ``_CROSS`` order.
+        kl: (G, 16) element stiffnesses EA / L.
+
+    Returns:
+        ``(diag_a, diag_b, off)``: the additions to A's and B's node diagonal
+        blocks (G, 4, 3, 3) and the A-B block (G, 12, 12), rows A's dofs,
+        columns B's.
+    """
+    w = np.sqrt(kl)[..., None] * e            # w w^T is exactly symmetric
+    blk = (w[..., :, None] * w[..., None, :]).reshape(-1, 4, 4, 3, 3)   # [g, p, q, a, b]
+    off = -blk.transpose(0, 1, 3, 2, 4).reshape(-1, 12, 12)
+    return blk.sum(axis=2), blk.sum(axis=1), off
+
+
+def _assemble(tet_block, diag, off, off_rows, off_cols):
+    """Symmetric stiffness matrix from 12x12 tetrahedron blocks.
+
+    Args:
+        tet_block: (12, 12) inner block added to every free tetrahedron.
+        diag: (F, 4, 3, 3) node diagonal blocks of the F free tetrahedra.
+        off: (B, 12, 12) blocks between free tetrahedra ``off_rows`` and
+            ``off_cols`` (each pair once; the transpose is added here).
+
+    Returns:
+        The (12F, 12F) matrix in CSC form.
+    """
+    n_free = len(diag)
+    full = np.zeros((n_free, 4, 3, 4, 3))
+    node = np.arange(4)
+    full[:, node, :, node, :] = diag.transpose(1, 0, 2, 3)
+    data = np.concatenate([full.reshape(n_free, 12, 12) + tet_block, off, off.transpose(0, 2, 1)])
+    rows = np.concatenate([np.arange(n_free), off_rows, off_cols])
+    cols = np.concatenate([np.arange(n_free), off_cols, off_rows])
+    order = np.argsort(rows * n_free + cols, kind="stable")
+    indptr = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=n_free))])
+    k = bsr_matrix((data[order], cols[order], indptr), shape=(12 * n_free, 12 * n_free)).tocsr()
+    # symmetric: the CSR arrays of K are the CSC arrays of K^T = K
+    return csc_matrix((k.data, k.indices, k.indptr), shape=k.shape)
+
+
+def _factor_solve(k, f: np.ndarray) -> np.ndarray:
+    """Solve K u = f once (sparse LU, symmetric ordering), checking the backward error."""
+    try:
+        u = splu(k, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                 options={"SymmetricMode": True}).solve(f)
+    except RuntimeError as exc:  # SuperLU: "Factor is exactly singular"
+        raise StructureError(f"singular stiffness matrix ({exc}); "
+                             "a mechanism or degenerate geometry") from None
+    k_norm = np.abs(k).sum(axis=1).max()
+    err = np.abs(k @ u - f).max() / (k_norm * np.abs(u).max() + np.abs(f).max())
+    if not np.isfinite(err) or err > RESIDUAL_TOL:
+        raise StructureError(f"truss solve inaccurate: backward error {err:.3g} > {RESIDUAL_TOL}; "
+                             "the stiffness matrix is singular or nearly so")
+    return u
+
+
+def contact_stress(axial, shear, bending, torsion, radius: float) -> np.ndarray:
+    """Von Mises stress on a circular contact of radius a from its forces and moments.
+
+    sigma = |N| / A + |M_b| a / I and tau = |V| / A + |T| a / J_p, with
+    A = pi a^2, I = pi a^4 / 4, J_p = pi a^4 / 2; stress = sqrt(sigma^2 + 3 tau^2).
+
+    Args:
+        axial, shear: (m,) forces N and V, in weights.
+        bending, torsion: (m,) moments M_b and T, in weight x sphere radius.
+        radius: contact radius a, in sphere radii.
+
+    Returns:
+        (m,) stress, in weight / sphere radius^2.
+    """
+    a = radius
+    area, inertia, polar = math.pi * a * a, math.pi * a ** 4 / 4, math.pi * a ** 4 / 2
+    sigma = np.abs(axial) / area + np.abs(bending) * a / inertia
+    tau = np.abs(shear) / area + np.abs(torsion) * a / polar
+    return np.sqrt(sigma ** 2 + 3 * tau ** 2)
+
+
+def _split(vec, axis):
+    """Signed component along ``axis`` and magnitude of the rest: (G,), (G,)."""
+    along = np.einsum("ij,ij->i", vec, axis)
+    rest = np.linalg.norm(vec - along[:, None] * axis, axis=1)
+    return along, rest
+
+
+def _empty_result(n: int, m: int, floating: tuple[int, ...]) -> TrussResult:
+    z = np.zeros
+    return TrussResult(z(n), z((n, 3)), z((n, 3)), z((n, 3)), z((n, 3)), z(m), z(m), z(m), z(m),
+                       z((m, 3)), z((m, 3)), z(m), 0.0, z(3), z((n, _TETS_PER_ROBOT, 3)), floating)
+
+
+def solve(structure: Structure, params: TrussParams = TrussParams(), strict: bool = False) -> TrussResult:
+    """Assemble and solve the truss of ``structure``.
+
+    Args:
+        structure: robots and bonds (positions in sphere radii).
+        params: FEM parameters.
+        strict: raise instead of leaving floating robots out.
+
+    Returns:
+        A ``TrussResult`` (see there for shapes, units and signs).
+
+    Raises:
+        StructureError: when ``strict`` and some robots have no load path to
+            the environment (named in the message); when a connection's
+            nodes coincide; when the solve is singular or its residual is
+            above ``RESIDUAL_TOL``.
+    """
+    n, m = structure.n_robots, len(structure.bonds)
+    grounded = structure.connected_to_env()
+    floating = tuple(int(i) for i in np.flatnonzero(~grounded))
+    if floating and strict:
+        raise StructureError(f"robots {list(floating)} have no load path to the environment")
+    if not grounded.any():
+        return _empty_result(n, m, floating)
+
+    points, tet_a, tet_b, ref = _connections(structure)
+    x = points[:, None, :] + params.tet_radius * _TET[None]          # (T, 4, 3) nodes
+    n_tet = _TETS_PER_ROBOT * n
+    # free tetrahedra: those of grounded robots, numbered in order; the rest fixed
+    free_id = np.full(len(points), -1, dtype=np.int64)
+    free = np.flatnonzero(np.repeat(grounded, _TETS_PER_ROBOT))
+    free_id[free] = np.arange(len(free))
+    bond_a, bond_b, _ = structure.bond_table()
+    conn = np.flatnonzero(np.concatenate([np.repeat(grounded, N_SPHERES), grounded[bond_a[:, 0]]]))
+    ta, tb = tet_a[conn], tet_b[conn]
+    xa = x[ta][:, _CROSS[:, 0]]                                       # (G, 16, 3) A-side nodes
+    d = x[tb][:, _CROSS[:, 1]] - xa
+    length = np.linalg.norm(d, axis=2)
+    if (length < MIN_ELEMENT_LENGTH).any():
+        c = int(conn[np.flatnonzero((length < MIN_ELEMENT_LENGTH).any(axis=1))[0]])
+        what = (f"arm {divmod(c, N_SPHERES)}" if c < 3 * n
+                else f"bond {c - 3 * n} {structure.bonds[c - 3 * n]}")
+        raise StructureError(f"{what}: its two node tetrahedra coincide (points too close)")
+    e = d / length[..., None]
+    kl = np.where(conn < 3 * n, params.k_arm, params.k_bond)[:, None] / length
+
+    diag_a, diag_b, off = _connection_blocks(e, kl)
+    fa, fb = free_id[ta], free_id[tb]
+    both = fb >= 0                          # environment tetrahedra are fixed
+    diag = np.zeros((len(free), 4, 3, 3))
+    np.add.at(diag, fa, diag_a)
+    np.add.at(diag, fb[both], diag_b[both])
+    k = _assemble(_tet_block(params), diag, off[both], fa[both], fb[both])
+    f = np.zeros((len(free), 4, 3))
+    f[free % _TETS_PER_ROBOT != 0] = params.load_vector          # sphere nodes only
+    u = np.zeros_like(x)
+    u[free] = _factor_solve(k, f.ravel()).reshape(-1, 4, 3)
+
+    # element tensions; the force of each element on its A node, summed per connection
+    du = u[tb][:, _CROSS[:, 1]] - u[ta][:, _CROSS[:, 0]]
+    f_el = (kl * np.einsum("gij,gij->gi", e, du))[..., None] * e        # (G, 16, 3)
+    force = np.zeros((3 * n + m, 3))
+    moment = np.zeros((3 * n + m, 3))
+    force[conn] = f_el.sum(axis=1)
+    moment[conn] = np.cross(xa - ref[conn, None, :], f_el).sum(axis=1)
+    axis = points[tet_b] - points[tet_a]
+    axis /= np.linalg.norm(axis, axis=1)[:, None]
+    axial, shear = _split(force, axis)
+    torsion, bending = _split(moment, axis)
+
+    arm, bond = slice(0, 3 * n), slice(3 * n, 3 * n + m)
+    stress = contact_stress(axial[bond], shear[bond], bending[bond], torsion[bond], params.contact_radius)
+    arm_axial, arm_bending = axial[arm].reshape(n, 3), bending[arm].reshape(n, 3)
+    env_bond = bond_b[:, 0] < 0
+    return TrussResult(
+        sensed_force=(np.abs(arm_axial) + arm_bending / params.moment_unit).mean(axis=1),
+        arm_axial=arm_axial, arm_shear=shear[arm].reshape(n, 3),
+        arm_bending=arm_bending, arm_torsion=torsion[arm].reshape(n, 3),
+        bond_axial=axial[bond], bond_shear=shear[bond], bond_bending=bending[bond],
+        bond_torsion=torsion[bond], bond_force=force[bond], bond_moment=moment[bond],
+        bond_stress=stress, peak_stress=float(stress.max()) if m else 0.0,
+        env_reaction=force[bond][env_bond].sum(axis=0),
+        displacements=u[:n_tet].mean(axis=1).reshape(n, _TETS_PER_ROBOT, 3),
+        floating=floating)
