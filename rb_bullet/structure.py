@@ -10,7 +10,6 @@ indices 0..2 as in ``rb_bullet.robot``.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
@@ -19,7 +18,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-from rb_bullet.robot import ARM, N_SPHERES, sphere_offsets
+from rb_bullet.robot import ARM, N_SPHERES
 
 #: How far (sphere radii) a sphere center may lie from ``ARM`` off its robot's
 #: center before ``add_robot`` rejects the robot as malformed. Loose on
@@ -289,21 +288,6 @@ class Structure:
                 b = None
             s.add_bond(tuple(bd["a"]), None if b is None else tuple(b), bd["point"])
         return s
-
-
-def flat_spheres(center: Sequence[float], yaw: float = 0.0) -> np.ndarray:
-    """Sphere centers of a robot lying flat (its plane horizontal), turned by ``yaw``.
-
-    Args:
-        center: (3,) the robot's center, in sphere radii.
-        yaw: turn about +z from the body frame (sphere 0 along +x), radians.
-
-    Returns:
-        (3, 3) sphere centers, row k = sphere k, in sphere radii.
-    """
-    c, s = math.cos(yaw), math.sin(yaw)
-    rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-    return _vector(center, (3,), "center") + sphere_offsets() @ rot.T
 
 
 def bond_touching(structure: Structure, ground_z: float | None = None, tol: float = 1e-6) -> int:

@@ -4,8 +4,14 @@ import json
 import numpy as np
 import pytest
 
+from rb_bullet.kinematics import flat_pose
 from rb_bullet.robot import ARM
-from rb_bullet.structure import Bond, Structure, bond_touching, flat_spheres
+from rb_bullet.structure import Bond, Structure, bond_touching
+
+
+def flat_spheres(center, yaw: float = 0.0) -> np.ndarray:
+    """Sphere centers (3, 3) of a robot lying flat at ``center``, turned by ``yaw`` about +z."""
+    return flat_pose(center[:2], yaw, center[2]).spheres()
 
 
 def two_robots() -> Structure:

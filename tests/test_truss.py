@@ -10,13 +10,19 @@ import sys
 import numpy as np
 import pytest
 
-from rb_bullet.robot import ARM
-from rb_bullet.structure import Structure, bond_touching, flat_spheres
 from rb_bullet import truss
+from rb_bullet.kinematics import flat_pose
+from rb_bullet.robot import ARM
+from rb_bullet.structure import Structure, bond_touching
 from rb_bullet.truss import StructureError, TrussParams, solve
 
 RTOL = 1e-6
 UP = np.array([0.0, 0.0, 1.0])
+
+
+def flat_spheres(center, yaw: float = 0.0) -> np.ndarray:
+    """Sphere centers (3, 3) of a robot lying flat at ``center``, turned by ``yaw`` about +z."""
+    return flat_pose(center[:2], yaw, center[2]).spheres()
 
 
 def vertical_spheres(center) -> np.ndarray:

@@ -33,7 +33,8 @@ import numpy as np  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # run from a checkout
 
 from rb_bullet.robot import ARM  # noqa: E402
-from rb_bullet.structure import Structure, bond_touching, flat_spheres  # noqa: E402
+from rb_bullet.kinematics import flat_pose  # noqa: E402
+from rb_bullet.structure import Structure, bond_touching  # noqa: E402
 
 SECTIONS: dict[str, Callable[[argparse.Namespace], dict]] = {}
 
@@ -69,8 +70,8 @@ def tower_structure(n_robots: int, slope: float = 0.5) -> Structure:
     order = np.lexsort((np.arange(key.size), key.ravel()))[:n_robots]
     s = Structure()
     for layer, site in zip(*np.divmod(order, len(xy))):
-        center = (*xy[site], z[layer])
-        s.add_robot(center, flat_spheres(center, yaw[site]))
+        pose = flat_pose(xy[site], yaw[site], z[layer])
+        s.add_robot(pose.p, pose.spheres())
     bond_touching(s, ground_z=0.0)
     return s
 
