@@ -286,7 +286,7 @@ class Structure:
                 if b != "env":
                     raise ValueError(f"bond entry {i}: b must be [robot, sphere] or 'env', got {b!r}")
                 b = None
-            s.add_bond(tuple(bd["a"]), None if b is None else tuple(b), bd["point"])
+            s.add_bond(bd["a"], b, bd["point"])
         return s
 
 

@@ -164,6 +164,7 @@ def test_to_dict_rejects_bad_extras():
     ({"robots": [{"id": 0, "center": [0, 0, 1], "spheres": flat_spheres((0, 0, 1)).tolist()}],
       "bonds": [{"a": [0, 0], "b": "wall", "point": [0, 0, 0]}]}, "b must be .* or 'env', got 'wall'"),
     ({"robots": [], "bonds": [{"a": [0, 0], "b": "env", "point": [0, 0, 0]}]}, "a robot id 0 does not exist"),
+    ({"robots": [], "bonds": [{"a": 7, "b": "env", "point": [0, 0, 0]}]}, r"a must be \(robot id, sphere index\)"),
 ])
 def test_from_dict_rejects_bad_data(data, match):
     with pytest.raises(ValueError, match=match):
