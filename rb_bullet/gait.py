@@ -26,7 +26,7 @@ import pybullet as pb
 
 from . import robot
 from .kinematics import Pose
-from .planner import GaitParams, choose
+from .planner import GaitParams, choose, pose_key
 from .world import World
 
 STOP_REASONS = ("reversal", "recruited", "stuck", "budget")
@@ -40,6 +40,7 @@ class ExecParams:
         rad_per_step: joint-space travel per sim step at cruise (radians).
         torque_limit: the motors' torque limit, in weight x sphere radius.
         position_gain: Bullet's position-control gain (the fraction of the error corrected per step).
+        max_accel: largest joint-space acceleration of the ramp, radians per step^2.
         settle_steps: steps held at the end of the path before checking the contact.
         step_budget: most sim steps one flip may take.
         touch_tol: a landing sphere within this gap of the predicted partner counts as touching.
@@ -49,13 +50,14 @@ class ExecParams:
     rad_per_step: float = 0.05
     torque_limit: float = 20.0
     position_gain: float = 0.8
+    max_accel: float = 0.003
     settle_steps: int = 4
     step_budget: int = 400
     touch_tol: float = 0.02
     monitor: bool = False
 
     def __post_init__(self):
-        for name in ("rad_per_step", "torque_limit", "touch_tol"):
+        for name in ("rad_per_step", "torque_limit", "touch_tol", "max_accel", "position_gain"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be positive and finite, got {v!r}")
@@ -125,6 +127,7 @@ class Climber:
             raise ValueError("the robot's start pose touches nothing: it would fall")
         self.best = float(np.linalg.norm(self.pose.p - self.goal))
         self.last_pivot: int | None = None
+        self.visited = {pose_key(self.pose)}
         self.trace: list[FlipTrace] = []
         self.sim_steps = 0
         self.stop_reason: str | None = None
@@ -138,7 +141,10 @@ class Climber:
             w.release(self.bonds.pop(j)[0])
         q0 = self.pose.q.copy()
         q1 = flip.pose.q.copy()
-        n = max(8, int(np.ceil(flip.angle / self.exe.rad_per_step)))
+        # cruise at rad_per_step, but never accelerate harder than max_accel (a cosine ramp
+        # over n steps peaks at angle * (pi / n)^2 / 2 per step^2)
+        n = max(8, int(np.ceil(flip.angle / self.exe.rad_per_step)),
+                int(np.ceil(np.pi * np.sqrt(flip.angle / (2.0 * self.exe.max_accel)))))
         joints = list(range(6))
         forces = [self.exe.torque_limit] * 6
         pivot_start = w.sphere_centers(self.body)[k] if self.exe.monitor else None
@@ -168,6 +174,7 @@ class Climber:
             raise RuntimeError(f"flip about sphere {k} ended without the predicted contact of sphere {flip.lands}")
         self.bonds[flip.lands] = (w.bond(self.body, flip.lands), partner[0])
         self.last_pivot = k
+        self.visited.add(pose_key(self.pose))
         d = float(np.linalg.norm(self.pose.p - self.goal))
         self.best = min(self.best, d)
         tr = FlipTrace(k, (float(flip.dq[0]), float(flip.dq[1])), float(flip.angle), int(flip.lands),
@@ -180,7 +187,7 @@ class Climber:
     def next_flip(self):
         """The planner's choice from the current pose: ``(flip | None, reason | None)``."""
         return choose(self.pose, sorted(self.bonds), self.world.obstacles(), self.goal, self.gait,
-                      self.best, self.last_pivot)
+                      self.best, self.last_pivot, self.visited)
 
     def run(self, max_flips: int | None = None, recruited=None) -> str:
         """Flip until a stop reason; ``recruited(climber) -> bool`` is checked after every flip."""
@@ -221,3 +228,89 @@ class Climber:
             self.world.release(cid)
         self.bonds.clear()
         self.world.bc.removeBody(self.body)
+
+
+def walk(world_name: str, seed: int, gait: GaitParams | None = None, exe: ExecParams | None = None,
+         max_flips: int | None = None, gui: bool = False, on_flip=None):
+    """Walk one robot in a named test world (``worlds.WORLDS``).
+
+    Returns ``(climber, gait_world)``; the climber's ``world`` is still open (close it).
+    ``on_flip(climber)`` is called after every flip (for snapshots).
+    """
+    from . import worlds
+
+    gw = worlds.make(world_name, seed)
+    w = World(gw.env, gui=gui)
+    for pose in gw.frozen:
+        w.add_frozen(pose)
+    c = Climber(w, gw.start, gw.goal, gait or GaitParams(), exe or ExecParams())
+    budget = (gait or GaitParams()).max_flips if max_flips is None else max_flips
+    for _ in range(budget):
+        flip, reason = c.next_flip()
+        if flip is None:
+            c.stop_reason = reason
+            break
+        try:
+            c.execute(flip)
+        except RuntimeError:
+            c.stop_reason = "stuck"
+            break
+        if on_flip is not None:
+            on_flip(c)
+    else:
+        c.stop_reason = "budget"
+    return c, gw
+
+
+def main(argv=None) -> int:
+    """``python -m rb_bullet.gait``: walk one robot in a test world and print the per-flip trace."""
+    import argparse
+    import sys
+
+    from . import worlds
+    from .cli import die, nonneg_int, pos_int
+
+    ap = argparse.ArgumentParser(prog="python -m rb_bullet.gait", description=main.__doc__)
+    ap.add_argument("--world", default="floor", choices=worlds.WORLDS)
+    ap.add_argument("--flips", type=pos_int, default=40, help="flip budget (default 40)")
+    ap.add_argument("--seed", type=nonneg_int, default=0)
+    ap.add_argument("--policy", default="lookahead", choices=("lookahead", "greedy", "naive", "search"))
+    ap.add_argument("--joints", default="2dof", choices=("2dof", "hinge"))
+    ap.add_argument("--monitor", action="store_true", help="check penetration and drift at every step")
+    ap.add_argument("--snapshots", metavar="DIR", help="write a PNG per flip into DIR")
+    ap.add_argument("--video", metavar="MP4", help="record an H.264 MP4 of the walk")
+    ap.add_argument("--gui", action="store_true", help="open Bullet's GUI (needs a display)")
+    args = ap.parse_args(argv)
+    snap_dir = None
+    if args.snapshots:
+        from pathlib import Path
+        snap_dir = Path(args.snapshots)
+        if not snap_dir.parent.exists():
+            die(f"--snapshots: parent folder {snap_dir.parent} does not exist")
+        snap_dir.mkdir(exist_ok=True)
+    recorder = None
+    on_flip = None
+    if snap_dir is not None or args.video:
+        from . import render
+        recorder = render.GaitRecorder(snap_dir=snap_dir, video=args.video)
+        on_flip = recorder.frame
+    gait = GaitParams(policy=args.policy, joints=args.joints)
+    exe = ExecParams(monitor=args.monitor)
+    c, gw = walk(args.world, args.seed, gait, exe, args.flips, gui=args.gui, on_flip=on_flip)
+    try:
+        print(f"world {gw.name}  seed {args.seed}  policy {args.policy}  joints {args.joints}  "
+              f"goal {np.round(gw.goal, 2).tolist()}")
+        for i, tr in enumerate(c.trace):
+            print(f"{i:3d}  {tr.line()}")
+        print(f"stop: {c.stop_reason}  flips {len(c.trace)}  sim steps {c.sim_steps}  "
+              f"success {gw.success(c.pose)}  center {np.round(c.pose.p, 2).tolist()}")
+    finally:
+        if recorder is not None:
+            recorder.close(c)
+        c.world.close()
+    sys.stdout.flush()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -144,8 +144,8 @@ def find_flips(pose: Pose, k: int, obs: Obstacles, params: GaitParams, refine: b
     start does not move clear within the first sample (it would push into or
     drag along the surface), or when no contact comes within ``max_angle``.
     With ``refine`` the contact angle is bisected to well below
-    ``contact_tol``; without, it is the first sample in contact (a look-ahead
-    estimate, within one sample).
+    ``contact_tol``; without, it is interpolated between the samples on
+    either side of the contact (a look-ahead estimate).
     """
     dirs = params.joint_dirs()
     h = params.sample_angle
@@ -173,7 +173,11 @@ def find_flips(pose: Pose, k: int, obs: Obstacles, params: GaitParams, refine: b
     first = first[m_ok]
     hi = s[first]
     d = dirs[m_ok]
-    if refine:
+    if not refine:  # interpolate the clearance between the last free sample and the first in contact
+        g_lo = gmin[m_ok, first - 1] - params.contact_tol
+        g_hi = gmin[m_ok, first] - params.contact_tol
+        hi = hi - h * (-g_hi) / np.maximum(g_lo - g_hi, 1e-12)
+    else:
         lo = s[first - 1]
         for _ in range(16):  # bisection, all directions at once: 6 deg / 2**16 ~ 2e-6 rad
             mid = 0.5 * (lo + hi)
@@ -233,13 +237,21 @@ def candidates(pose: Pose, bonded, obs: Obstacles, goal: np.ndarray, params: Gai
     return flips
 
 
+def pose_key(pose: Pose, tol: float = 0.1) -> tuple:
+    """A pose's cell: center and plane normal rounded to ``tol`` (to tell a return to a visited pose)."""
+    return tuple(np.round(pose.p / tol).astype(int)) + tuple(np.round(pose.normal() / tol).astype(int))
+
+
 def choose(pose: Pose, bonded, obs: Obstacles, goal: np.ndarray, params: GaitParams,
-           best_so_far: float, last_pivot: int | None = None):
+           best_so_far: float, last_pivot: int | None = None, visited=None):
     """The next flip, or the reason to stop: returns ``(flip | None, reason | None)``.
 
-    Reasons: ``reversal`` (no candidate gets closer than ``best_so_far`` by
-    ``margin``, or, for the naive policy, the same pivot twice) and ``stuck``
-    (no feasible candidate at all).
+    Reasons: ``reversal`` and ``stuck``. ``reversal`` means the best next step
+    would take the robot back: no candidate gets closer to the goal than
+    ``best_so_far`` by ``margin``, or the best candidate lands on a pose the
+    robot has already been in (``visited``, a set of ``pose_key``); for the
+    naive policy, the same sphere comes up as pivot twice in a row. ``stuck``
+    means no feasible candidate at all.
     """
     goal = np.asarray(goal, dtype=float)
     if params.policy == "naive":
@@ -258,6 +270,8 @@ def choose(pose: Pose, bonded, obs: Obstacles, goal: np.ndarray, params: GaitPar
         return None, "stuck"
     best = min(flips, key=lambda f: (f.value, f.score))
     if best.value >= best_so_far - params.margin:
+        return None, "reversal"
+    if visited is not None and pose_key(best.pose) in visited:
         return None, "reversal"
     return best, None
 
