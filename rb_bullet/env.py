@@ -139,8 +139,8 @@ class Environment:
         return self.primitives[int(np.argmin(d))].closest(p)
 
 
-def ledge(edge_x: float = 0.0, facing: int = +1, radius: float = 1.0, width: float = 40.0,
-          length: float = 40.0) -> tuple:
+def ledge(edge_x: float = 0.0, facing: int = +1, radius: float = 1.0, width: float = 60.0,
+          length: float = 80.0) -> tuple:
     """A plane that ends in a cylinder at its edge: the chain, cantilever and bridge support.
 
     A slab of thickness ``2 * radius`` whose top is ``z = 0`` and which ends at

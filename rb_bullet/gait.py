@@ -29,7 +29,7 @@ from .kinematics import Pose
 from .planner import GaitParams, choose, pose_key
 from .world import World
 
-STOP_REASONS = ("reversal", "recruited", "stuck", "budget")
+STOP_REASONS = ("reversal", "recruited", "stuck", "budget", "crossed")
 
 
 @dataclass(frozen=True)
@@ -221,6 +221,12 @@ class Climber:
             if pt is not None:
                 out.append((k, pt[0], np.asarray(pt[1])))
         return out
+
+    def contacts_all(self) -> list[tuple[int, object, np.ndarray]]:
+        """Every contact of every sphere now (a sphere may touch several things): the bonds it joins with."""
+        obs = self.world.obstacles()
+        c = self.pose.spheres()
+        return [(k, partner, np.asarray(pt)) for k in range(3) for partner, pt in obs.partners(c[k], self.exe.touch_tol)]
 
     def remove(self) -> None:
         """Take the multibody out of Bullet (after it has been frozen in its place)."""

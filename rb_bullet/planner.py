@@ -109,6 +109,16 @@ class Obstacles:
             g = np.minimum(g, d.min(axis=-1))
         return g
 
+    def partners(self, center: np.ndarray, tol: float) -> list:
+        """Everything a robot sphere at ``center`` touches: ``("env" | (r, s), point)`` each."""
+        out = []
+        if float(self.env.sdf(center)) - robot.SPHERE_RADIUS <= tol:
+            out.append(("env", self.env.closest(center)))
+        for i in self.near(center, DIAM + tol):
+            if float(np.linalg.norm(center - self.spheres[i])) - DIAM <= tol:
+                out.append((tuple(int(x) for x in self.owners[i]), 0.5 * (center + self.spheres[i])))
+        return out
+
     def partner(self, center: np.ndarray, tol: float):
         """What a robot sphere at ``center`` touches: ``("env", point)``, ``((r, s), point)`` or None."""
         best, what = tol, None

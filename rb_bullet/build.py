@@ -1,0 +1,259 @@
+"""The ReactiveBuild loop: robots added one at a time, each climbing a frozen
+structure until it stops (Algorithm 1), then joining it; after every join the
+truss is solved and recruitment recomputed (Algorithm 2).
+
+What the loop records is the output contract of the README: a metrics row
+per robot, the final structure, and a summary.
+"""
+from __future__ import annotations
+
+import logging
+import time
+from collections import Counter
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import __version__, recruitment, robot, truss
+from .config import Scenario
+from .env import Environment, Plane, ledge
+from .gait import Climber, ExecParams
+from .kinematics import Pose, flat_pose
+from .planner import GaitParams
+from .structure import Structure
+from .world import World
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class Layout:
+    """The scenario's geometry: environment, goals per side, edges and the far side's test."""
+
+    env: Environment
+    goals: list          # goal per spawn side, (3,) each
+    edges: list          # x of each side's edge (cylinder axis); [] for the plane
+    sides: int = 1
+
+
+def layout(sc: Scenario) -> Layout:
+    """Build the environment and goals of a scenario (lengths in sphere radii).
+
+    * tower: the plane z = 0; goal as given.
+    * chain, cantilever: a ledge whose top is z = 0, ending at x = 0 in a cylinder
+      (axis at x = 0, z = -r); the goal is given relative to the edge's top (0, 0, 0).
+    * bridge: two such ledges facing each other, their cylinders' outer faces
+      ``gap`` apart (edges at x = -/+(gap/2 + r)); robots from each side target the
+      far ledge's top, the goal's x measured beyond the far edge.
+    """
+    r = sc.environment.cylinder_radius
+    g = np.asarray(sc.goal, dtype=float)
+    if sc.structure == "tower":
+        return Layout(Environment((Plane(0.0),)), [g], [])
+    if sc.structure in ("chain", "cantilever"):
+        return Layout(Environment(ledge(0.0, +1, r)), [g], [0.0])
+    half = sc.environment.gap / 2.0 + r
+    env = Environment(ledge(-half, +1, r) + ledge(+half, -1, r))
+    goal_l = np.array([half + g[0], g[1], g[2]])
+    goal_r = np.array([-half - g[0], g[1], g[2]])
+    return Layout(env, [goal_l, goal_r], [-half, +half], sides=2)
+
+
+@dataclass
+class BuildResult:
+    """Everything a run produced (``output.write`` turns it into files)."""
+
+    scenario: Scenario
+    structure: Structure
+    rows: list = field(default_factory=list)
+    robot_info: list = field(default_factory=list)
+    fem: truss.TrussResult | None = None
+    zones: np.ndarray | None = None
+    crossed: bool = False
+    robots_to_cross: int | None = None
+    sim_steps: int = 0
+    wall_s: float = 0.0
+    timing: dict = field(default_factory=dict)
+
+    def metric(self) -> float:
+        return float(self.rows[-1][self.scenario.metric]) if self.rows else 0.0
+
+    def summary(self) -> dict:
+        sc = self.scenario
+        params = {"F": sc.params.F, "B": sc.params.B, "J": sc.params.J}
+        if sc.structure == "bridge":
+            params["gap"] = sc.environment.gap
+        reasons = Counter(r["stop_reason"] for r in self.rows)
+        out = {"scenario": sc.name, "structure": sc.structure, "seed": sc.seed, "params": params,
+               "robots": len(self.rows), "joined": self.structure.n_robots,
+               "stop_reasons": dict(sorted(reasons.items())),
+               "peak_stress": float(self.fem.peak_stress) if self.fem is not None else 0.0,
+               "max_sensed_force": float(np.max(self.fem.sensed_force)) if self.fem is not None
+               and len(self.fem.sensed_force) else 0.0}
+        out[sc.metric] = self.metric()
+        if sc.structure == "bridge":
+            out["crossed"] = self.crossed
+            out["robots_to_cross"] = self.robots_to_cross
+        out.update({"sim_steps": self.sim_steps, "wall_s": round(self.wall_s, 3), "version": __version__})
+        return out
+
+
+def metric_value(sc: Scenario, lay: Layout, spheres: np.ndarray) -> float:
+    """The scenario's metric over sphere centers (m, 3).
+
+    height: highest sphere center above the plane; depth: how far the lowest
+    sphere center lies below the edge's top (z = 0); reach: how far the
+    furthest sphere center lies beyond the edge (the cylinder's axis),
+    horizontally; for a bridge, the larger of the two sides' reaches.
+    """
+    if len(spheres) == 0:
+        return 0.0
+    if sc.metric == "height":
+        return float(spheres[:, 2].max())
+    if sc.metric == "depth":
+        return float(max(0.0, -spheres[:, 2].min()))
+    if sc.structure == "cantilever":
+        return float(max(0.0, spheres[:, 0].max() - lay.edges[0]))
+    return float(max(0.0, spheres[:, 0].max() - lay.edges[0], lay.edges[1] - spheres[:, 0].min()))
+
+
+def _spawn(sc: Scenario, lay: Layout, side: int, st: Structure, obs, rng: np.random.Generator) -> Pose:
+    """A start pose on the plane or ledge top, outside the structure, touching nothing but the ground."""
+    sp = sc.spawn
+    for _ in range(100):
+        yaw = rng.uniform(0, 2 * np.pi)
+        extra = sp.min_distance + rng.uniform(0, sp.spread)
+        if sc.structure == "tower":
+            rad = 0.0 if st.n_robots == 0 else float(np.max(np.linalg.norm(st.spheres.reshape(-1, 3)[:, :2], axis=1)))
+            a = rng.uniform(0, 2 * np.pi)
+            xy = (rad + robot.ARM + extra) * np.array([np.cos(a), np.sin(a)])
+        else:
+            sign = 1.0 if side == 0 else -1.0  # side 0's ledge extends toward -x
+            edge = lay.edges[side]
+            on_top = [c for c in st.spheres.reshape(-1, 3) if abs(c[2] - 1.0) < 0.5 and sign * (c[0] - edge) < 0] \
+                if st.n_robots else []
+            back = min([sign * (c[0] - edge) for c in on_top], default=-robot.ARM)
+            x = edge + sign * (min(back, -robot.ARM) - robot.ARM - extra)
+            xy = np.array([x, rng.uniform(-2.0, 2.0)])
+        pose = flat_pose(xy, yaw)
+        if obs.clearance(pose.spheres(), obs.near(pose.p, 5.0)).min() >= -1e-9 and \
+                float(lay.env.sdf(pose.spheres()).max()) <= robot.SPHERE_RADIUS + 1e-6:
+            near = obs.near(pose.p, robot.ARM + 2 * robot.SPHERE_RADIUS + 0.05)
+            if len(near) == 0:
+                return pose
+    raise RuntimeError("could not find a free start position for a new robot")
+
+
+def run(sc: Scenario, gait: GaitParams | None = None, exe: ExecParams | None = None,
+        fem: truss.TrussParams | None = None, on_robot=None, on_flip=None, progress=None) -> BuildResult:
+    """Run a scenario to its end.
+
+    Args:
+        sc: the scenario.
+        gait, exe, fem: model parameters (defaults: the adopted ones).
+        on_robot: called as ``on_robot(result, world)`` after each join.
+        on_flip: called as ``on_flip(climber, result, world)`` after each flip.
+        progress: called as ``progress(done, total)`` after each robot.
+    """
+    t_run = time.perf_counter()
+    gait = gait or GaitParams()
+    exe = exe or ExecParams()
+    fem = fem or truss.TrussParams()
+    rng = np.random.default_rng(sc.seed)
+    lay = layout(sc)
+    res = BuildResult(sc, Structure())
+    res.timing = {"gait_s": 0.0, "fem_s": 0.0, "recruit_s": 0.0}
+    zones = np.zeros((0, 3), dtype=int)
+    world = World(lay.env)
+    try:
+        for n in range(1, sc.robots + 1):
+            t0 = time.perf_counter()
+            side = (n - 1) % lay.sides
+            goal = lay.goals[side]
+            start = _spawn(sc, lay, side, res.structure, world.obstacles(), rng)
+            climber = Climber(world, start, goal, gait, exe)
+            crossed = False
+
+            def recruited(c, _z=zones):
+                return recruitment.is_recruited(_z, [p for _, p, _ in c.contacts() if p != "env"]) \
+                    if len(_z) else False
+
+            def after_flip(c):
+                nonlocal crossed
+                if lay.sides == 2 and _touches_far(c, lay, side):
+                    crossed = True
+                if on_flip is not None:
+                    on_flip(c, res, world)
+                return crossed
+
+            reason = _climb(climber, recruited, after_flip, gait.max_flips)
+            t1 = time.perf_counter()
+            contacts = climber.contacts_all()
+            pose = climber.pose
+            steps = climber.sim_steps
+            climber.remove()
+            rid = res.structure.add_robot(pose.p, pose.spheres())
+            for k, partner, point in contacts:
+                res.structure.add_bond((rid, k), None if partner == "env" else tuple(partner), point)
+            world.add_frozen(pose)
+            res.fem = truss.solve(res.structure, fem)
+            t2 = time.perf_counter()
+            rv = recruitment.recruit_value(res.fem.sensed_force, sc.params.F, sc.params.B, sc.params.J)
+            zones = recruitment.propagate(np.atleast_1d(rv), [(b.a, b.b) for b in res.structure.robot_bonds()])
+            res.zones = zones
+            t3 = time.perf_counter()
+            res.timing["gait_s"] += t1 - t0
+            res.timing["fem_s"] += t2 - t1
+            res.timing["recruit_s"] += t3 - t2
+            res.sim_steps += steps
+            res.robot_info.append({"stop_reason": reason, "side": side, "flips": len(climber.trace),
+                                   "crossed": crossed})
+            res.rows.append({
+                "n": n, sc.metric: round(metric_value(sc, lay, res.structure.spheres.reshape(-1, 3)), 6),
+                "peak_stress": round(float(res.fem.peak_stress), 6),
+                "max_sensed_force": round(float(np.max(res.fem.sensed_force)), 6),
+                "max_recruit": int(np.max(zones)) if zones.size else 0,
+                "stop_reason": reason, "flips": len(climber.trace), "sim_steps": steps,
+                "wall_s": round(time.perf_counter() - t0, 4)})
+            if on_robot is not None:
+                on_robot(res, world)
+            if progress is not None:
+                progress(n, sc.robots)
+            if crossed:
+                res.crossed, res.robots_to_cross = True, n
+                break
+    finally:
+        world.close()
+    res.wall_s = time.perf_counter() - t_run
+    return res
+
+
+def _climb(climber: Climber, recruited, after_flip, budget: int) -> str:
+    """Algorithm 1 for one robot: flip until reversal, recruitment, stuck or budget."""
+    for _ in range(budget):
+        if recruited(climber):
+            return "recruited"
+        flip, reason = climber.next_flip()
+        if flip is None:
+            return reason
+        try:
+            climber.execute(flip)
+        except RuntimeError:
+            return "stuck"
+        if after_flip(climber):
+            return "crossed"
+    return "recruited" if recruited(climber) else "budget"
+
+
+def _touches_far(c: Climber, lay: Layout, side: int) -> bool:
+    """Whether the climber touches the far side's ledge (the bridge's crossing test).
+
+    A robot from side s has crossed when one of its spheres touches the
+    environment on the far side of the gap's middle (x > 0 for the left
+    side, x < 0 for the right): the only environment there is the far ledge.
+    """
+    sign = 1.0 if side == 0 else -1.0
+    for _, partner, point in c.contacts():
+        if partner == "env" and sign * point[0] > 0:
+            return True
+    return False

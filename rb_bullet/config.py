@@ -1,0 +1,189 @@
+"""Scenario configuration: frozen, validated dataclasses loaded from TOML files.
+
+A scenario file has the sections ``[scenario]``, ``[params]``,
+``[environment]``, ``[goal]`` and ``[spawn]`` (see ``scenarios/*.toml``).
+Unknown sections or keys and wrong types are errors naming the key; command
+line options override the file's values through ``Scenario.with_overrides``.
+Lengths in sphere radii.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+STRUCTURES = ("tower", "chain", "cantilever", "bridge")
+ENVIRONMENTS = ("plane", "ledge", "gap")
+METRICS = {"tower": "height", "chain": "depth", "cantilever": "reach", "bridge": "reach"}
+MAX_ROBOTS = 5000
+MAX_GAP = 200.0
+
+
+class ScenarioError(ValueError):
+    """A scenario file or value that cannot be used."""
+
+
+def _num(v, name: str, lo: float | None = None, lo_open: bool = False, hi: float | None = None) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise ScenarioError(f"{name} must be a number, got {v!r}")
+    v = float(v)
+    if not math.isfinite(v):
+        raise ScenarioError(f"{name} must be finite, got {v!r}")
+    if lo is not None and (v <= lo if lo_open else v < lo):
+        raise ScenarioError(f"{name} must be {'>' if lo_open else '>='} {lo:g}, got {v:g}")
+    if hi is not None and v > hi:
+        raise ScenarioError(f"{name} must be <= {hi:g}, got {v:g}")
+    return v
+
+
+def _int(v, name: str, lo: int, hi: int | None = None) -> int:
+    if isinstance(v, bool) or not (isinstance(v, int) or (isinstance(v, float) and v.is_integer())):
+        raise ScenarioError(f"{name} must be an integer, got {v!r}")
+    v = int(v)
+    if v < lo or (hi is not None and v > hi):
+        raise ScenarioError(f"{name} must be an integer in [{lo}, {hi if hi is not None else 'inf'}], got {v}")
+    return v
+
+
+@dataclass(frozen=True)
+class Params:
+    """ReactiveBuild's parameters: threshold force F, base B, jurisdiction J (paper defaults)."""
+
+    F: float = 10.0
+    B: float = 3.0
+    J: int = 5
+
+    def __post_init__(self):
+        object.__setattr__(self, "F", _num(self.F, "F", 0.0, lo_open=True))
+        B = _num(self.B, "B")
+        if B <= 1.0:
+            raise ScenarioError(f"B must be > 1 (with B <= 1 the recruit value never grows past 1), got {B:g}")
+        object.__setattr__(self, "B", B)
+        object.__setattr__(self, "J", _int(self.J, "J", 1))
+
+
+@dataclass(frozen=True)
+class EnvSpec:
+    """The environment: a ``plane``, a ``ledge`` ending in a cylinder, or a ``gap`` between two ledges."""
+
+    kind: str = "plane"
+    cylinder_radius: float = 1.0
+    gap: float = 25.0
+
+    def __post_init__(self):
+        if self.kind not in ENVIRONMENTS:
+            raise ScenarioError(f"environment.kind must be one of {', '.join(ENVIRONMENTS)}, got {self.kind!r}")
+        object.__setattr__(self, "cylinder_radius", _num(self.cylinder_radius, "environment.cylinder_radius",
+                                                         0.0, lo_open=True, hi=50.0))
+        object.__setattr__(self, "gap", _num(self.gap, "gap", 0.0, lo_open=True, hi=MAX_GAP))
+
+
+@dataclass(frozen=True)
+class Spawn:
+    """Where new robots start: ``min_distance`` + U(0, ``spread``) outside the structure."""
+
+    min_distance: float = 3.0
+    spread: float = 5.0
+
+    def __post_init__(self):
+        object.__setattr__(self, "min_distance", _num(self.min_distance, "spawn.min_distance", 0.0, hi=100.0))
+        object.__setattr__(self, "spread", _num(self.spread, "spawn.spread", 0.0, hi=100.0))
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One scenario, validated on construction."""
+
+    name: str
+    structure: str
+    robots: int = 100
+    seed: int = 0
+    params: Params = field(default_factory=Params)
+    environment: EnvSpec = field(default_factory=EnvSpec)
+    goal: tuple = (0.0, 0.0, 65.0)
+    spawn: Spawn = field(default_factory=Spawn)
+
+    def __post_init__(self):
+        if not isinstance(self.name, str) or not self.name:
+            raise ScenarioError(f"scenario.name must be a non-empty string, got {self.name!r}")
+        if self.structure not in STRUCTURES:
+            raise ScenarioError(f"scenario.structure must be one of {', '.join(STRUCTURES)}, got {self.structure!r}")
+        object.__setattr__(self, "robots", _int(self.robots, "robots", 1, MAX_ROBOTS))
+        object.__setattr__(self, "seed", _int(self.seed, "seed", 0, 2**63 - 1))
+        g = self.goal
+        if not isinstance(g, (list, tuple)) or len(g) != 3:
+            raise ScenarioError(f"goal.point must be three numbers, got {g!r}")
+        object.__setattr__(self, "goal", tuple(_num(x, "goal.point") for x in g))
+        need = {"tower": "plane", "chain": "ledge", "cantilever": "ledge", "bridge": "gap"}[self.structure]
+        if self.environment.kind != need:
+            raise ScenarioError(f"a {self.structure} needs environment.kind = {need!r}, got {self.environment.kind!r}")
+        if self.structure == "tower" and self.goal[2] <= 1.0:
+            raise ScenarioError(f"the tower's goal must lie above the plane (z > 1), got z = {self.goal[2]:g}")
+
+    @property
+    def metric(self) -> str:
+        return METRICS[self.structure]
+
+    def with_overrides(self, **kw) -> "Scenario":
+        """A copy with command-line values applied (None means keep the file's value)."""
+        kw = {k: v for k, v in kw.items() if v is not None}
+        params = dataclasses.replace(self.params, **{k: kw.pop(k) for k in ("F", "B", "J") if k in kw})
+        env = self.environment
+        if "gap" in kw:
+            if self.structure != "bridge":
+                raise ScenarioError(f"--gap applies to a bridge only, not a {self.structure}")
+            env = dataclasses.replace(env, gap=kw.pop("gap"))
+        return dataclasses.replace(self, params=params, environment=env, **kw)
+
+
+_SECTIONS = {
+    "scenario": {"name", "structure", "robots", "seed", "description"},
+    "params": {"F", "B", "J"},
+    "environment": {"kind", "cylinder_radius", "gap"},
+    "goal": {"point"},
+    "spawn": {"min_distance", "spread"},
+}
+
+
+def parse(data: dict, source: str = "<scenario>") -> Scenario:
+    """A Scenario from parsed TOML ``data``; unknown sections and keys are errors naming them."""
+    for sec, body in data.items():
+        if sec not in _SECTIONS:
+            raise ScenarioError(f"{source}: unknown section [{sec}] (allowed: {', '.join(_SECTIONS)})")
+        if not isinstance(body, dict):
+            raise ScenarioError(f"{source}: [{sec}] must be a table")
+        for key in body:
+            if key not in _SECTIONS[sec]:
+                raise ScenarioError(f"{source}: unknown key {sec}.{key} (allowed: {', '.join(sorted(_SECTIONS[sec]))})")
+    sc = dict(data.get("scenario", {}))
+    sc.pop("description", None)
+    if "structure" not in sc:
+        raise ScenarioError(f"{source}: missing key scenario.structure")
+    sc.setdefault("name", sc["structure"])
+    try:
+        return Scenario(params=Params(**data.get("params", {})), environment=EnvSpec(**data.get("environment", {})),
+                        goal=tuple(data.get("goal", {}).get("point", (0.0, 0.0, 65.0))),
+                        spawn=Spawn(**data.get("spawn", {})), **sc)
+    except ScenarioError as e:
+        raise ScenarioError(f"{source}: {e}") from None
+
+
+def load(path: str | Path) -> Scenario:
+    """Load and validate a scenario file."""
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except OSError as e:
+        raise ScenarioError(f"cannot read scenario file {p}: {e.strerror}") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise ScenarioError(f"{p}: not valid TOML: {e}") from None
+    return parse(data, str(p))
