@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import __version__, recruitment, robot, truss
-from .config import Scenario
+from .config import Scenario, ScenarioError
 from .env import Environment, Plane, ledge
 from .gait import Climber, ExecParams
 from .kinematics import Pose, flat_pose
@@ -49,14 +49,20 @@ def layout(sc: Scenario) -> Layout:
     r = sc.environment.cylinder_radius
     g = np.asarray(sc.goal, dtype=float)
     if sc.structure == "tower":
-        return Layout(Environment((Plane(0.0),)), [g], [])
-    if sc.structure in ("chain", "cantilever"):
-        return Layout(Environment(ledge(0.0, +1, r)), [g], [0.0])
-    half = sc.environment.gap / 2.0 + r
-    env = Environment(ledge(-half, +1, r) + ledge(+half, -1, r))
-    goal_l = np.array([half + g[0], g[1], g[2]])
-    goal_r = np.array([-half - g[0], g[1], g[2]])
-    return Layout(env, [goal_l, goal_r], [-half, +half], sides=2)
+        lay = Layout(Environment((Plane(0.0),)), [g], [])
+    elif sc.structure in ("chain", "cantilever"):
+        lay = Layout(Environment(ledge(0.0, +1, r)), [g], [0.0])
+    else:
+        half = sc.environment.gap / 2.0 + r
+        env = Environment(ledge(-half, +1, r) + ledge(+half, -1, r))
+        goal_l = np.array([half + g[0], g[1], g[2]])
+        goal_r = np.array([-half - g[0], g[1], g[2]])
+        lay = Layout(env, [goal_l, goal_r], [-half, +half], sides=2)
+    for goal in lay.goals:
+        if float(lay.env.sdf(goal)) < robot.SPHERE_RADIUS - 1e-9:
+            raise ScenarioError(f"the goal {np.round(goal, 3).tolist()} lies inside the environment "
+                                f"(a robot's center cannot be there)")
+    return lay
 
 
 @dataclass

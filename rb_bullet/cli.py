@@ -16,6 +16,13 @@ def die(msg: str, code: int = 2):
     raise SystemExit(code)
 
 
+class Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors are one line (no usage block) and exit status 2."""
+
+    def error(self, message: str):
+        die(f"{self.prog}: {message}")
+
+
 def finite_float(s: str) -> float:
     try:
         v = float(s)

@@ -22,12 +22,12 @@ import time
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
-import pybullet as pb
+
 
 from . import robot
 from .kinematics import Pose
 from .planner import GaitParams, choose, pose_key
-from .world import World
+from .world import World, pb
 
 STOP_REASONS = ("reversal", "recruited", "stuck", "budget", "crossed")
 
@@ -274,9 +274,9 @@ def main(argv=None) -> int:
     import sys
 
     from . import worlds
-    from .cli import die, nonneg_int, pos_int
+    from .cli import Parser, die, nonneg_int, pos_int
 
-    ap = argparse.ArgumentParser(prog="python -m rb_bullet.gait", description=main.__doc__)
+    ap = Parser(prog="python -m rb_bullet.gait", description=main.__doc__)
     ap.add_argument("--world", default="floor", choices=worlds.WORLDS)
     ap.add_argument("--flips", type=pos_int, default=40, help="flip budget (default 40)")
     ap.add_argument("--seed", type=nonneg_int, default=0)

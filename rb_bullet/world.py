@@ -13,9 +13,46 @@ the world frame at the contact.
 """
 from __future__ import annotations
 
+import contextlib
+import os
+
 import numpy as np
-import pybullet as pb
-from pybullet_utils import bullet_client
+
+
+def _c_fflush() -> None:
+    """Flush C stdio buffers (text Bullet printed must reach the silenced descriptors)."""
+    try:
+        import ctypes
+
+        ctypes.CDLL(None).fflush(None)
+    except (OSError, AttributeError):
+        pass
+
+
+@contextlib.contextmanager
+def _quiet_stdio():
+    """Silence what Bullet's C code prints on import and connect (a build-time banner)."""
+    try:
+        saved = [os.dup(1), os.dup(2)]
+    except OSError:  # no real file descriptors (embedded interpreters): print as is
+        yield
+        return
+    null = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(null, 1)
+        os.dup2(null, 2)
+        yield
+    finally:
+        _c_fflush()
+        os.dup2(saved[0], 1)
+        os.dup2(saved[1], 2)
+        for fd in saved + [null]:
+            os.close(fd)
+
+
+with _quiet_stdio():
+    import pybullet as pb
+    from pybullet_utils import bullet_client
 
 from . import robot
 from .env import Box, Cylinder, Environment, Plane
@@ -42,7 +79,8 @@ class World:
         if not (dt > 0 and np.isfinite(dt)):
             raise ValueError(f"dt must be positive, got {dt!r}")
         self.env = env
-        self.bc = bullet_client.BulletClient(connection_mode=pb.GUI if gui else pb.DIRECT)
+        with _quiet_stdio():
+            self.bc = bullet_client.BulletClient(connection_mode=pb.GUI if gui else pb.DIRECT)
         self.bc.setGravity(0, 0, -gravity)
         self.bc.setTimeStep(dt)
         self.bc.setPhysicsEngineParameter(numSolverIterations=50, deterministicOverlappingPairs=1, erp=0.9)

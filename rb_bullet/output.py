@@ -1,0 +1,77 @@
+"""Writing a run's outputs atomically: ``summary.json``, ``growth.csv``, ``structure.json``.
+
+Each file is written to a temporary name in the same folder and renamed into
+place, so an interrupted run never leaves a half-written file. The layout is
+the output contract described in the README.
+"""
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+GROWTH_COLUMNS = ("n", "{metric}", "peak_stress", "max_sensed_force", "max_recruit", "stop_reason",
+                  "flips", "sim_steps", "wall_s")
+
+
+def atomic_write(path: Path, data: bytes | str) -> None:
+    """Write ``data`` to ``path`` via a temporary file and a rename."""
+    path = Path(path)
+    mode = "wb" if isinstance(data, bytes) else "w"
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=str(path.parent))
+    try:
+        with os.fdopen(fd, mode) as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+
+
+def growth_csv(result) -> str:
+    cols = [c.format(metric=result.scenario.metric) for c in GROWTH_COLUMNS]
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=cols, lineterminator="\n", extrasaction="ignore")
+    w.writeheader()
+    for row in result.rows:
+        w.writerow(row)
+    return buf.getvalue()
+
+
+def structure_json(result) -> dict:
+    st = result.structure
+    n = st.n_robots
+    extra_r = {"stop_reason": [r["stop_reason"] for r in result.robot_info]}
+    extra_b = {}
+    if result.fem is not None and n:
+        extra_r["sensed_force"] = [round(float(x), 6) for x in result.fem.sensed_force]
+        extra_b["stress"] = [round(float(x), 6) for x in result.fem.bond_stress]
+    if result.zones is not None and n:
+        extra_r["recruit"] = [int(x) for x in np.max(result.zones, axis=1)]
+        extra_r["zones"] = [[int(v) for v in z] for z in result.zones]
+    return st.to_dict(robot_extra=extra_r, bond_extra=extra_b or None)
+
+
+def write(result, out_dir: Path) -> list[Path]:
+    """Write the three files of a run into ``out_dir`` (which must exist)."""
+    out_dir = Path(out_dir)
+    files = {
+        "summary.json": json.dumps(result.summary(), indent=1, sort_keys=False) + "\n",
+        "growth.csv": growth_csv(result),
+        "structure.json": json.dumps(structure_json(result)) + "\n",
+    }
+    # the summary last: its presence marks a complete run
+    order = ["growth.csv", "structure.json", "summary.json"]
+    for name in order:
+        atomic_write(out_dir / name, files[name])
+    return [out_dir / n for n in order]

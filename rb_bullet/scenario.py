@@ -1,0 +1,170 @@
+"""The scenario registry and the command ``python -m rb_bullet.scenario``.
+
+    python -m rb_bullet.scenario tower [--robots 100] [--F 10] [--B 3] [--J 5] [--seed 0] [--out DIR]
+    python -m rb_bullet.scenario bridge --gap 25
+    python -m rb_bullet.scenario --scenario-file my.toml
+    python -m rb_bullet.scenario --list
+
+Bad input gets one line on stderr and exit status 2; nothing is written then.
+"""
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+import time
+from pathlib import Path
+
+from . import robot
+from .cli import Parser, die, finite_float, nonneg_int, pos_float, pos_int
+from .config import Scenario, ScenarioError, load
+
+
+def registry() -> dict[str, Path]:
+    """Bundled scenario files by name."""
+    return {p.stem: p for p in sorted(robot.scenarios_dir().glob("*.toml"))}
+
+
+def get(name: str) -> Scenario:
+    """A bundled scenario by name."""
+    reg = registry()
+    if name not in reg:
+        raise ScenarioError(f"unknown scenario {name!r}; choose one of {', '.join(reg)} (or --scenario-file)")
+    return load(reg[name])
+
+
+def _describe(path: Path) -> str:
+    import tomllib
+
+    d = tomllib.loads(path.read_text()).get("scenario", {})
+    return d.get("description", "")
+
+
+def _progress(quiet: bool):
+    if quiet or not sys.stderr.isatty():
+        return None
+    t0 = time.perf_counter()
+
+    def show(done: int, total: int) -> None:
+        w = 30
+        fill = int(w * done / total)
+        el = time.perf_counter() - t0
+        eta = el / done * (total - done)
+        sys.stderr.write(f"\r[{'#' * fill}{'.' * (w - fill)}] robot {done}/{total}  {el:5.1f}s  eta {eta:5.1f}s ")
+        if done == total:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+    return show
+
+
+def check_out_dir(out: str | None) -> Path | None:
+    """The output folder, created if its parent exists; bad paths are ScenarioError."""
+    if out is None:
+        return None
+    p = Path(out)
+    if p.exists() and not p.is_dir():
+        raise ScenarioError(f"--out {p} exists and is not a folder")
+    if not p.parent.exists():
+        raise ScenarioError(f"--out {p}: parent folder {p.parent} does not exist")
+    try:
+        p.mkdir(exist_ok=True)
+        probe = p / ".write_test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as e:
+        raise ScenarioError(f"--out {p} cannot be written: {e.strerror}") from None
+    return p
+
+
+def parser() -> Parser:
+    ap = Parser(prog="python -m rb_bullet.scenario",
+                                 description="Run a ReactiveBuild scenario with FireAnt3D robots in PyBullet.")
+    ap.add_argument("name", nargs="?", help="bundled scenario: tower, chain, cantilever, bridge")
+    ap.add_argument("--scenario-file", metavar="PATH", help="run your own scenario file (TOML)")
+    ap.add_argument("--list", action="store_true", help="list the bundled scenarios and exit")
+    ap.add_argument("--robots", type=pos_int, help="robots to add (bridge: the most)")
+    ap.add_argument("--F", type=pos_float, help="threshold force F (> 0)")
+    ap.add_argument("--B", type=finite_float, help="exponent base B (> 1)")
+    ap.add_argument("--J", type=pos_int, help="maximum recruit value J (integer >= 1)")
+    ap.add_argument("--gap", type=pos_float, help="bridge gap width, in sphere radii")
+    ap.add_argument("--seed", type=nonneg_int, help="random seed (>= 0)")
+    ap.add_argument("--out", metavar="DIR", help="output folder (default runs/<scenario>-s<seed>)")
+    ap.add_argument("--video", metavar="MP4", help="record a browser-playable H.264 MP4")
+    ap.add_argument("--snapshot", metavar="PNG", help="write a still of the final structure")
+    ap.add_argument("--policy", default="lookahead", choices=("lookahead", "greedy", "naive", "search"),
+                    help="flip choice (default lookahead)")
+    ap.add_argument("--joints", default="2dof", choices=("2dof", "hinge"), help="pivot joints (default 2dof)")
+    ap.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+    return ap
+
+
+def main(argv=None) -> int:
+    ap = parser()
+    # argparse's own errors exit 2 with a usage line and one error line
+    args = ap.parse_args(argv)
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(message)s")
+    if args.list:
+        for name, path in registry().items():
+            print(f"{name:12s} {_describe(path)}")
+        return 0
+    try:
+        if args.scenario_file and args.name:
+            raise ScenarioError("give a scenario name or --scenario-file, not both")
+        if args.scenario_file:
+            sc = load(args.scenario_file)
+        elif args.name:
+            sc = get(args.name)
+        else:
+            raise ScenarioError("name a scenario (tower, chain, cantilever, bridge) or use --scenario-file or --list")
+        sc = sc.with_overrides(robots=args.robots, F=args.F, B=args.B, J=args.J, gap=args.gap, seed=args.seed)
+        from .build import layout
+        layout(sc)  # validates the geometry (a goal inside the environment) before anything is written
+        if args.out is None:
+            Path("runs").mkdir(exist_ok=True)
+        out = check_out_dir(args.out or f"runs/{sc.name}-s{sc.seed}")
+        for flag in ("video", "snapshot"):
+            v = getattr(args, flag)
+            if v and not Path(v).resolve().parent.exists():
+                raise ScenarioError(f"--{flag} {v}: parent folder does not exist")
+        if args.video and not args.video.endswith(".mp4"):
+            raise ScenarioError(f"--video must name an .mp4 file, got {args.video}")
+        from .planner import GaitParams
+        gait = GaitParams(policy=args.policy, joints=args.joints)
+    except ScenarioError as e:
+        die(str(e))
+    except ValueError as e:
+        die(str(e))
+    return _run(sc, gait, out, args)
+
+
+def _run(sc: Scenario, gait, out: Path, args) -> int:
+    from . import build, output
+
+    hooks = {}
+    rec = None
+    if args.video or args.snapshot:
+        from . import render
+        rec = render.BuildRecorder(video=args.video, snapshot=args.snapshot, scenario=sc)
+        hooks = {"on_flip": rec.on_flip, "on_robot": rec.on_robot}
+    try:
+        res = build.run(sc, gait=gait, progress=_progress(args.quiet), **hooks)
+    except KeyboardInterrupt:
+        if rec is not None:
+            rec.abort()
+        print("interrupted: nothing written", file=sys.stderr)
+        return 130
+    if rec is not None:
+        rec.close(res)
+    output.write(res, out)
+    if not args.quiet:
+        s = res.summary()
+        line = f"{sc.name}: {s['robots']} robots, {sc.metric} {s[sc.metric]:.2f}, peak stress {s['peak_stress']:.1f}"
+        if sc.structure == "bridge":
+            line += f", crossed: {s['crossed']}" + (f" with {s['robots_to_cross']} robots" if s["crossed"] else "")
+        reasons = ", ".join(f"{k} {v}" for k, v in s["stop_reasons"].items())
+        print(f"{line}; stops: {reasons}; {s['wall_s']:.1f} s; wrote {out}/")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
