@@ -126,6 +126,55 @@ def bench_fem(args: argparse.Namespace) -> dict:
     return {"structure": f"tower_structure (conical honeycomb pile, slope {args.fem_slope})", "rows": rows}
 
 
+@section("render")
+def bench_render(args: argparse.Namespace) -> dict:
+    """Frame time (TinyRenderer, one core) with a random pile of frozen robots and a climber.
+
+    ``frame`` is ``render.render_frame`` with a caption and a following camera
+    after ``recolor`` of every robot (what a time-lapse frame costs);
+    ``frame+shadow`` adds TinyRenderer's shadow pass; ``encode`` is the
+    VideoWriter's wall time per frame (x264 runs in its own process).
+    """
+    from rb_bullet import piles, render
+    from rb_bullet.env import Environment, Plane
+    from rb_bullet.kinematics import flat_pose
+    from rb_bullet.world import World
+
+    n, (w, h) = args.render_robots, args.render_size
+    repeats = max(args.repeats, 5)
+    rows = []
+    with World(Environment((Plane(),))) as world:
+        for pose in piles.random_pile(n, np.random.default_rng(0)):
+            world.add_frozen(pose)
+        climber = world.load_robot(flat_pose([8.0, 0.0], 0.0))
+        render.color_climber(world, climber)
+        pts = render.scene_points(world, climber)
+        values = np.arange(n) % 6
+        print(f"{'case':>13} {'robots':>7} {'size':>9} {'median ms':>10} {'min ms':>8}")
+        for case, shadow in (("frame", False), ("frame+shadow", True)):
+            cam = render.Camera(render.CameraSpec(width=w, height=h, shadow=shadow))
+
+            def frame():
+                render.recolor(world, values, 5)
+                return render.render_frame(world, pts, cam, caption=f"n={n}  F=10 B=3 J=5  peak stress 12.3")
+
+            img = frame()  # warm up
+            med, times = _median_time(frame, repeats)
+            rows.append({"case": case, "robots": n, "size": [w, h], "median_s": med, "min_s": min(times),
+                         "repeats": len(times)})
+            print(f"{case:>13} {n:>7} {f'{w}x{h}':>9} {1e3 * med:>10.1f} {1e3 * min(times):>8.1f}")
+    with tempfile.TemporaryDirectory() as tmp:
+        frames = 60
+        t0 = time.perf_counter()
+        with render.VideoWriter(Path(tmp) / "bench.mp4", size=(w, h)) as video:
+            for k in range(frames):
+                video.write(np.roll(img, 4 * k, axis=1))
+        enc = (time.perf_counter() - t0) / frames
+    rows.append({"case": "encode", "robots": n, "size": [w, h], "median_s": enc, "min_s": enc, "repeats": frames})
+    print(f"{'encode':>13} {n:>7} {f'{w}x{h}':>9} {1e3 * enc:>10.1f} {'':>8}  (mean of {frames} frames)")
+    return {"scene": f"piles.random_pile({n}, seed 0) on a plane, climber on the floor", "rows": rows}
+
+
 def _write_json(path: Path, data: dict) -> None:
     """Write atomically: a temp file beside ``path``, then rename."""
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -144,6 +193,9 @@ def main(argv: list[str] | None = None) -> int:
                         help="robot counts for the fem section")
     parser.add_argument("--fem-slope", type=float, default=0.5,
                         help="fem tower: radius lost per unit of height (smaller = taller, thinner)")
+    parser.add_argument("--render-robots", type=int, default=100, help="frozen robots for the render section")
+    parser.add_argument("--render-size", type=int, nargs=2, default=[640, 480], metavar=("W", "H"),
+                        help="frame size for the render section (even, for the video)")
     args = parser.parse_args(argv)
     unknown = [s for s in args.sections if s not in SECTIONS]
     if unknown:
@@ -151,6 +203,9 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     if args.repeats < 1 or any(n < 1 for n in args.fem_sizes) or not args.fem_slope > 0:
         print("bench.py: --repeats, --fem-sizes and --fem-slope must be positive", file=sys.stderr)
+        return 2
+    if args.render_robots < 1 or min(args.render_size) < 2 or any(v % 2 for v in args.render_size):
+        print("bench.py: --render-robots must be positive and --render-size even", file=sys.stderr)
         return 2
     report = {"machine": {"python": platform.python_version(), "platform": platform.platform(),
                           "cpus": os.cpu_count(), "numpy": np.__version__},
