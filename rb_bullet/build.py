@@ -151,7 +151,8 @@ def _spawn(sc: Scenario, lay: Layout, side: int, st: Structure, obs, rng: np.ran
 
 
 def run(sc: Scenario, gait: GaitParams | None = None, exe: ExecParams | None = None,
-        fem: truss.TrussParams | None = None, on_robot=None, on_flip=None, progress=None) -> BuildResult:
+        fem: truss.TrussParams | None = None, on_robot=None, on_flip=None, on_end=None,
+        progress=None) -> BuildResult:
     """Run a scenario to its end.
 
     Args:
@@ -159,6 +160,8 @@ def run(sc: Scenario, gait: GaitParams | None = None, exe: ExecParams | None = N
         gait, exe, fem: model parameters (defaults: the adopted ones).
         on_robot: called as ``on_robot(result, world)`` after each join.
         on_flip: called as ``on_flip(climber, result, world)`` after each flip.
+        on_end: called as ``on_end(result, world)`` once the last robot has joined,
+            while the world is still open (for a final still).
         progress: called as ``progress(done, total)`` after each robot.
     """
     t_run = time.perf_counter()
@@ -228,6 +231,8 @@ def run(sc: Scenario, gait: GaitParams | None = None, exe: ExecParams | None = N
             if crossed:
                 res.crossed, res.robots_to_cross = True, n
                 break
+        if on_end is not None:
+            on_end(res, world)
     finally:
         world.close()
     res.wall_s = time.perf_counter() - t_run

@@ -26,7 +26,7 @@ import numpy as np
 
 from . import robot
 from .kinematics import Pose
-from .planner import GaitParams, choose, pose_key
+from .planner import GaitParams, choose, distance, pose_key
 from .world import World, pb
 
 STOP_REASONS = ("reversal", "recruited", "stuck", "budget", "crossed")
@@ -92,7 +92,7 @@ class FlipTrace:
 
 
 def _partner_name(partner) -> str:
-    return "env" if partner == "env" else f"r{partner[0]}s{partner[1]}"
+    return partner if isinstance(partner, str) else f"r{partner[0]}s{partner[1]}"
 
 
 @dataclass
@@ -125,12 +125,16 @@ class Climber:
                 self.bonds[k] = (self.world.bond(self.body, k), partner[0])
         if not self.bonds:
             raise ValueError("the robot's start pose touches nothing: it would fall")
-        self.best = float(np.linalg.norm(self.pose.p - self.goal))
+        self.best = self.distance()
         self.last_pivot: int | None = None
         self.visited = {pose_key(self.pose)}
         self.trace: list[FlipTrace] = []
         self.sim_steps = 0
         self.stop_reason: str | None = None
+
+    def distance(self) -> float:
+        """The robot's distance from its goal, as its gait measures it."""
+        return float(distance(self.pose.spheres(), self.goal, self.gait.measure))
 
     # -- one flip ------------------------------------------------------------
     def execute(self, flip) -> FlipTrace:
@@ -169,13 +173,16 @@ class Climber:
         w.sim_steps += steps
         self.pose = w.read_pose(self.body)
         obs = w.obstacles()
-        partner = obs.partner(self.pose.spheres()[flip.lands], self.exe.touch_tol)
-        if partner is None:
-            raise RuntimeError(f"flip about sphere {k} ended without the predicted contact of sphere {flip.lands}")
-        self.bonds[flip.lands] = (w.bond(self.body, flip.lands), partner[0])
+        if flip.lands >= 0:
+            partner = obs.partner(self.pose.spheres()[flip.lands], self.exe.touch_tol)
+            if partner is None:
+                raise RuntimeError(f"flip about sphere {k} ended without the predicted contact of sphere {flip.lands}")
+            self.bonds[flip.lands] = (w.bond(self.body, flip.lands), partner[0])
+        else:
+            partner = ("hanging", None)
         self.last_pivot = k
         self.visited.add(pose_key(self.pose))
-        d = float(np.linalg.norm(self.pose.p - self.goal))
+        d = self.distance()
         self.best = min(self.best, d)
         tr = FlipTrace(k, (float(flip.dq[0]), float(flip.dq[1])), float(flip.angle), int(flip.lands),
                        _partner_name(partner[0]), steps, float(peak), float(drift), float(pen), d,
@@ -297,8 +304,8 @@ def main(argv=None) -> int:
     recorder = None
     on_flip = None
     if snap_dir is not None or args.video:
-        from . import render
-        recorder = render.GaitRecorder(snap_dir=snap_dir, video=args.video)
+        from .recording import GaitRecorder
+        recorder = GaitRecorder(snap_dir=snap_dir, video=args.video)
         on_flip = recorder.frame
     gait = GaitParams(policy=args.policy, joints=args.joints)
     exe = ExecParams(monitor=args.monitor)

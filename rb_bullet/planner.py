@@ -16,8 +16,9 @@ Policies:
   distance from the robot's center to the goal after it, and, looking one flip
   further, by the best distance reachable in two flips. The robot takes the
   candidate with the best two-flip score; it stops with ``reversal`` when no
-  candidate brings it closer than its best distance so far by ``margin``:
-  its best next step would take it back.
+  candidate brings it closer than its best distance so far (``progresses``),
+  or its best next step would return it to a pose it has been in: its best
+  next step would take it back.
 * ``greedy``: the same with a one-flip horizon.
 * ``naive``: the paper's literal reading: pivot on the bonded sphere closest
   to the goal; stop when the same sphere comes up as pivot twice in a row.
@@ -38,7 +39,10 @@ from .kinematics import OFFSETS, THETA, Pose, flip_centers, pose_after, rot_y, r
 
 POLICIES = ("search", "lookahead", "greedy", "naive")
 JOINTS = ("2dof", "hinge")
+MEASURES = ("center", "sphere")
 DIAM = 2.0 * robot.SPHERE_RADIUS
+#: How far a flat-ground flip moves the center.
+STEP = 2.0 * robot.ARM
 #: Free spheres stay within this distance of the pivot's center during a flip.
 #: A free sphere within this gap of something at a flip's start counts as resting on it.
 LIFT_TOL = 0.05
@@ -61,11 +65,15 @@ class GaitParams:
     contact_tol: float = 1e-3
     beam: int = 8
     search_nodes: int = 40
+    hang: bool = True
+    measure: str = "center"
     max_flips: int = 200
 
     def __post_init__(self):
         if self.policy not in POLICIES:
             raise ValueError(f"unknown policy {self.policy!r}; choose one of {', '.join(POLICIES)}")
+        if self.measure not in MEASURES:
+            raise ValueError(f"unknown measure {self.measure!r}; choose one of {', '.join(MEASURES)}")
         if self.joints not in JOINTS:
             raise ValueError(f"unknown joints {self.joints!r}; choose one of {', '.join(JOINTS)}")
         if int(self.directions) != self.directions or self.directions < 2:
@@ -163,7 +171,7 @@ def find_flips(pose: Pose, k: int, obs: Obstacles, params: GaitParams, refine: b
     others = [j for j in range(3) if j != k]
     pivot = pose.p + pose.R @ OFFSETS[k]
     idx = obs.near(pivot, REACH + DIAM + params.contact_tol)
-    _, cen = flip_centers(pose, k, dirs, s)              # (m, ns, 3, 3)
+    Rs, cen = flip_centers(pose, k, dirs, s)             # (m, ns, 3, 3) each
     gj = obs.clearance(cen[:, :, others, :], idx)        # (m, ns, 2)
     g0 = obs.clearance(pose.spheres()[others], idx)      # (2,)
     gmin = gj.min(axis=-1)                               # (m, ns)
@@ -177,9 +185,12 @@ def find_flips(pose: Pose, k: int, obs: Obstacles, params: GaitParams, refine: b
     i = np.maximum(first, 1)
     rows = np.arange(len(dirs))
     ok &= (gmin[rows, i - 1] - gmin[rows, i]) >= MIN_RATE * h
+    hang = _hangs(pose, k, Rs, s, pivot, lifts & ~touch[:, 0], touch, params) if params.hang else []
     m_ok = np.nonzero(ok)[0]
     if len(m_ok) == 0:
-        return [] if build else np.zeros((0, 3))
+        if not build:
+            return np.array([f.pose.spheres() for f in hang]).reshape(-1, 3, 3)
+        return hang
     first = first[m_ok]
     hi = s[first]
     d = dirs[m_ok]
@@ -199,14 +210,44 @@ def find_flips(pose: Pose, k: int, obs: Obstacles, params: GaitParams, refine: b
     gj = obs.clearance(c[:, others, :], idx)  # at the landing
     centers = pivot - np.einsum("mij,j->mi", R, OFFSETS[k])
     if not build:
-        return centers
-    out = []
+        sph = centers[:, None, :] + np.einsum("mij,sj->msi", R, OFFSETS)
+        return np.concatenate([sph] + [f.pose.spheres()[None] for f in hang], axis=0)
+    out = hang
     for i, m in enumerate(m_ok):
         q = pose.q.copy()
         q[2 * k] += d[i, 0] * hi[i]
         q[2 * k + 1] += d[i, 1] * hi[i]
         new = Pose(centers[i], R[i], q)
         out.append(Flip(k, d[i].copy(), float(hi[i]), others[int(np.argmin(gj[i]))], new, np.inf))
+    return out
+
+
+def _hangs(pose: Pose, k: int, Rs: np.ndarray, s: np.ndarray, pivot: np.ndarray, free: np.ndarray,
+           touch: np.ndarray, params: GaitParams) -> list[Flip]:
+    """Flips that touch nothing and end where the robot hangs from its pivot.
+
+    Along a direction whose path meets no contact before it, the robot comes
+    to rest at the path's lowest center (its first interior minimum of
+    height: where it would hang if the pivot let it swing). Such a flip ends
+    with the pivot as the only bond (``lands = -1``). Only flips that lower
+    the center by at least 0.1 count: a robot does not stand up on one sphere.
+    """
+    h = s[1] - s[0]
+    zc = pivot[2] - np.einsum("mnj,j->mn", Rs[..., 2, :], OFFSETS[k])    # (m, ns) center heights
+    out = []
+    for m in np.nonzero(free)[0]:
+        z = zc[m]
+        mins = np.nonzero((z[1:-1] <= z[:-2]) & (z[1:-1] <= z[2:]))[0] + 1
+        if len(mins) == 0:
+            continue
+        i = int(mins[0])
+        if touch[m, : i + 2].any() or z[i] > pose.p[2] - 0.1:
+            continue
+        curv = z[i + 1] - 2 * z[i] + z[i - 1]
+        sh = s[i] - 0.5 * h * (z[i + 1] - z[i - 1]) / curv if curv > 1e-12 else s[i]
+        d = params.joint_dirs()[m]
+        new = pose_after(pose, k, d, float(sh))
+        out.append(Flip(k, d.copy(), float(sh), -1, new, np.inf))
     return out
 
 
@@ -220,31 +261,61 @@ def _centers_at(pose: Pose, k: int, dirs: np.ndarray, s: np.ndarray):
     return R, ps + np.einsum("mij,sj->msi", R, OFFSETS - OFFSETS[k])
 
 
+def _bonded_after(f: Flip) -> tuple:
+    """The spheres bonded after flip ``f``: the pivot and the sphere that landed (if any)."""
+    return (f.pivot,) if f.lands < 0 else (f.pivot, f.lands)
+
+
 def bonded_spheres(pose: Pose, obs: Obstacles, tol: float) -> list[int]:
     """Spheres of ``pose`` that touch something (candidate pivots)."""
     c = pose.spheres()
     return [k for k in range(3) if obs.partner(c[k], tol) is not None]
 
 
-def _dist(pose: Pose, goal: np.ndarray) -> float:
-    return float(np.linalg.norm(pose.p - goal))
+def distance(spheres: np.ndarray, goal: np.ndarray, measure: str = "center") -> np.ndarray:
+    """How far robots with sphere centers ``spheres`` (..., 3, 3) are from ``goal`` (3,).
+
+    ``center``: from the robot's center (the centroid of its sphere centers);
+    ``sphere``: from its sphere nearest the goal (what a robot sensing the
+    goal's direction at each sphere would compare).
+    """
+    if measure == "center":
+        return np.linalg.norm(spheres.mean(axis=-2) - goal, axis=-1)
+    return np.min(np.linalg.norm(spheres - goal, axis=-1), axis=-1)
+
+
+def _dist(pose: Pose, goal: np.ndarray, measure: str = "center") -> float:
+    return float(distance(pose.spheres(), goal, measure))
 
 
 def candidates(pose: Pose, bonded, obs: Obstacles, goal: np.ndarray, params: GaitParams) -> list[Flip]:
     """All feasible flips from ``pose``, each scored; ``value`` holds the policy's look-ahead."""
     flips = [f for k in bonded for f in find_flips(pose, k, obs, params)]
     for f in flips:
-        f.score = _dist(f.pose, goal)
+        f.score = _dist(f.pose, goal, params.measure)
         f.value = f.score
     if params.policy == "lookahead" and flips:
         order = sorted(range(len(flips)), key=lambda i: flips[i].score)[: params.beam]
         for i in order:
             f = flips[i]
-            nxt = [find_flips(f.pose, k, obs, params, refine=False, build=False) for k in (f.pivot, f.lands)]
+            nxt = [find_flips(f.pose, k, obs, params, refine=False, build=False) for k in _bonded_after(f)]
             nxt = np.vstack(nxt)
             if len(nxt):
-                f.value = min(f.score, float(np.min(np.linalg.norm(nxt - goal, axis=1))))
+                f.value = min(f.score, float(np.min(distance(nxt, goal, params.measure))))
     return flips
+
+
+def progresses(d_new: float, d_best: float, margin: float) -> bool:
+    """Whether reaching distance ``d_new`` from the goal is progress over ``d_best``.
+
+    Progress is measured on the squared distance: it must fall by at least
+    ``2 * margin * STEP`` (STEP = 2 ARM, a flat-ground flip). Near the goal
+    this asks for about ``margin * STEP / d`` of distance, so a goal far away
+    (a chain's, 600 below) still draws a robot along a surface that only
+    slowly brings it closer, while near a goal wiggles of a few hundredths
+    do not count.
+    """
+    return d_new * d_new < d_best * d_best - 2.0 * margin * STEP
 
 
 def pose_key(pose: Pose, tol: float = 0.1) -> tuple:
@@ -273,13 +344,13 @@ def choose(pose: Pose, bonded, obs: Obstacles, goal: np.ndarray, params: GaitPar
         if not flips:
             return None, "stuck"
         for f in flips:
-            f.score = f.value = _dist(f.pose, goal)
+            f.score = f.value = _dist(f.pose, goal, params.measure)
         return min(flips, key=lambda f: f.score), None
     flips = candidates(pose, bonded, obs, goal, params)
     if not flips:
         return None, "stuck"
     best = min(flips, key=lambda f: (f.value, f.score))
-    if best.value >= best_so_far - params.margin:
+    if not progresses(best.value, best_so_far, params.margin):
         return None, "reversal"
     if visited is not None and pose_key(best.pose) in visited:
         return None, "reversal"
@@ -302,7 +373,7 @@ def search(pose: Pose, bonded, obs: Obstacles, goal: np.ndarray, params: GaitPar
     def key(p: Pose):
         return tuple(np.round(p.p / 0.05).astype(int)) + tuple(np.round(p.normal() / 0.05).astype(int))
 
-    start_d = _dist(pose, goal)
+    start_d = _dist(pose, goal, params.measure)
     heap = [(start_d, 0, pose, tuple(bonded), None)]
     nodes = {0: (None, None)}  # id -> (parent id, flip)
     seen = {key(pose)}
@@ -316,11 +387,11 @@ def search(pose: Pose, bonded, obs: Obstacles, goal: np.ndarray, params: GaitPar
                 if kk in seen:
                     continue
                 seen.add(kk)
-                f.score = f.value = _dist(f.pose, goal)
+                f.score = f.value = _dist(f.pose, goal, params.measure)
                 nodes[counter] = (nid, f)
                 if f.score < best_d:
                     best_id, best_d = counter, f.score
-                heapq.heappush(heap, (f.score, counter, f.pose, (f.pivot, f.lands), None))
+                heapq.heappush(heap, (f.score, counter, f.pose, _bonded_after(f), None))
                 counter += 1
     path = []
     nid = best_id

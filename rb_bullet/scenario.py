@@ -143,9 +143,9 @@ def _run(sc: Scenario, gait, out: Path, args) -> int:
     hooks = {}
     rec = None
     if args.video or args.snapshot:
-        from . import render
-        rec = render.BuildRecorder(video=args.video, snapshot=args.snapshot, scenario=sc)
-        hooks = {"on_flip": rec.on_flip, "on_robot": rec.on_robot}
+        from .recording import BuildRecorder
+        rec = BuildRecorder(video=args.video, snapshot=args.snapshot, scenario=sc)
+        hooks = {"on_flip": rec.on_flip, "on_robot": rec.on_robot, "on_end": rec.on_end}
     try:
         res = build.run(sc, gait=gait, progress=_progress(args.quiet), **hooks)
     except KeyboardInterrupt:

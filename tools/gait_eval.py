@@ -20,13 +20,14 @@ from rb_bullet.gait import ExecParams, walk  # noqa: E402
 from rb_bullet.planner import GaitParams  # noqa: E402
 
 
-def evaluate(world: str, seeds, policy: str = "lookahead", joints: str = "2dof", monitor: bool = False) -> dict:
+def evaluate(world: str, seeds, policy: str = "lookahead", joints: str = "2dof", monitor: bool = False,
+             measure: str = "center") -> dict:
     """Run one robot per seed in ``world``; return the tally."""
     ok, reasons, flips, worst_pen, worst_drift, wall = 0, Counter(), [], 0.0, 0.0, 0.0
     summit_reversal = 0
     for seed in seeds:
         t = time.perf_counter()
-        c, gw = walk(world, seed, GaitParams(policy=policy, joints=joints), ExecParams(monitor=monitor))
+        c, gw = walk(world, seed, GaitParams(policy=policy, joints=joints, measure=measure), ExecParams(monitor=monitor))
         wall += time.perf_counter() - t
         s = gw.success(c.pose)
         ok += s
@@ -37,7 +38,7 @@ def evaluate(world: str, seeds, policy: str = "lookahead", joints: str = "2dof",
         worst_drift = max([worst_drift] + [tr.drift for tr in c.trace])
         c.world.close()
     n = len(list(seeds))
-    return {"world": world, "policy": policy, "joints": joints, "runs": n, "success": ok,
+    return {"world": world, "policy": policy, "joints": joints, "measure": measure, "runs": n, "success": ok,
             "success_by_reversal": summit_reversal, "reasons": dict(reasons),
             "mean_flips": sum(flips) / max(1, n), "max_penetration": worst_pen, "max_drift": worst_drift,
             "wall_s": wall}
@@ -51,6 +52,7 @@ def main() -> int:
     ap.add_argument("--policies", default="lookahead")
     ap.add_argument("--joints", default="2dof")
     ap.add_argument("--monitor", action="store_true")
+    ap.add_argument("--measure", default="center")
     ap.add_argument("--out")
     a = ap.parse_args()
     rows = []
@@ -58,9 +60,9 @@ def main() -> int:
     for world in a.worlds.split(","):
         for policy in a.policies.split(","):
             for joints in a.joints.split(","):
-                r = evaluate(world, seeds, policy, joints, a.monitor)
+                r = evaluate(world, seeds, policy, joints, a.monitor, a.measure)
                 rows.append(r)
-                print(f"{world:8s} {policy:9s} {joints:5s} success {r['success']:3d}/{r['runs']}  "
+                print(f"{world:8s} {policy:9s} {joints:5s} {a.measure:6s} success {r['success']:3d}/{r['runs']}  "
                       f"(by reversal {r['success_by_reversal']})  reasons {r['reasons']}  "
                       f"flips {r['mean_flips']:.1f}  pen {r['max_penetration']:.1e}  "
                       f"drift {r['max_drift']:.1e}  {r['wall_s']:.1f} s", flush=True)

@@ -1,0 +1,137 @@
+"""Recording runs: time-lapse MP4s and stills of builds and of single-robot walks.
+
+A build's video follows ``render.TimeLapse``: while a robot climbs, its pose
+after every flip is recorded (cheap); when it joins, the kept flips are
+rendered by posing a stand-in multibody there (the physics is not stepped
+meanwhile, so the stand-in touches nothing), then the structure is recolored
+by recruit value and the join frame is held. So a long build makes a short
+video whose length is known from the flip counts.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from . import render
+
+
+def _caption(sc, n: int, peak: float) -> str:
+    p = sc.params
+    return f"{sc.name}  n={n}  F={p.F:g}  B={p.B:g}  J={p.J}  peak stress {peak:.1f}"
+
+
+class BuildRecorder:
+    """Hooks for ``build.run`` that write a time-lapse MP4 and/or a final PNG.
+
+    Args:
+        video: path of the MP4 (None: no video).
+        snapshot: path of the final still (None: none).
+        scenario: the scenario (for captions and the color scale J).
+        size: frame size (width, height), even.
+        timelapse: which flips become frames.
+    """
+
+    def __init__(self, video=None, snapshot=None, scenario=None, size=(480, 360),
+                 timelapse: render.TimeLapse | None = None):
+        self.sc = scenario
+        self.tl = timelapse or render.TimeLapse(max_frames_per_robot=2, hold_frames_on_join=1)
+        self.spec = render.CameraSpec(width=size[0], height=size[1])
+        self.camera = render.Camera(self.spec)
+        self.writer = render.VideoWriter(video, fps=self.tl.fps, size=size) if video else None
+        self.snapshot_path = Path(snapshot) if snapshot else None
+        self._poses: list = []
+
+    def on_flip(self, climber, res, world) -> None:
+        if self.writer is not None:
+            self._poses.append(climber.pose.copy())
+
+    def on_robot(self, res, world) -> None:
+        values = np.max(res.zones, axis=1) if res.zones is not None else np.zeros(res.structure.n_robots)
+        render.recolor(world, values, max(1, self.sc.params.J))
+        if self.writer is None:
+            return
+        n = res.structure.n_robots
+        peak = float(res.fem.peak_stress) if res.fem is not None else 0.0
+        poses, self._poses = self._poses, []
+        kept = self.tl.flips_kept(len(poses))
+        if len(kept):
+            newest = world.frozen_bodies[-1]
+            bc = world.bc
+            home = bc.getBasePositionAndOrientation(newest)
+            bc.resetBasePositionAndOrientation(newest, [0, 0, -1e4], [0, 0, 0, 1])  # out of view
+            ghost = world.load_robot(poses[kept[0]])
+            render.color_climber(world, ghost)
+            try:
+                for i in kept:
+                    p = poses[i]
+                    bc.resetBasePositionAndOrientation(ghost, p.p.tolist(), _quat(p.R))
+                    for j in range(6):
+                        bc.resetJointState(ghost, j, float(p.q[j]))
+                    pts = np.vstack([world.frozen_spheres()[0][:-3], p.spheres()])
+                    self.writer.write(render.render_frame(world, pts, self.camera, _caption(self.sc, n - 1, peak)))
+            finally:
+                bc.removeBody(ghost)
+                bc.resetBasePositionAndOrientation(newest, *home)
+        frame = render.render_frame(world, None, self.camera, _caption(self.sc, n, peak))
+        self.writer.write(frame, repeat=self.tl.hold_frames_on_join)
+
+    def on_end(self, res, world) -> None:
+        """Write the still of the final structure (while the world is open)."""
+        if self.snapshot_path is not None:
+            peak = float(res.fem.peak_stress) if res.fem is not None else 0.0
+            spec = render.CameraSpec(width=1024, height=768)
+            render.snapshot(world, self.snapshot_path, spec, _caption(self.sc, res.structure.n_robots, peak))
+
+    def close(self, res) -> None:
+        """Finish the video."""
+        if self.writer is not None:
+            if self.writer.frames:
+                self.writer.close()
+            else:
+                self.writer.abort()
+
+    def abort(self) -> None:
+        if self.writer is not None:
+            self.writer.abort()
+
+
+def _quat(R):
+    from .kinematics import matrix_to_quat
+    return matrix_to_quat(R)
+
+
+class GaitRecorder:
+    """A PNG per flip and/or an MP4 (one frame per flip) of a single-robot walk."""
+
+    def __init__(self, snap_dir=None, video=None, size=(640, 480), fps: int = 4):
+        self.snap_dir = Path(snap_dir) if snap_dir else None
+        self.spec = render.CameraSpec(width=size[0], height=size[1])
+        self.camera = render.Camera(self.spec)
+        self.writer = render.VideoWriter(video, fps=fps, size=size) if video else None
+        self.count = 0
+
+    def frame(self, climber) -> None:
+        w = climber.world
+        render.color_climber(w, climber.body)
+        pts = render.scene_points(w, climber.body)
+        tr = climber.trace[-1]
+        cap = f"flip {self.count + 1}: pivot {tr.pivot}, lands on {tr.partner}, {tr.sim_steps} steps"
+        img = render.render_frame(w, pts, self.camera, cap)
+        if self.snap_dir is not None:
+            import cv2
+
+            from .output import atomic_write
+            ok, buf = cv2.imencode(".png", img[..., ::-1])
+            if ok:
+                atomic_write(self.snap_dir / f"flip_{self.count + 1:03d}.png", buf.tobytes())
+        if self.writer is not None:
+            self.writer.write(img)
+        self.count += 1
+
+    def close(self, climber) -> None:
+        if self.writer is not None:
+            if self.writer.frames:
+                self.writer.close()
+            else:
+                self.writer.abort()
