@@ -80,6 +80,7 @@ class BuildResult:
     sim_steps: int = 0
     wall_s: float = 0.0
     timing: dict = field(default_factory=dict)
+    interrupted: bool = False   # stopped early (Ctrl-C): ``rows`` holds the robots finished
 
     def metric(self) -> float:
         return float(self.rows[-1][self.scenario.metric]) if self.rows else 0.0
@@ -100,7 +101,8 @@ class BuildResult:
         if sc.structure == "bridge":
             out["crossed"] = self.crossed
             out["robots_to_cross"] = self.robots_to_cross
-        out.update({"sim_steps": self.sim_steps, "wall_s": round(self.wall_s, 3), "version": __version__})
+        out.update({"interrupted": self.interrupted, "sim_steps": self.sim_steps,
+                    "wall_s": round(self.wall_s, 3), "version": __version__})
         return out
 
 

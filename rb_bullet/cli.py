@@ -8,12 +8,30 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from pathlib import Path
 
 
 def die(msg: str, code: int = 2):
     """Print ``msg`` as one line on stderr and exit with ``code``."""
     print(f"error: {msg}", file=sys.stderr)
     raise SystemExit(code)
+
+
+def check_new_file(path: str | None, flag: str, suffix: str | None = None) -> None:
+    """Raise ValueError unless ``path`` (a file a command will write) can be created.
+
+    Its folder must exist (nothing is created for it) and it must not be a folder;
+    ``suffix`` (such as ``".mp4"``) is the required extension. None passes.
+    """
+    if path is None:
+        return
+    p = Path(path)
+    if suffix is not None and p.suffix.lower() != suffix:
+        raise ValueError(f"{flag} must name a {suffix} file, got {path}")
+    if p.is_dir():
+        raise ValueError(f"{flag} {path} is a folder, not a file")
+    if not p.resolve().parent.is_dir():
+        raise ValueError(f"{flag} {path}: parent folder {p.parent} does not exist")
 
 
 class Parser(argparse.ArgumentParser):

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,6 +25,7 @@ ENVIRONMENTS = ("plane", "ledge", "gap")
 METRICS = {"tower": "height", "chain": "depth", "cantilever": "reach", "bridge": "reach"}
 MAX_ROBOTS = 5000
 MAX_GAP = 200.0
+_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
 
 
 class ScenarioError(ValueError):
@@ -111,8 +113,10 @@ class Scenario:
     spawn: Spawn = field(default_factory=Spawn)
 
     def __post_init__(self):
-        if not isinstance(self.name, str) or not self.name:
-            raise ScenarioError(f"scenario.name must be a non-empty string, got {self.name!r}")
+        # the name becomes part of the default output folder: no paths, no odd characters
+        if not isinstance(self.name, str) or not _NAME.fullmatch(self.name):
+            raise ScenarioError(f"scenario.name must be letters, digits, '_', '-' or '.' (starting with a letter "
+                                f"or digit, at most 64), got {self.name!r}")
         if self.structure not in STRUCTURES:
             raise ScenarioError(f"scenario.structure must be one of {', '.join(STRUCTURES)}, got {self.structure!r}")
         object.__setattr__(self, "robots", _int(self.robots, "robots", 1, MAX_ROBOTS))
@@ -167,9 +171,12 @@ def parse(data: dict, source: str = "<scenario>") -> Scenario:
     if "structure" not in sc:
         raise ScenarioError(f"{source}: missing key scenario.structure")
     sc.setdefault("name", sc["structure"])
+    point = data.get("goal", {}).get("point", (0.0, 0.0, 65.0))
+    if not isinstance(point, (list, tuple)):
+        raise ScenarioError(f"{source}: goal.point must be three numbers, got {point!r}")
     try:
         return Scenario(params=Params(**data.get("params", {})), environment=EnvSpec(**data.get("environment", {})),
-                        goal=tuple(data.get("goal", {}).get("point", (0.0, 0.0, 65.0))),
+                        goal=tuple(point),
                         spawn=Spawn(**data.get("spawn", {})), **sc)
     except ScenarioError as e:
         raise ScenarioError(f"{source}: {e}") from None
@@ -182,6 +189,8 @@ def load(path: str | Path) -> Scenario:
         text = p.read_text()
     except OSError as e:
         raise ScenarioError(f"cannot read scenario file {p}: {e.strerror}") from None
+    except UnicodeDecodeError:
+        raise ScenarioError(f"{p}: not a text (UTF-8) file") from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:

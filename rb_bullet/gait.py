@@ -42,7 +42,7 @@ class ExecParams:
         position_gain: Bullet's position-control gain (the fraction of the error corrected per step).
         max_accel: largest joint-space acceleration of the ramp, radians per step^2.
         settle_steps: steps held at the end of the path before checking the contact.
-        step_budget: most sim steps one flip may take.
+        step_budget: most sim steps one flip may take, settling included (a longer ramp is shortened).
         touch_tol: a landing sphere within this gap of the predicted partner counts as touching.
         monitor: check penetration and pivot drift at every step (slower; for tests).
     """
@@ -61,8 +61,11 @@ class ExecParams:
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be positive and finite, got {v!r}")
-        if self.step_budget < 10:
-            raise ValueError(f"step_budget must be at least 10, got {self.step_budget!r}")
+        if int(self.step_budget) != self.step_budget or self.step_budget < 10:
+            raise ValueError(f"step_budget must be an integer >= 10, got {self.step_budget!r}")
+        if int(self.settle_steps) != self.settle_steps or not 0 <= self.settle_steps <= self.step_budget - 8:
+            raise ValueError(f"settle_steps must be an integer in [0, step_budget - 8] (the ramp needs 8 steps), "
+                             f"got {self.settle_steps!r} with step_budget {self.step_budget!r}")
 
 
 @dataclass
@@ -149,6 +152,8 @@ class Climber:
         # over n steps peaks at angle * (pi / n)^2 / 2 per step^2)
         n = max(8, int(np.ceil(flip.angle / self.exe.rad_per_step)),
                 int(np.ceil(np.pi * np.sqrt(flip.angle / (2.0 * self.exe.max_accel)))))
+        # the step budget wins over the ramp's limits: a flip never takes more than step_budget steps
+        n = min(n, self.exe.step_budget - self.exe.settle_steps)
         joints = list(range(6))
         forces = [self.exe.torque_limit] * 6
         pivot_start = w.sphere_centers(self.body)[k] if self.exe.monitor else None
@@ -281,7 +286,7 @@ def main(argv=None) -> int:
     import sys
 
     from . import worlds
-    from .cli import Parser, die, nonneg_int, pos_int
+    from .cli import Parser, check_new_file, die, nonneg_int, pos_int
 
     ap = Parser(prog="python -m rb_bullet.gait", description=main.__doc__)
     ap.add_argument("--world", default="floor", choices=worlds.WORLDS)
@@ -295,11 +300,17 @@ def main(argv=None) -> int:
     ap.add_argument("--gui", action="store_true", help="open Bullet's GUI (needs a display)")
     args = ap.parse_args(argv)
     snap_dir = None
+    try:
+        check_new_file(args.video, "--video", ".mp4")
+    except ValueError as e:
+        die(str(e))
     if args.snapshots:
         from pathlib import Path
         snap_dir = Path(args.snapshots)
-        if not snap_dir.parent.exists():
+        if not snap_dir.parent.is_dir():
             die(f"--snapshots: parent folder {snap_dir.parent} does not exist")
+        if snap_dir.exists() and not snap_dir.is_dir():
+            die(f"--snapshots {snap_dir} exists and is not a folder")
         snap_dir.mkdir(exist_ok=True)
     recorder = None
     on_flip = None

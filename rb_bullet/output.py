@@ -70,7 +70,12 @@ def write(result, out_dir: Path) -> list[Path]:
         "growth.csv": growth_csv(result),
         "structure.json": json.dumps(structure_json(result)) + "\n",
     }
-    # the summary last: its presence marks a complete run
+    # the summary last: its presence marks a complete run, so an older run's summary goes
+    # first (a kill mid-way must not leave it beside this run's growth.csv)
+    try:
+        (out_dir / "summary.json").unlink()
+    except FileNotFoundError:
+        pass
     order = ["growth.csv", "structure.json", "summary.json"]
     for name in order:
         atomic_write(out_dir / name, files[name])

@@ -6,17 +6,21 @@
     python -m rb_bullet.scenario --list
 
 Bad input gets one line on stderr and exit status 2; nothing is written then.
+Ctrl-C (SIGINT) or SIGTERM stops the run after the current flip: the robots
+finished so far are written (``"interrupted": true`` in the summary) and the
+exit status is 130 (143 for SIGTERM); nothing is ever half-written.
 """
 from __future__ import annotations
 
 import argparse
 import logging
+import signal
 import sys
 import time
 from pathlib import Path
 
 from . import robot
-from .cli import Parser, die, finite_float, nonneg_int, pos_float, pos_int
+from .cli import Parser, check_new_file, die, finite_float, nonneg_int, pos_float, pos_int
 from .config import Scenario, ScenarioError, load
 
 
@@ -99,6 +103,14 @@ def parser() -> Parser:
 
 
 def main(argv=None) -> int:
+    try:
+        return _main(argv)
+    except KeyboardInterrupt:  # before the build started (or a second Ctrl-C while writing nothing)
+        print("interrupted: nothing written", file=sys.stderr)
+        return 130
+
+
+def _main(argv=None) -> int:
     ap = parser()
     # argparse's own errors exit 2 with a usage line and one error line
     args = ap.parse_args(argv)
@@ -119,17 +131,14 @@ def main(argv=None) -> int:
         sc = sc.with_overrides(robots=args.robots, F=args.F, B=args.B, J=args.J, gap=args.gap, seed=args.seed)
         from .build import layout
         layout(sc)  # validates the geometry (a goal inside the environment) before anything is written
+        # every check before anything is created: bad input leaves no folder behind
+        check_new_file(args.video, "--video", ".mp4")
+        check_new_file(args.snapshot, "--snapshot")
+        from .planner import GaitParams
+        gait = GaitParams(policy=args.policy, joints=args.joints)
         if args.out is None:
             Path("runs").mkdir(exist_ok=True)
         out = check_out_dir(args.out or f"runs/{sc.name}-s{sc.seed}")
-        for flag in ("video", "snapshot"):
-            v = getattr(args, flag)
-            if v and not Path(v).resolve().parent.exists():
-                raise ScenarioError(f"--{flag} {v}: parent folder does not exist")
-        if args.video and not args.video.endswith(".mp4"):
-            raise ScenarioError(f"--video must name an .mp4 file, got {args.video}")
-        from .planner import GaitParams
-        gait = GaitParams(policy=args.policy, joints=args.joints)
     except ScenarioError as e:
         die(str(e))
     except ValueError as e:
@@ -137,25 +146,98 @@ def main(argv=None) -> int:
     return _run(sc, gait, out, args)
 
 
+class _Stop:
+    """SIGINT and SIGTERM as a request to stop, honoured between flips and between robots.
+
+    The first signal only sets ``signum``; the build's hooks call ``check`` at
+    points where the result is consistent (every robot in ``rows`` has joined
+    and been solved), so what was finished can still be written. A second
+    signal stops at once.
+    """
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self):
+        self.signum: int | None = None
+        self._old: dict = {}
+
+    def _handle(self, signum, frame):
+        if self.signum is not None:
+            raise KeyboardInterrupt
+        self.signum = signum
+
+    def __enter__(self) -> "_Stop":
+        for s in self.SIGNALS:
+            try:
+                self._old[s] = signal.signal(s, self._handle)
+            except ValueError:  # not the main thread: Ctrl-C stays a plain KeyboardInterrupt
+                pass
+        return self
+
+    def check(self, *_) -> None:
+        if self.signum is not None:
+            raise KeyboardInterrupt
+
+    def ignore(self) -> None:
+        """No more signals (while the results are written)."""
+        for s in self._old:
+            signal.signal(s, signal.SIG_IGN)
+
+    def __exit__(self, *exc) -> None:
+        for s, h in self._old.items():
+            signal.signal(s, h)
+
+
+def _complete(res) -> bool:
+    """Whether ``res`` is consistent: each robot in ``rows`` joined, the truss and zones solved with it."""
+    return res is not None and len(res.rows) > 0 and res.structure.n_robots == len(res.rows) == len(res.robot_info)
+
+
 def _run(sc: Scenario, gait, out: Path, args) -> int:
     from . import build, output
 
-    hooks = {}
     rec = None
     if args.video or args.snapshot:
         from .recording import BuildRecorder
         rec = BuildRecorder(video=args.video, snapshot=args.snapshot, scenario=sc)
-        hooks = {"on_flip": rec.on_flip, "on_robot": rec.on_robot, "on_end": rec.on_end}
-    try:
-        res = build.run(sc, gait=gait, progress=_progress(args.quiet), **hooks)
-    except KeyboardInterrupt:
+    seen = {}
+    t0 = time.perf_counter()
+    with _Stop() as stop:
+        def on_flip(c, res, world):
+            seen["res"] = res
+            if rec is not None:
+                rec.on_flip(c, res, world)
+            stop.check()
+
+        def on_robot(res, world):
+            seen["res"] = res
+            if rec is not None:
+                rec.on_robot(res, world)
+            stop.check()
+
+        hooks = {"on_flip": on_flip, "on_robot": on_robot}
         if rec is not None:
-            rec.abort()
-        print("interrupted: nothing written", file=sys.stderr)
-        return 130
-    if rec is not None:
-        rec.close(res)
-    output.write(res, out)
+            hooks["on_end"] = rec.on_end
+        try:
+            res = build.run(sc, gait=gait, progress=_progress(args.quiet), **hooks)
+        except KeyboardInterrupt:
+            stop.ignore()
+            code = 128 + (stop.signum or signal.SIGINT)
+            if rec is not None:
+                rec.abort()
+            res = seen.get("res")
+            if not _complete(res):
+                print("interrupted: nothing written", file=sys.stderr)
+                return code
+            res.interrupted = True
+            res.wall_s = time.perf_counter() - t0
+            output.write(res, out)
+            print(f"interrupted: wrote the {len(res.rows)} robots finished to {out}/", file=sys.stderr)
+            return code
+        if rec is not None:
+            rec.close(res)
+        stop.ignore()  # the run is complete: write it all
+        output.write(res, out)
     if not args.quiet:
         s = res.summary()
         line = f"{sc.name}: {s['robots']} robots, {sc.metric} {s[sc.metric]:.2f}, peak stress {s['peak_stress']:.1f}"

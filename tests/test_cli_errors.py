@@ -1,0 +1,111 @@
+"""Bad input to every command: one line on stderr, exit status 2, no traceback, nothing written.
+
+One table: each row is a command line and a fragment of the message it must
+print. Every command runs in a subprocess with ``cwd=tmp_path``, so a default
+output folder (``runs/...``) would show up there; the test asserts that the
+folder is left exactly as it was.
+"""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parent.parent
+
+# Files each row may refer to (relative to tmp_path).
+FILES = {
+    "unknown_key.toml": '[scenario]\nstructure = "tower"\ncolour = "red"\n',
+    "unknown_section.toml": '[scenario]\nstructure = "tower"\n[weather]\nwind = 3\n',
+    "wrong_type.toml": '[scenario]\nstructure = "tower"\nrobots = "many"\n',
+    "invalid.toml": '[scenario\nstructure = "tower"\n',
+    "goal_inside.toml": ('[scenario]\nstructure = "cantilever"\n[environment]\nkind = "ledge"\n'
+                         '[goal]\npoint = [-5.0, 0.0, -1.0]\n'),
+    "goal_scalar.toml": '[scenario]\nstructure = "tower"\n[goal]\npoint = 5\n',
+    "name_path.toml": '[scenario]\nname = "../escape"\nstructure = "tower"\n',
+    "binary.toml": b"\xff\xfe\x00[scenario]",
+    "a_file": "not a folder\n",
+}
+
+SCENARIO_ROWS = [
+    (["scenario", "nosuch"], "unknown scenario 'nosuch'"),
+    (["scenario", "tower", "--F", "abc"], "--F: not a number: 'abc'"),
+    (["scenario", "tower", "--F", "nan"], "--F: not a finite number: 'nan'"),
+    (["scenario", "tower", "--F", "inf"], "--F: not a finite number: 'inf'"),
+    (["scenario", "tower", "--F", "0"], "--F: must be > 0"),
+    (["scenario", "tower", "--F", "-2"], "--F: must be > 0"),
+    (["scenario", "tower", "--B", "1"], "B must be > 1 (with B <= 1 the recruit value never grows past 1)"),
+    (["scenario", "tower", "--B", "0.5"], "B must be > 1 (with B <= 1"),
+    (["scenario", "tower", "--J", "0"], "--J: must be a positive integer"),
+    (["scenario", "tower", "--J", "2.5"], "--J: not an integer: '2.5'"),
+    (["scenario", "bridge", "--gap", "-1"], "--gap: must be > 0"),
+    (["scenario", "bridge", "--gap", "1e6"], "gap must be <= 200"),
+    (["scenario", "tower", "--gap", "5"], "--gap applies to a bridge only, not a tower"),
+    (["scenario", "tower", "--robots", "0"], "--robots: must be a positive integer"),
+    (["scenario", "tower", "--robots", "-3"], "--robots: must be a positive integer"),
+    (["scenario", "tower", "--seed", "-1"], "--seed: must be a non-negative integer"),
+    (["scenario", "--scenario-file", "unknown_key.toml"], "unknown key scenario.colour"),
+    (["scenario", "--scenario-file", "unknown_section.toml"], "unknown section [weather]"),
+    (["scenario", "--scenario-file", "wrong_type.toml"], "robots must be an integer, got 'many'"),
+    (["scenario", "--scenario-file", "invalid.toml"], "invalid.toml: not valid TOML"),
+    (["scenario", "--scenario-file", "goal_inside.toml"], "lies inside the environment"),
+    (["scenario", "--scenario-file", "goal_scalar.toml"], "goal.point must be three numbers, got 5"),
+    (["scenario", "--scenario-file", "name_path.toml"], "scenario.name must be letters"),
+    (["scenario", "--scenario-file", "binary.toml"], "binary.toml: not a text (UTF-8) file"),
+    (["scenario", "--scenario-file", "missing.toml"], "cannot read scenario file missing.toml"),
+    (["scenario", "tower", "--scenario-file", "unknown_key.toml"], "not both"),
+    (["scenario"], "name a scenario"),
+    (["scenario", "tower", "--out", "no_such_dir/run"], "parent folder no_such_dir does not exist"),
+    (["scenario", "tower", "--out", "a_file"], "--out a_file exists and is not a folder"),
+    (["scenario", "tower", "--video", "no_such_dir/v.mp4"], "--video no_such_dir/v.mp4: parent folder"),
+    (["scenario", "tower", "--video", "v.avi"], "--video must name a .mp4 file"),
+    (["scenario", "tower", "--snapshot", "no_such_dir/s.png"], "--snapshot no_such_dir/s.png: parent folder"),
+]
+
+GAIT_ROWS = [
+    (["gait", "--world", "moon"], "invalid choice: 'moon'"),
+    (["gait", "--flips", "0"], "--flips: must be a positive integer"),
+    (["gait", "--seed", "-1"], "--seed: must be a non-negative integer"),
+    (["gait", "--snapshots", "no_such_dir/snaps"], "--snapshots: parent folder no_such_dir does not exist"),
+    (["gait", "--snapshots", "a_file"], "--snapshots a_file exists and is not a folder"),
+    (["gait", "--video", "no_such_dir/w.mp4"], "--video no_such_dir/w.mp4: parent folder"),
+    (["gait", "--video", "w.avi"], "--video must name a .mp4 file"),
+]
+
+# ---- rows for tools/sweep.py and tools/figures.py (owned by another engineer: add them here) ----
+# A row's first item ending in ".py" runs that script from the checkout, e.g.
+#   (["tools/sweep.py", "--preset", "nosuch"], "unknown preset"),
+SWEEP_ROWS: list = []
+FIGURES_ROWS: list = []
+# ---- end of sweep and figures rows ----
+
+ROWS = SCENARIO_ROWS + GAIT_ROWS + SWEEP_ROWS + FIGURES_ROWS
+
+
+def _command(argv: list[str]) -> list[str]:
+    if argv[0].endswith(".py"):
+        return [sys.executable, str(REPO / argv[0]), *argv[1:]]
+    return [sys.executable, "-m", f"rb_bullet.{argv[0]}", *argv[1:]]
+
+
+def _tree(root: Path) -> dict:
+    return {str(p.relative_to(root)): (p.is_dir(), p.stat().st_size if p.is_file() else 0)
+            for p in root.rglob("*")}
+
+
+@pytest.mark.parametrize("argv, fragment", ROWS, ids=[" ".join(a) for a, _ in ROWS])
+def test_bad_input(tmp_path, argv, fragment):
+    for name, text in FILES.items():
+        (tmp_path / name).write_bytes(text if isinstance(text, bytes) else text.encode())
+    before = _tree(tmp_path)
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]))
+    p = subprocess.run(_command(argv), cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
+    assert "Traceback" not in p.stderr + p.stdout, p.stderr
+    assert p.returncode == 2, (p.returncode, p.stderr)
+    lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1, p.stderr
+    assert fragment in lines[0], lines[0]
+    assert _tree(tmp_path) == before, "bad input created or changed files"
