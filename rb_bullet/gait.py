@@ -63,8 +63,8 @@ class ExecParams:
                 raise ValueError(f"{name} must be positive and finite, got {v!r}")
         if int(self.step_budget) != self.step_budget or self.step_budget < 10:
             raise ValueError(f"step_budget must be an integer >= 10, got {self.step_budget!r}")
-        if int(self.settle_steps) != self.settle_steps or not 0 <= self.settle_steps <= self.step_budget - 8:
-            raise ValueError(f"settle_steps must be an integer in [0, step_budget - 8] (the ramp needs 8 steps), "
+        if int(self.settle_steps) != self.settle_steps or not 0 <= self.settle_steps < self.step_budget:
+            raise ValueError(f"settle_steps must be an integer in [0, step_budget), "
                              f"got {self.settle_steps!r} with step_budget {self.step_budget!r}")
 
 
