@@ -60,18 +60,15 @@ class Box:
 
     def closest(self, p: np.ndarray) -> np.ndarray:
         c, h = np.asarray(self.center), np.asarray(self.half)
-        q = np.clip(p, c - h, c + h)
-        inside = np.all(np.abs(p - c) < h, axis=-1)
-        if np.any(inside):  # project interior points to the nearest face
-            d = h - np.abs(p - c)
-            ax = np.argmin(d, axis=-1)
-            qi = np.array(p, dtype=float)
-            idx = np.nonzero(inside)
-            sgn = np.sign(p[idx + (ax[idx],)] - c[ax[idx]])
-            sgn[sgn == 0] = 1.0
-            qi[idx + (ax[idx],)] = c[ax[idx]] + sgn * h[ax[idx]]
-            q = np.where(inside[..., None], qi, q)
-        return q
+        p = np.asarray(p, dtype=float)
+        flat = p.reshape(-1, 3)
+        q = np.clip(flat, c - h, c + h)
+        inside = np.all(np.abs(flat - c) < h, axis=-1)
+        for i in np.nonzero(inside)[0]:  # project interior points onto the nearest face
+            ax = int(np.argmin(h - np.abs(flat[i] - c)))
+            sgn = 1.0 if flat[i, ax] >= c[ax] else -1.0
+            q[i, ax] = c[ax] + sgn * h[ax]
+        return q.reshape(p.shape)
 
 
 @dataclass(frozen=True)

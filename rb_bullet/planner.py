@@ -56,7 +56,7 @@ REACH = float(np.max(np.linalg.norm(robot.sphere_offsets()[1:] - robot.sphere_of
 class GaitParams:
     """How a robot chooses its flips. Defaults are the adopted policy."""
 
-    policy: str = "search"
+    policy: str = "lookahead"
     joints: str = "2dof"
     directions: int = 16
     max_angle: float = 1.2 * np.pi

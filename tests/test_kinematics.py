@@ -1,0 +1,141 @@
+"""Engine-free kinematics and the flip planner, against exact geometry."""
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from rb_bullet import kinematics as kin
+from rb_bullet import planner, robot
+from rb_bullet.env import Box, Cylinder, Environment, Plane, ledge
+from rb_bullet.kinematics import Pose, flat_pose, pose_after
+
+FLOOR = Environment((Plane(0.0),))
+
+
+def test_quaternion_round_trip():
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        q = rng.normal(size=4)
+        q /= np.linalg.norm(q)
+        R = kin.quat_to_matrix(q)
+        assert np.allclose(R @ R.T, np.eye(3), atol=1e-12)
+        q2 = np.array(kin.matrix_to_quat(R))
+        assert min(np.abs(q2 - q).max(), np.abs(q2 + q).max()) < 1e-9
+
+
+def test_hinge_half_turn_on_flat_ground_moves_center_one_step():
+    pose = flat_pose([0.0, 0.0], 0.3)
+    k = 0
+    new = pose_after(pose, k, np.array([0.0, -1.0]), np.pi)
+    arm = pose.spheres()[k] - pose.p
+    assert np.allclose(new.spheres()[k], pose.spheres()[k], atol=1e-12)      # the pivot stays
+    assert np.allclose(new.spheres()[:, 2], 1.0, atol=1e-9)                  # lands flat
+    assert np.allclose(new.p - pose.p, 2.0 * arm, atol=1e-9)                  # 2 ARM along the arm
+
+
+def test_flip_keeps_the_body_rigid_and_the_pivot_fixed():
+    rng = np.random.default_rng(2)
+    pose = Pose(np.array([0.3, -0.2, 2.0]), kin.rot_axis(rng.normal(size=3), 0.7), rng.normal(size=6))
+    dirs = planner.GaitParams().joint_dirs()
+    R, cen = kin.flip_centers(pose, 1, dirs, np.linspace(0.1, 3.0, 7))
+    d01 = np.linalg.norm(cen[..., 0, :] - cen[..., 1, :], axis=-1)
+    assert np.allclose(d01, robot.ARM * np.sqrt(3), atol=1e-12)
+    assert np.allclose(cen[..., 1, :], pose.spheres()[1], atol=1e-12)
+    assert np.allclose(np.einsum("...ij,...kj->...ik", R, R), np.eye(3), atol=1e-12)
+
+
+def test_sphere_rotation_matches_pose_after():
+    pose = flat_pose([1.0, 2.0], 0.4)
+    new = pose_after(pose, 2, np.array([0.6, 0.8]), 1.1)
+    assert np.allclose(new.sphere_rotation(2), pose.sphere_rotation(2), atol=1e-12)
+
+
+@pytest.mark.parametrize("prim,point,expect", [
+    (Plane(0.0), [0, 0, 3.0], 3.0),
+    (Box((0, 0, 0), (1, 2, 3)), [3.0, 0, 0], 2.0),
+    (Box((0, 0, 0), (1, 2, 3)), [0.5, 0, 0], -0.5),
+    (Cylinder((0, 0, 0), 1.0, 5.0, "y"), [0, 0, 4.0], 3.0),
+    (Cylinder((0, 0, 0), 1.0, 5.0, "y"), [0, 7.0, 0], 2.0),
+])
+def test_signed_distances(prim, point, expect):
+    assert float(prim.sdf(np.array(point, dtype=float))) == pytest.approx(expect, abs=1e-12)
+    q = prim.closest(np.array(point, dtype=float))
+    assert float(prim.sdf(q)) == pytest.approx(0.0, abs=1e-9)
+
+
+def test_ledge_top_is_flush_with_its_cylinder():
+    env = Environment(ledge(0.0, +1, 1.0))
+    assert float(env.sdf(np.array([-5.0, 0, 1.0]))) == pytest.approx(1.0)
+    assert float(env.sdf(np.array([0.0, 0, 1.0]))) == pytest.approx(1.0)      # over the edge's top
+    assert float(env.sdf(np.array([2.0, 0, -1.0]))) == pytest.approx(1.0)     # beside the nose
+
+
+def test_floor_flips_land_touching_and_clear_everywhere_before():
+    pose = flat_pose([0.0, 0.0], 0.0)
+    obs = planner.Obstacles(FLOOR)
+    params = planner.GaitParams()
+    for k in range(3):
+        flips = planner.find_flips(pose, k, obs, params)
+        assert flips, "a robot flat on the floor can flip over any sphere"
+        for f in flips:
+            if f.lands < 0:
+                continue
+            g = obs.clearance(f.pose.spheres()[f.lands], np.zeros(0, dtype=int))
+            assert -1e-6 <= float(g) <= params.contact_tol
+            assert f.pose.spheres()[:, 2].min() >= 1.0 - 1e-6
+
+
+def test_flips_onto_peers_never_penetrate():
+    rng = np.random.default_rng(3)
+    from rb_bullet.piles import random_pile
+    pile = random_pile(20, rng)
+    sp = np.vstack([p.spheres() for p in pile])
+    own = np.array([(i, k) for i in range(len(pile)) for k in range(3)])
+    obs = planner.Obstacles(FLOOR, sp, own)
+    pose = flat_pose([12.0, 0.0], 2.0)
+    assert np.linalg.norm(pose.spheres()[:, None, :] - sp[None], axis=-1).min() > 2.0
+    goal = np.array([0.0, 0.0, 60.0])
+    best = float(planner.distance(pose.spheres(), goal, "sphere"))
+    for _ in range(25):
+        f, reason = planner.choose(pose, planner.bonded_spheres(pose, obs, 2e-3), obs, goal,
+                                   planner.GaitParams(), best)
+        if f is None:
+            break
+        c = f.pose.spheres()
+        d = np.linalg.norm(c[:, None, :] - sp[None], axis=-1)
+        assert d.min() >= 2.0 - 1e-6 and c[:, 2].min() >= 1.0 - 1e-6
+        pose, best = f.pose, min(best, f.value)
+
+
+def test_progress_rule_scales_with_distance():
+    # near the goal a step must gain about margin * STEP / d ...
+    assert not planner.progresses(0.95, 1.0, 0.05)
+    assert planner.progresses(0.8, 1.0, 0.05)
+    # ... far away, a small but real gain along a surface still counts
+    assert planner.progresses(600.0, 600.05, 0.05)
+    assert not planner.progresses(600.0, 600.0001, 0.05)
+
+
+@pytest.mark.parametrize("kw,match", [
+    ({"policy": "magic"}, "unknown policy"),
+    ({"joints": "3dof"}, "unknown joints"),
+    ({"measure": "vibes"}, "unknown measure"),
+    ({"directions": 1}, "directions"),
+    ({"margin": -1.0}, "margin"),
+    ({"max_flips": 0}, "max_flips"),
+])
+def test_gait_params_reject_bad_values(kw, match):
+    with pytest.raises(ValueError, match=match):
+        planner.GaitParams(**kw)
+
+
+def test_hinge_baseline_has_two_directions():
+    d = planner.GaitParams(joints="hinge").joint_dirs()
+    assert d.shape == (2, 2) and np.allclose(np.abs(d[:, 1]), 1.0) and np.allclose(d[:, 0], 0.0)
+
+
+def test_planner_modules_import_without_pybullet():
+    code = ("import sys; import rb_bullet.planner, rb_bullet.kinematics, rb_bullet.env, rb_bullet.piles, "
+            "rb_bullet.worlds, rb_bullet.config; assert 'pybullet' not in sys.modules")
+    subprocess.run([sys.executable, "-c", code], check=True)
