@@ -75,14 +75,25 @@ GAIT_ROWS = [
     (["gait", "--video", "w.avi"], "--video must name a .mp4 file"),
 ]
 
-# ---- rows for tools/sweep.py and tools/figures.py (owned by another engineer: add them here) ----
-# A row's first item ending in ".py" runs that script from the checkout, e.g.
-#   (["tools/sweep.py", "--preset", "nosuch"], "unknown preset"),
-SWEEP_ROWS: list = []
-FIGURES_ROWS: list = []
+SOAK_ROWS = [
+    (["tools/soak.py", "--seeds", "0"], "--seeds: must be a positive integer"),
+    (["tools/soak.py", "--scenarios", "moon"], "unknown scenario 'moon'"),
+    (["tools/soak.py", "--json", "no_such_dir/soak.json"], "--json no_such_dir/soak.json: parent folder"),
+]
+
+# ---- rows for tools/sweep.py and tools/figures.py (owned by another engineer: add more here) ----
+# A row's first item ending in ".py" runs that script from the checkout.
+SWEEP_ROWS: list = [
+    (["tools/sweep.py", "--scenario", "moon", "--out", "sweep"], "unknown scenario 'moon'"),
+    (["tools/sweep.py", "--preset", "moon", "--out", "sweep"], "unknown preset 'moon'"),
+    (["tools/sweep.py", "--scenario", "tower", "--F", "0", "--out", "sweep"], "--F: must be > 0"),
+    (["tools/sweep.py", "--scenario", "tower", "--F", "10", "--out", "no_such_dir/sweep"], "does not exist"),
+]
+FIGURES_ROWS: list = []  # tools/figures.py did not exist yet: unknown input, F <= 0, missing output parent
 # ---- end of sweep and figures rows ----
 
-ROWS = SCENARIO_ROWS + GAIT_ROWS + SWEEP_ROWS + FIGURES_ROWS
+# a tool not in this checkout yet is skipped, not failed
+ROWS = SCENARIO_ROWS + GAIT_ROWS + SOAK_ROWS + [r for r in SWEEP_ROWS + FIGURES_ROWS if (REPO / r[0][0]).exists()]
 
 
 def _command(argv: list[str]) -> list[str]:
