@@ -89,7 +89,12 @@ SWEEP_ROWS: list = [
     (["tools/sweep.py", "--scenario", "tower", "--F", "0", "--out", "sweep"], "--F: must be > 0"),
     (["tools/sweep.py", "--scenario", "tower", "--F", "10", "--out", "no_such_dir/sweep"], "does not exist"),
 ]
-FIGURES_ROWS: list = []  # tools/figures.py did not exist yet: unknown input, F <= 0, missing output parent
+FIGURES_ROWS: list = [  # figures read records and take no F: bad record folders and output paths instead
+    (["tools/figures.py", "--records", "no_such_dir", "--out", "figs"], "--records no_such_dir: not a folder"),
+    (["tools/figures.py", "--records", ".", "--out", "figs"], "no finished records"),
+    (["tools/figures.py", "--records", ".", "--out", "no_such_dir/figs"], "does not exist"),
+    (["tools/figures.py", "--records", ".", "--out", "a_file"], "--out a_file exists and is not a folder"),
+]
 # ---- end of sweep and figures rows ----
 
 # a tool not in this checkout yet is skipped, not failed
