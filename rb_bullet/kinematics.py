@@ -143,6 +143,37 @@ def flip_centers(pose: Pose, k: int, dq: np.ndarray, s: np.ndarray) -> tuple[np.
     return R, spheres
 
 
+def path_points(RS: np.ndarray, P: np.ndarray, roll: np.ndarray, hinge: np.ndarray, theta: np.ndarray,
+                rel: np.ndarray) -> np.ndarray:
+    """World positions of body points during flips, in closed form (no matrix stacks).
+
+    With the pivot's frame ``RS`` and center ``P`` fixed, a point at ``rel``
+    (center frame, relative to the pivot sphere's center, in the robot's
+    plane: z = 0) sits at ``P + RS Ry(-hinge) Rz(-theta - roll) rel``.
+
+    Args:
+        RS: (B, 3, 3) pivot frames; P: (B, 3) pivot centers.
+        roll, hinge: (B, ...) the pivot's joint angles along the paths.
+        theta: (B,) the pivot's arm angle.
+        rel: (B, p, 3) points relative to the pivot's center, center frame (z = 0).
+
+    Returns:
+        (B, ..., p, 3) world positions.
+    """
+    extra = roll.ndim - 1
+    phi = -(theta.reshape((-1,) + (1,) * extra) + roll)[..., None]       # (B, ..., 1)
+    cb, sb = np.cos(hinge)[..., None], np.sin(hinge)[..., None]
+    r = rel.reshape((rel.shape[0],) + (1,) * extra + rel.shape[1:])      # (B, 1.., p, 3)
+    vx = np.cos(phi) * r[..., 0] - np.sin(phi) * r[..., 1]
+    vy = np.sin(phi) * r[..., 0] + np.cos(phi) * r[..., 1]
+    w = np.stack([vx * cb, vy, vx * sb], axis=-1)                        # Ry(-hinge) applied
+    shape = (RS.shape[0],) + (1,) * (extra + 1) + (3,)
+    out = P.reshape(shape) + w[..., 0:1] * RS[:, :, 0].reshape(shape)
+    out += w[..., 1:2] * RS[:, :, 1].reshape(shape)
+    out += w[..., 2:3] * RS[:, :, 2].reshape(shape)
+    return out
+
+
 def pose_after(pose: Pose, k: int, dq: np.ndarray, s: float) -> Pose:
     """The pose after flipping about sphere ``k`` along ``dq`` (2,) by ``s``."""
     R, _ = flip_centers(pose, k, np.asarray(dq, dtype=float)[None, :], np.array([s]))

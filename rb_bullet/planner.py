@@ -295,13 +295,13 @@ def candidates(pose: Pose, bonded, obs: Obstacles, goal: np.ndarray, params: Gai
         f.score = _dist(f.pose, goal, params.measure)
         f.value = f.score
     if params.policy == "lookahead" and flips:
+        from .lookahead import best_distances
+
         order = sorted(range(len(flips)), key=lambda i: flips[i].score)[: params.beam]
-        for i in order:
-            f = flips[i]
-            nxt = [find_flips(f.pose, k, obs, params, refine=False, build=False) for k in _bonded_after(f)]
-            nxt = np.vstack(nxt)
-            if len(nxt):
-                f.value = min(f.score, float(np.min(distance(nxt, goal, params.measure))))
+        pairs = [(flips[i].pose, k) for i in order for k in _bonded_after(flips[i])]
+        owner = [i for i in order for _ in _bonded_after(flips[i])]
+        for i, d in zip(owner, best_distances(pairs, obs, goal, params)):
+            flips[i].value = min(flips[i].value, float(d))
     return flips
 
 

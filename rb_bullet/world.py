@@ -83,7 +83,7 @@ class World:
             self.bc = bullet_client.BulletClient(connection_mode=pb.GUI if gui else pb.DIRECT)
         self.bc.setGravity(0, 0, -gravity)
         self.bc.setTimeStep(dt)
-        self.bc.setPhysicsEngineParameter(numSolverIterations=50, deterministicOverlappingPairs=1, erp=0.9)
+        self.bc.setPhysicsEngineParameter(numSolverIterations=30, deterministicOverlappingPairs=1, erp=0.9)
         self.dt = dt
         self.env_bodies = [self._add_primitive(prim) for prim in env.primitives]
         self.frozen_bodies: list[int] = []

@@ -126,6 +126,55 @@ def bench_fem(args: argparse.Namespace) -> dict:
     return {"structure": f"tower_structure (conical honeycomb pile, slope {args.fem_slope})", "rows": rows}
 
 
+@section("sweep")
+def bench_sweep(args: argparse.Namespace) -> dict:
+    """Sweep throughput (runs per minute) of a fixed grid with 1 and with N local worker processes.
+
+    The grid: ``--sweep-runs`` towers of ``--sweep-robots`` robots (F=10,
+    B=3, J=5, seeds 0..). Each timing runs the whole grid into a fresh record
+    folder on an already warm spawn pool (workers started and PyBullet
+    imported beforehand; that start-up is reported apart); median of
+    ``--sweep-repeats``. The ratio is throughput with N workers over 1; it
+    cannot exceed the free cores of the machine.
+    """
+    from rb_bullet import sweep
+
+    specs = sweep.grid("tower", args.sweep_runs, robots=args.sweep_robots, F=10.0, B=3.0, J=5)
+    rows = []
+    print(f"{'workers':>7} {'runs':>5} {'median s':>9} {'runs/min':>9} {'startup s':>10}")
+    for workers in args.sweep_workers:
+        t0 = time.perf_counter()
+        with sweep.local_executor(workers) as ex:
+            pids = {f.result() for f in [ex.submit(sweep.warm_up, 0.5) for _ in range(workers)]}
+            startup = time.perf_counter() - t0
+            times = []
+            for _ in range(args.sweep_repeats):
+                with tempfile.TemporaryDirectory() as tmp:
+                    t1 = time.perf_counter()
+                    rep = sweep.execute(specs, ex, sweep.RecordStore(tmp))
+                    times.append(time.perf_counter() - t1)
+                    if rep.ran != len(specs) or rep.errors or rep.lost:
+                        raise RuntimeError(f"sweep benchmark: {rep}")
+        med = statistics.median(times)
+        rows.append({"workers": workers, "runs": len(specs), "median_s": med, "times_s": times,
+                     "runs_per_min": 60.0 * len(specs) / med, "startup_s": startup, "processes": len(pids)})
+        print(f"{workers:>7} {len(specs):>5} {med:>9.2f} {60.0 * len(specs) / med:>9.1f} {startup:>10.2f}")
+    base = next((r for r in rows if r["workers"] == 1), None)
+    ratios = {}
+    for r in rows:
+        if base is not None and r is not base:
+            ratios[str(r["workers"])] = r["runs_per_min"] / base["runs_per_min"]
+            print(f"{r['workers']} workers / 1: {ratios[str(r['workers'])]:.2f}x (target >= 1.8x on 2 free cores)")
+    try:
+        load = os.getloadavg()
+    except OSError:
+        load = None
+    if load is not None:
+        print(f"load average before/after: {load[0]:.2f} (1 min); cpus {os.cpu_count()}")
+    return {"grid": f"{len(specs)} towers of {args.sweep_robots} robots, F=10 B=3 J=5", "rows": rows,
+            "speedup": ratios, "loadavg": load}
+
+
 @section("render")
 def bench_render(args: argparse.Namespace) -> dict:
     """Frame time (TinyRenderer, one core) with a random pile of frozen robots and a climber.
@@ -175,6 +224,96 @@ def bench_render(args: argparse.Namespace) -> dict:
     return {"scene": f"piles.random_pile({n}, seed 0) on a plane, climber on the floor", "rows": rows}
 
 
+@section("gait")
+def bench_gait(args: argparse.Namespace) -> dict:
+    """Wall time and sim steps per flip (choice + execution under joint control), one robot.
+
+    ``floor``: an empty floor, goal 15 away; ``pile``: a frozen pile of
+    ``--gait-pile`` robots, goal 65 above its top. Medians over every flip of
+    ``--gait-walks`` walks.
+    """
+    from rb_bullet import piles
+    from rb_bullet.env import Environment, Plane
+    from rb_bullet.gait import Climber
+    from rb_bullet.kinematics import flat_pose
+    from rb_bullet.world import World
+
+    rows = []
+    print(f"{'world':>6} {'flips':>6} {'median ms/flip':>15} {'plan ms':>8} {'exec ms':>8} {'steps/flip':>11}")
+    for name in ("floor", "pile"):
+        per, plan, exe, steps = [], [], [], []
+        for seed in range(args.gait_walks):
+            rng = np.random.default_rng(seed)
+            with World(Environment((Plane(),))) as w:
+                if name == "pile":
+                    pile = piles.random_pile(args.gait_pile, rng)
+                    for pose in pile:
+                        w.add_frozen(pose)
+                    top = max(float(p.spheres()[:, 2].max()) for p in pile)
+                    a = rng.uniform(0, 2 * np.pi)
+                    start, goal = flat_pose([14 * np.cos(a), 14 * np.sin(a)], rng.uniform(0, 6.3)), [0, 0, top + 65]
+                else:
+                    start, goal = flat_pose([0.0, 0.0], rng.uniform(0, 6.3)), [15.0, 0.0, 1.0]
+                c = Climber(w, start, np.array(goal, dtype=float))
+                for _ in range(60):
+                    t0 = time.perf_counter()
+                    flip, reason = c.next_flip()
+                    t1 = time.perf_counter()
+                    if flip is None:
+                        break
+                    tr = c.execute(flip)
+                    t2 = time.perf_counter()
+                    per.append(t2 - t0)
+                    plan.append(t1 - t0)
+                    exe.append(t2 - t1)
+                    steps.append(tr.sim_steps)
+        row = {"world": name, "flips": len(per), "median_s": statistics.median(per),
+               "plan_median_s": statistics.median(plan), "exec_median_s": statistics.median(exe),
+               "steps_median": statistics.median(steps), "pile_robots": args.gait_pile if name == "pile" else 0}
+        rows.append(row)
+        print(f"{name:>6} {len(per):>6} {1e3 * row['median_s']:>15.2f} {1e3 * row['plan_median_s']:>8.2f} "
+              f"{1e3 * row['exec_median_s']:>8.2f} {row['steps_median']:>11.0f}")
+    return {"rows": rows, "targets_ms": {"floor": 5, "pile": 15}}
+
+
+@section("tower")
+def bench_tower(args: argparse.Namespace) -> dict:
+    """End to end: a 100-robot tower (F=10, B=3, J=5) and the cost per robot as it grows.
+
+    Wall time of the 100-robot tower (median of ``--tower-repeats`` seeds);
+    the share of gait, FEM and recruitment; and from one ``--tower-max``-robot
+    run, the mean wall time per joined robot around n = 25, 50, 100, 200
+    (robots n-4 .. n+5).
+    """
+    from rb_bullet import build, scenario
+
+    walls, shares = [], []
+    for seed in range(args.tower_repeats):
+        res = build.run(scenario.get("tower").with_overrides(robots=100, seed=seed))
+        walls.append(res.wall_s)
+        shares.append(res.timing)
+        print(f"tower 100 robots seed {seed}: {res.wall_s:.2f} s, height {res.metric():.1f}, "
+              f"gait {res.timing['gait_s']:.2f} s, fem {res.timing['fem_s']:.2f} s, "
+              f"recruit {res.timing['recruit_s']:.3f} s")
+    med = statistics.median(walls)
+    tot = {k: sum(s[k] for s in shares) for k in shares[0]}
+    whole = sum(tot.values())
+    share = {k: v / whole for k, v in tot.items()}
+    res = build.run(scenario.get("tower").with_overrides(robots=args.tower_max, seed=0))
+    per = {}
+    for n in (25, 50, 100, 200):
+        win = [r["wall_s"] for r in res.rows if n - 4 <= r["n"] <= n + 5]
+        if win:
+            per[n] = statistics.mean(win)
+    print(f"100-robot tower: median {med:.2f} s over {len(walls)} seeds (target <= 60 s)")
+    print("share: " + ", ".join(f"{k[:-2]} {100 * v:.1f}%" for k, v in share.items()))
+    print("wall per joined robot: " + ", ".join(f"n={n}: {1e3 * v:.0f} ms" for n, v in per.items()))
+    if 50 in per and 200 in per:
+        print(f"ratio n=200 / n=50: {per[200] / per[50]:.2f} (target <= 2)")
+    return {"tower100_median_s": med, "tower100_s": walls, "share": share,
+            "per_robot_s": {str(k): v for k, v in per.items()}, "tower_max": args.tower_max}
+
+
 def _write_json(path: Path, data: dict) -> None:
     """Write atomically: a temp file beside ``path``, then rename."""
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -193,9 +332,17 @@ def main(argv: list[str] | None = None) -> int:
                         help="robot counts for the fem section")
     parser.add_argument("--fem-slope", type=float, default=0.5,
                         help="fem tower: radius lost per unit of height (smaller = taller, thinner)")
+    parser.add_argument("--gait-walks", type=int, default=5, help="walks per world for the gait section")
+    parser.add_argument("--gait-pile", type=int, default=100, help="frozen robots in the gait section's pile")
+    parser.add_argument("--tower-repeats", type=int, default=3, help="100-robot towers timed (seeds 0..)")
+    parser.add_argument("--tower-max", type=int, default=200, help="robots in the growth-cost tower run")
     parser.add_argument("--render-robots", type=int, default=100, help="frozen robots for the render section")
     parser.add_argument("--render-size", type=int, nargs=2, default=[640, 480], metavar=("W", "H"),
                         help="frame size for the render section (even, for the video)")
+    parser.add_argument("--sweep-runs", type=int, default=8, help="towers in the sweep section's grid")
+    parser.add_argument("--sweep-robots", type=int, default=15, help="robots per tower in the sweep section")
+    parser.add_argument("--sweep-workers", type=int, nargs="+", default=[1, 2], help="worker counts to time")
+    parser.add_argument("--sweep-repeats", type=int, default=3, help="timed grids per worker count (median)")
     args = parser.parse_args(argv)
     unknown = [s for s in args.sections if s not in SECTIONS]
     if unknown:
@@ -203,6 +350,10 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     if args.repeats < 1 or any(n < 1 for n in args.fem_sizes) or not args.fem_slope > 0:
         print("bench.py: --repeats, --fem-sizes and --fem-slope must be positive", file=sys.stderr)
+        return 2
+    if min(args.sweep_runs, args.sweep_robots, args.sweep_repeats, *args.sweep_workers) < 1:
+        print("bench.py: --sweep-runs, --sweep-robots, --sweep-workers and --sweep-repeats must be positive",
+              file=sys.stderr)
         return 2
     if args.render_robots < 1 or min(args.render_size) < 2 or any(v % 2 for v in args.render_size):
         print("bench.py: --render-robots must be positive and --render-size even", file=sys.stderr)
