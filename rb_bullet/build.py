@@ -34,6 +34,7 @@ class Layout:
     goals: list          # goal per spawn side, (3,) each
     edges: list          # x of each side's edge (cylinder axis); [] for the plane
     sides: int = 1
+    radius: float = 1.0  # the edge cylinders' radius
 
 
 def layout(sc: Scenario) -> Layout:
@@ -51,13 +52,13 @@ def layout(sc: Scenario) -> Layout:
     if sc.structure == "tower":
         lay = Layout(Environment((Plane(0.0),)), [g], [])
     elif sc.structure in ("chain", "cantilever"):
-        lay = Layout(Environment(ledge(0.0, +1, r)), [g], [0.0])
+        lay = Layout(Environment(ledge(0.0, +1, r)), [g], [0.0], radius=r)
     else:
         half = sc.environment.gap / 2.0 + r
         env = Environment(ledge(-half, +1, r) + ledge(+half, -1, r))
         goal_l = np.array([half + g[0], g[1], g[2]])
         goal_r = np.array([-half - g[0], g[1], g[2]])
-        lay = Layout(env, [goal_l, goal_r], [-half, +half], sides=2)
+        lay = Layout(env, [goal_l, goal_r], [-half, +half], sides=2, radius=r)
     for goal in lay.goals:
         if float(lay.env.sdf(goal)) < robot.SPHERE_RADIUS - 1e-9:
             raise ScenarioError(f"the goal {np.round(goal, 3).tolist()} lies inside the environment "
@@ -106,23 +107,30 @@ class BuildResult:
         return out
 
 
-def metric_value(sc: Scenario, lay: Layout, spheres: np.ndarray) -> float:
-    """The scenario's metric over sphere centers (m, 3).
+def metric_value(sc: Scenario, lay: Layout, spheres: np.ndarray, sides=None) -> float:
+    """The scenario's metric over the structure's sphere centers (n, 3, 3).
 
     height: highest sphere center above the plane; depth: how far the lowest
     sphere center lies below the edge's top (z = 0); reach: how far the
     furthest sphere center lies beyond the edge (the cylinder's axis),
-    horizontally; for a bridge, the larger of the two sides' reaches.
+    horizontally; for a bridge, the larger of the two sides' reaches, each
+    side's over the robots that came from it (``sides``: (n,) 0 or 1).
     """
+    spheres = np.asarray(spheres, dtype=float).reshape(-1, 3, 3)
     if len(spheres) == 0:
         return 0.0
+    flat = spheres.reshape(-1, 3)
     if sc.metric == "height":
-        return float(spheres[:, 2].max())
+        return float(flat[:, 2].max())
     if sc.metric == "depth":
-        return float(max(0.0, -spheres[:, 2].min()))
+        return float(max(0.0, -flat[:, 2].min()))
     if sc.structure == "cantilever":
-        return float(max(0.0, spheres[:, 0].max() - lay.edges[0]))
-    return float(max(0.0, spheres[:, 0].max() - lay.edges[0], lay.edges[1] - spheres[:, 0].min()))
+        return float(max(0.0, flat[:, 0].max() - lay.edges[0]))
+    sides = np.zeros(len(spheres), dtype=int) if sides is None else np.asarray(sides)
+    left, right = spheres[sides == 0].reshape(-1, 3), spheres[sides == 1].reshape(-1, 3)
+    reach_l = left[:, 0].max() - lay.edges[0] if len(left) else 0.0
+    reach_r = lay.edges[1] - right[:, 0].min() if len(right) else 0.0
+    return float(max(0.0, reach_l, reach_r))
 
 
 def _spawn(sc: Scenario, lay: Layout, side: int, st: Structure, obs, rng: np.random.Generator) -> Pose:
@@ -220,7 +228,8 @@ def run(sc: Scenario, gait: GaitParams | None = None, exe: ExecParams | None = N
             res.robot_info.append({"stop_reason": reason, "side": side, "flips": len(climber.trace),
                                    "crossed": crossed})
             res.rows.append({
-                "n": n, sc.metric: round(metric_value(sc, lay, res.structure.spheres.reshape(-1, 3)), 6),
+                "n": n, sc.metric: round(metric_value(sc, lay, res.structure.spheres,
+                                                      [r["side"] for r in res.robot_info]), 6),
                 "peak_stress": round(float(res.fem.peak_stress), 6),
                 "max_sensed_force": round(float(np.max(res.fem.sensed_force)), 6),
                 "max_recruit": int(np.max(zones)) if zones.size else 0,
@@ -261,12 +270,15 @@ def _climb(climber: Climber, recruited, after_flip, budget: int) -> str:
 def _touches_far(c: Climber, lay: Layout, side: int) -> bool:
     """Whether the climber touches the far side's ledge (the bridge's crossing test).
 
-    A robot from side s has crossed when one of its spheres touches the
-    environment on the far side of the gap's middle (x > 0 for the left
-    side, x < 0 for the right): the only environment there is the far ledge.
+    A robot from side s has crossed when one of its spheres touches the far
+    ledge (the environment beyond the gap's middle: x > 0 for the left side,
+    x < 0 for the right) on its top: at a contact point no lower than half
+    the cylinder's radius below the top face. Touching the far ledge's
+    nose from below, or its underside, is not crossing (a robot that went
+    under the cylinder has not reached the other side).
     """
     sign = 1.0 if side == 0 else -1.0
     for _, partner, point in c.contacts():
-        if partner == "env" and sign * point[0] > 0:
+        if partner == "env" and sign * point[0] > 0 and point[2] >= -0.5 * lay.radius:
             return True
     return False

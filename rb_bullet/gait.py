@@ -183,6 +183,11 @@ class Climber:
             if partner is None:
                 raise RuntimeError(f"flip about sphere {k} ended without the predicted contact of sphere {flip.lands}")
             self.bonds[flip.lands] = (w.bond(self.body, flip.lands), partner[0])
+            c = self.pose.spheres()
+            for j in [j for j in range(3) if j not in self.bonds]:  # a flat landing sets both down
+                other = obs.partner(c[j], self.exe.touch_tol)
+                if other is not None:
+                    self.bonds[j] = (w.bond(self.body, j), other[0])
         else:
             partner = ("hanging", None)
         self.last_pivot = k

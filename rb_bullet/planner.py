@@ -66,7 +66,7 @@ class GaitParams:
     beam: int = 8
     search_nodes: int = 40
     hang: bool = True
-    measure: str = "center"
+    measure: str = "sphere"
     max_flips: int = 200
 
     def __post_init__(self):
@@ -152,6 +152,7 @@ class Flip:
     pose: Pose
     score: float
     value: float = np.inf
+    also: tuple = ()
 
 
 def find_flips(pose: Pose, k: int, obs: Obstacles, params: GaitParams, refine: bool = True,
@@ -218,7 +219,9 @@ def find_flips(pose: Pose, k: int, obs: Obstacles, params: GaitParams, refine: b
         q[2 * k] += d[i, 0] * hi[i]
         q[2 * k + 1] += d[i, 1] * hi[i]
         new = Pose(centers[i], R[i], q)
-        out.append(Flip(k, d[i].copy(), float(hi[i]), others[int(np.argmin(gj[i]))], new, np.inf))
+        lands = others[int(np.argmin(gj[i]))]
+        also = tuple(j for jj, j in enumerate(others) if j != lands and gj[i, jj] <= 2 * params.contact_tol)
+        out.append(Flip(k, d[i].copy(), float(hi[i]), lands, new, np.inf, also=also))
     return out
 
 
@@ -262,8 +265,11 @@ def _centers_at(pose: Pose, k: int, dirs: np.ndarray, s: np.ndarray):
 
 
 def _bonded_after(f: Flip) -> tuple:
-    """The spheres bonded after flip ``f``: the pivot and the sphere that landed (if any)."""
-    return (f.pivot,) if f.lands < 0 else (f.pivot, f.lands)
+    """The spheres bonded after flip ``f``: the pivot, the sphere that landed (if any), and
+    the third sphere too when it touches something at the landing (a flat landing sets
+    both free spheres down at once)."""
+    out = [f.pivot] if f.lands < 0 else [f.pivot, f.lands]
+    return tuple(out + [j for j in f.also if j not in out])
 
 
 def bonded_spheres(pose: Pose, obs: Obstacles, tol: float) -> list[int]:

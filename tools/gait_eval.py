@@ -52,7 +52,7 @@ def main() -> int:
     ap.add_argument("--policies", default="lookahead")
     ap.add_argument("--joints", default="2dof")
     ap.add_argument("--monitor", action="store_true")
-    ap.add_argument("--measure", default="center")
+    ap.add_argument("--measure", default="sphere")
     ap.add_argument("--out")
     a = ap.parse_args()
     rows = []
