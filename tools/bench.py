@@ -139,6 +139,7 @@ def bench_sweep(args: argparse.Namespace) -> dict:
     """
     from rb_bullet import sweep
 
+    load0 = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
     specs = sweep.grid("tower", args.sweep_runs, robots=args.sweep_robots, F=10.0, B=3.0, J=5)
     rows = []
     print(f"{'workers':>7} {'runs':>5} {'median s':>9} {'runs/min':>9} {'startup s':>10}")
@@ -165,14 +166,12 @@ def bench_sweep(args: argparse.Namespace) -> dict:
         if base is not None and r is not base:
             ratios[str(r["workers"])] = r["runs_per_min"] / base["runs_per_min"]
             print(f"{r['workers']} workers / 1: {ratios[str(r['workers'])]:.2f}x (target >= 1.8x on 2 free cores)")
-    try:
-        load = os.getloadavg()
-    except OSError:
-        load = None
-    if load is not None:
-        print(f"load average before/after: {load[0]:.2f} (1 min); cpus {os.cpu_count()}")
+    load1 = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
+    if load0 is not None:
+        print(f"1-minute load average before {load0:.2f}, after {load1:.2f}, on {os.cpu_count()} cpus "
+              f"(others' work on the machine lowers the ratio)")
     return {"grid": f"{len(specs)} towers of {args.sweep_robots} robots, F=10 B=3 J=5", "rows": rows,
-            "speedup": ratios, "loadavg": load}
+            "speedup": ratios, "loadavg_before_after": [load0, load1], "cpus": os.cpu_count()}
 
 
 @section("render")

@@ -1,0 +1,436 @@
+"""Sweeps: grids of runs executed serially, in local processes or on a Dask cluster.
+
+A grid is scenarios x parameter combinations x seeds, expanded into
+``RunSpec`` objects, each with a stable ``run_id`` (a short hash of the
+scenario, the robot budget, the parameters and the seed). ``run_one`` runs one
+spec (in whatever process the executor chose) and returns one tidy, flat
+record (Mesa's batchrunner style): identifiers and parameters, every summary
+metric, the growth lists and the final sphere centers. A run that raises
+returns a record with ``error`` set; it never takes other runs down.
+
+Every executor is a ``concurrent.futures.Executor`` and goes through the same
+``execute`` loop: ``SerialExecutor`` (in this process), ``local_executor(n)``
+(a spawn-context ``ProcessPoolExecutor``) or ``dask_executor(client)``
+(``client.get_executor()``, whose futures are ``concurrent.futures`` ones).
+Records are written by the driver, one file per run
+(``records/<run_id>.json``, temp file then rename, never replaced once
+written), so a rerun skips what is done and ``collect`` reads them all.
+
+This module imports neither PyBullet nor numpy at import time; ``run_one``
+imports the build loop inside the worker. It holds no analysis (see
+``rb_bullet.analysis``).
+"""
+from __future__ import annotations
+
+import concurrent.futures as cf
+import hashlib
+import json
+import os
+import sys
+import tempfile
+import time
+from dataclasses import asdict, dataclass
+from itertools import product
+from pathlib import Path
+from typing import Callable, Iterable
+
+THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "VECLIB_MAXIMUM_THREADS",
+               "NUMEXPR_NUM_THREADS")
+PARAM_KEYS = ("F", "B", "J", "gap")
+TABLE1_ROWS = ((5.0, 3.0, 5), (10.0, 3.0, 5), (25.0, 3.0, 5), (10.0, 3.0, 2), (10.0, 3.0, 10),
+               (10.0, 1.5, 5), (10.0, 6.0, 5))   # (F, B, J): the paper's Table 1, in its order
+TABLE1_GAPS = (20.0, 25.0, 30.0)
+PAPER_F = (1.0, 2.5, 5.0, 10.0, 25.0)
+
+
+def limit_threads() -> None:
+    """One BLAS/OpenMP thread per worker process, so N workers use N cores.
+
+    Effective for libraries loaded after the call (the process-pool
+    initializer runs before numpy is imported); Dask's nanny sets the same
+    variables before it starts a worker.
+    """
+    for var in THREAD_VARS:
+        os.environ[var] = "1"
+
+
+def warm_up(pause_s: float = 0.0) -> int:
+    """Import the build loop (and PyBullet) in a worker so that timed work excludes imports; the worker's pid."""
+    limit_threads()
+    from . import build  # noqa: F401
+
+    time.sleep(pause_s)
+    return os.getpid()
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run: a bundled scenario, its robot budget, parameters and seed (lengths in sphere radii)."""
+
+    scenario: str
+    robots: int
+    seed: int
+    F: float
+    B: float
+    J: int
+    gap: float | None = None
+
+    @property
+    def run_id(self) -> str:
+        """12 hex digits of SHA-1 over the canonical JSON of the spec (stable across processes and versions)."""
+        return run_id(asdict(self))
+
+    def params(self) -> dict:
+        return {k: getattr(self, k) for k in PARAM_KEYS}
+
+
+def run_id(fields: dict) -> str:
+    canon = {"scenario": fields["scenario"], "robots": int(fields["robots"]), "seed": int(fields["seed"]),
+             "F": float(fields["F"]), "B": float(fields["B"]), "J": int(fields["J"]),
+             "gap": None if fields.get("gap") is None else float(fields["gap"])}
+    text = json.dumps(canon, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha1(text.encode()).hexdigest()[:12]
+
+
+def _as_list(v) -> list:
+    if v is None:
+        return [None]
+    return list(v) if isinstance(v, (list, tuple)) else [v]
+
+
+def grid(scenario: str, seeds: int | Iterable[int], robots: int | None = None, F=None, B=None, J=None,
+         gap=None, scale: float = 1.0) -> list[RunSpec]:
+    """The specs of one grid cell family, ordered seed-major (every cell's seed 0 first).
+
+    Args:
+        scenario: a bundled scenario name (``rb_bullet.scenario.registry()``).
+        seeds: a count (seeds 0 .. seeds-1) or explicit seeds (>= 0).
+        robots: robot budget (None: the scenario file's).
+        F, B, J, gap: a value, a list of values, or None for the scenario file's value.
+        scale: multiplies every F (the scale-of-F study); 1 for the paper's F.
+
+    Raises:
+        ScenarioError (a ValueError) naming a bad scenario or value.
+    """
+    from . import scenario as scn
+    from .config import ScenarioError
+
+    base = scn.get(scenario)
+    if not (isinstance(scale, (int, float)) and scale > 0 and scale < float("inf")):
+        raise ScenarioError(f"scale must be a finite number > 0, got {scale!r}")
+    if isinstance(seeds, int):
+        if seeds < 0:
+            raise ScenarioError(f"seeds must be >= 0, got {seeds}")
+        seeds = range(seeds)
+    seeds = list(seeds)
+    if any((not isinstance(s, int)) or s < 0 for s in seeds):
+        raise ScenarioError(f"seeds must be non-negative integers, got {seeds!r}")
+    if gap is not None and base.structure != "bridge":
+        raise ScenarioError(f"gap applies to a bridge only, not a {base.structure}")
+    cells = []
+    for f, b, j, g in product(_as_list(F), _as_list(B), _as_list(J), _as_list(gap)):
+        if f is not None or scale != 1.0:
+            f = (base.params.F if f is None else f) * scale
+        sc = base.with_overrides(robots=robots, F=f, B=b, J=j, gap=g)  # validates every value
+        cells.append(sc)
+    specs = []
+    for s in seeds:
+        for sc in cells:
+            specs.append(RunSpec(scenario, sc.robots, s, sc.params.F, sc.params.B, sc.params.J,
+                                 sc.environment.gap if sc.structure == "bridge" else None))
+    return specs
+
+
+def preset(name: str, seeds: int | Iterable[int], scale: float = 1.0, robots: int | None = None) -> list[RunSpec]:
+    """The paper's matrix cells (``paper/experiments.md``) by name; see ``PRESETS``."""
+    from .config import ScenarioError
+
+    if name not in PRESETS:
+        raise ScenarioError(f"unknown preset {name!r}; choose one of {', '.join(PRESETS)}")
+    specs = []
+    for kw in PRESETS[name]:
+        specs += grid(seeds=seeds, scale=scale, robots=robots, **kw)
+    return _seed_major(specs)
+
+
+def _seed_major(specs: list[RunSpec]) -> list[RunSpec]:
+    order = {}
+    for s in specs:
+        order.setdefault(s.run_id, s)
+    return sorted(order.values(), key=lambda s: s.seed)  # stable: cell order kept within a seed
+
+
+class _Presets(dict):
+    """Preset name -> list of ``grid`` keyword sets (fresh dicts on every lookup)."""
+
+    def __getitem__(self, name):
+        return [dict(kw) for kw in dict.__getitem__(self, name)]
+
+
+def _structure_presets(s: str) -> dict:
+    return {f"{s}-F": [dict(scenario=s, F=list(PAPER_F), B=3.0, J=5)],
+            f"{s}-B": [dict(scenario=s, F=[2.5, 5.0], B=[1.5, 3.0, 6.0, 10.0], J=5)],
+            f"{s}-J": [dict(scenario=s, F=[2.5, 5.0], B=3.0, J=[1, 2, 5, 1000])]}
+
+
+PRESETS = _Presets()
+for _s in ("tower", "chain", "cantilever"):
+    PRESETS.update(_structure_presets(_s))
+PRESETS["table1"] = [dict(scenario="bridge", F=f, B=b, J=j, gap=list(TABLE1_GAPS)) for f, b, j in TABLE1_ROWS]
+PRESETS["table1-F"] = PRESETS["table1"][:3]
+PRESETS["table1-BJ"] = PRESETS["table1"][3:]
+
+
+# -- running one spec ---------------------------------------------------------------------------------------
+
+def run_one(spec: RunSpec) -> dict:
+    """Run one spec and return its flat record; an exception becomes the record's ``error``.
+
+    The record: ``run_id, scenario, structure, seed, robots`` (the budget),
+    ``F, B, J, gap``, the summary's metrics (``n_robots`` = robots added,
+    ``joined``, ``peak_stress``, ``max_sensed_force``, ``metric`` (its name)
+    and ``value``, the metric again under its own name, ``crossed`` and
+    ``robots_to_cross``, ``stop_<reason>`` counts, ``sim_steps``,
+    ``wall_s``, ``version``), ``growth`` (lists ``n``, ``value``,
+    ``peak_stress`` per robot added) and ``spheres`` (the final structure's
+    sphere centers, ``[[x, y, z], ...]`` rounded to 0.01 sphere radii), and
+    ``error`` (None, or the exception's one-line message).
+    """
+    limit_threads()
+    rec = {"run_id": spec.run_id, "scenario": spec.scenario, "seed": spec.seed, "robots": spec.robots,
+           **spec.params()}
+    t0 = time.perf_counter()
+    try:
+        from . import build, scenario
+
+        sc = scenario.get(spec.scenario).with_overrides(robots=spec.robots, seed=spec.seed, F=spec.F,
+                                                        B=spec.B, J=spec.J, gap=spec.gap)
+        res = build.run(sc)
+        rec.update(_metrics(res))
+        rec["error"] = None
+    except Exception as e:  # one failing run must not lose the others
+        msg = " ".join(str(e).split()) or "(no message)"
+        rec.update({"structure": None, "wall_s": round(time.perf_counter() - t0, 3),
+                    "error": f"{type(e).__name__}: {msg}"})
+    return rec
+
+
+def _metrics(res) -> dict:
+    s = res.summary()
+    metric = res.scenario.metric
+    out = {"structure": s["structure"], "n_robots": s["robots"], "joined": s["joined"],
+           "peak_stress": s["peak_stress"], "max_sensed_force": s["max_sensed_force"],
+           "metric": metric, "value": s[metric], metric: s[metric],
+           "crossed": s.get("crossed"), "robots_to_cross": s.get("robots_to_cross")}
+    for reason, count in s["stop_reasons"].items():
+        out[f"stop_{reason}"] = count
+    out.update({"sim_steps": s["sim_steps"], "wall_s": s["wall_s"], "version": s["version"]})
+    out["growth"] = {"n": [r["n"] for r in res.rows], "value": [r[metric] for r in res.rows],
+                     "peak_stress": [r["peak_stress"] for r in res.rows]}
+    sp = res.structure.spheres.reshape(-1, 3)
+    out["spheres"] = [[round(float(c), 2) for c in p] for p in sp]
+    return out
+
+
+# -- executors ----------------------------------------------------------------------------------------------
+
+class SerialExecutor(cf.Executor):
+    """Runs each task in this process when it is submitted (the executor for one core, and for tests)."""
+
+    def submit(self, fn, /, *args, **kwargs):
+        fut = cf.Future()
+        try:
+            fut.set_result(fn(*args, **kwargs))
+        except Exception as e:  # handed to the caller through the future, as a pool would
+            fut.set_exception(e)
+        return fut
+
+
+def local_executor(workers: int) -> cf.Executor:
+    """``workers`` local processes (spawn: no forked Bullet or BLAS state), one BLAS thread each."""
+    import multiprocessing as mp
+
+    if workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers}")
+    return cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
+                                  initializer=limit_threads)
+
+
+def dask_executor(client) -> cf.Executor:
+    """A ``concurrent.futures`` view of a ``dask.distributed.Client`` (its futures are standard ones)."""
+    client.run(limit_threads)
+    return client.get_executor(pure=False)
+
+
+# -- records on disk ----------------------------------------------------------------------------------------
+
+class RecordStore:
+    """One JSON file per finished run under ``root/records``; a written record is never replaced."""
+
+    def __init__(self, root: str | Path):
+        self.dir = Path(root) / "records"
+        self.dir.mkdir(parents=True, exist_ok=True)
+
+    def path(self, rid: str) -> Path:
+        return self.dir / f"{rid}.json"
+
+    def done(self) -> set[str]:
+        return {p.stem for p in self.dir.glob("*.json")}
+
+    def failed(self) -> set[str]:
+        return {r["run_id"] for r in self.collect() if r.get("error")}
+
+    def write(self, rec: dict, replace_error: bool = False) -> bool:
+        """Write ``rec`` atomically (temp file, then link into place); False if one was already there.
+
+        ``os.link`` fails when the target exists, so even two sweeps racing on
+        one folder cannot rewrite a finished record. With ``replace_error`` a
+        stored record whose ``error`` is set may be replaced (a retry).
+        """
+        final = self.path(rec["run_id"])
+        fd, tmp = tempfile.mkstemp(prefix=f".{final.stem}.", suffix=".tmp", dir=str(self.dir))
+        try:
+            os.fchmod(fd, 0o644)
+            with os.fdopen(fd, "w") as f:
+                json.dump(rec, f, separators=(",", ":"))
+                f.write("\n")
+                f.flush()
+                os.fsync(f.fileno())
+            if replace_error and final.exists() and _read(final).get("error"):
+                os.replace(tmp, final)
+                return True
+            try:
+                os.link(tmp, final)
+                return True
+            except FileExistsError:
+                return False
+        finally:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+
+    def collect(self) -> list[dict]:
+        return collect(self.dir.parent)
+
+
+def _read(p: Path) -> dict:
+    with open(p) as f:
+        return json.load(f)
+
+
+def collect(*roots: str | Path) -> list[dict]:
+    """Every record under the given sweep folders (their ``records/*.json``, or below them), by run id.
+
+    A folder may hold several sweeps (``runs/sweeps/*/records``); the same run
+    id found twice is read once.
+    """
+    recs = {}
+    for root in roots:
+        root = Path(root)
+        files = sorted(root.glob("records/*.json")) or sorted(root.glob("**/records/*.json"))
+        for p in files:
+            recs.setdefault(p.stem, p)
+    return [_read(p) for _, p in sorted(recs.items())]
+
+
+# -- the one execution loop ---------------------------------------------------------------------------------
+
+@dataclass
+class SweepReport:
+    total: int = 0
+    skipped: int = 0
+    ran: int = 0
+    errors: int = 0          # runs whose simulation raised (recorded with their error)
+    lost: int = 0            # tasks the executor lost (worker died): not recorded, retried on a rerun
+    wall_s: float = 0.0
+
+
+def execute(specs: list[RunSpec], executor: cf.Executor, store: RecordStore, task: Callable = run_one,
+            progress: Callable[[SweepReport], None] | None = None, retry_errors: bool = False,
+            window: int | None = None) -> SweepReport:
+    """Run every spec not yet recorded in ``store`` on ``executor``; write each record as it finishes.
+
+    At most ``window`` tasks are in flight (default: 1 for ``SerialExecutor``,
+    twice the workers otherwise), so records land on disk as runs finish and
+    an interrupted sweep loses only the runs in flight. ``task`` is
+    ``run_one`` unless a test substitutes its own (it must be picklable for
+    process and Dask executors).
+    """
+    t0 = time.perf_counter()
+    done = store.done()
+    redo = store.failed() if retry_errors else set()
+    todo, seen = [], set()
+    for s in specs:
+        rid = s.run_id
+        if rid in seen or (rid in done and rid not in redo):
+            continue
+        seen.add(rid)
+        todo.append(s)
+    total = len({s.run_id for s in specs})
+    rep = SweepReport(total=total, skipped=total - len(todo))
+    window = window or _window(executor)
+    pending: dict[cf.Future, RunSpec] = {}
+    queue = iter(todo)
+
+    def handle(fut: cf.Future) -> None:
+        spec = pending.pop(fut)
+        try:
+            rec = fut.result()
+        except Exception:  # the executor lost the task (a worker died): unrecorded, a rerun retries it
+            rep.lost += 1
+        else:
+            store.write(rec, replace_error=spec.run_id in redo)
+            rep.ran += 1
+            rep.errors += bool(rec.get("error"))
+        rep.wall_s = time.perf_counter() - t0
+        if progress is not None:
+            progress(rep)
+
+    try:
+        while True:
+            while len(pending) < window:
+                spec = next(queue, None)
+                if spec is None:
+                    break
+                fut = executor.submit(task, spec)
+                pending[fut] = spec
+                if fut.done():  # a serial executor finished it already
+                    handle(fut)
+            if not pending:
+                break
+            finished, _ = cf.wait(list(pending), return_when=cf.FIRST_COMPLETED)
+            for fut in finished:
+                handle(fut)
+    except KeyboardInterrupt:
+        for fut in pending:
+            fut.cancel()
+        raise
+    rep.wall_s = time.perf_counter() - t0
+    return rep
+
+
+def _window(executor: cf.Executor) -> int:
+    if isinstance(executor, SerialExecutor):
+        return 1
+    workers = getattr(executor, "_max_workers", None)
+    client = getattr(executor, "_client", None)
+    if workers is None and client is not None:
+        workers = sum(client.nthreads().values())
+    return 2 * max(1, workers or 8)
+
+
+def progress_bar(quiet: bool = False, stream=None) -> Callable[[SweepReport], None] | None:
+    """A one-line progress display on stderr, or None when quiet or not a terminal."""
+    stream = stream or sys.stderr
+    if quiet or not stream.isatty():
+        return None
+
+    def show(rep: SweepReport) -> None:
+        todo = rep.total - rep.skipped
+        done = rep.ran + rep.lost
+        eta = rep.wall_s / done * (todo - done) if done else 0.0
+        stream.write(f"\rrun {done}/{todo} ({rep.skipped} already done, {rep.errors} errors)  "
+                     f"{rep.wall_s:6.0f}s  eta {eta:6.0f}s ")
+        if done == todo:
+            stream.write("\n")
+        stream.flush()
+    return show

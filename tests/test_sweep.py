@@ -1,0 +1,252 @@
+"""Sweeps: stable grids and run ids, one record per run whatever the executor
+(serial, local processes, a Dask cluster), resumable without rewriting, errors
+recorded without losing other runs; the censored Weibull fit; figures from
+records; one-line errors with exit status 2. Tiny runs (towers of 3 robots).
+"""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from rb_bullet import analysis as an  # noqa: E402
+from rb_bullet import sweep, table1  # noqa: E402
+from rb_bullet.config import ScenarioError  # noqa: E402
+
+TINY = dict(scenario="tower", seeds=2, robots=3, F=[1.0, 5.0])
+
+
+def _strip(rec: dict) -> dict:
+    return {k: v for k, v in rec.items() if k != "wall_s"}
+
+
+def _by_id(records):
+    return {r["run_id"]: _strip(r) for r in records}
+
+
+@pytest.fixture(scope="module")
+def serial_records(tmp_path_factory):
+    out = tmp_path_factory.mktemp("serial")
+    store = sweep.RecordStore(out)
+    rep = sweep.execute(sweep.grid(**TINY), sweep.SerialExecutor(), store)
+    assert (rep.ran, rep.errors, rep.lost) == (4, 0, 0)
+    return store.collect()
+
+
+# -- grids and ids ------------------------------------------------------------------------------------------
+
+def test_grid_ids_are_stable_and_distinct():
+    specs = sweep.grid(**TINY)
+    assert [(s.seed, s.F) for s in specs] == [(0, 1.0), (0, 5.0), (1, 1.0), (1, 5.0)]  # seed-major
+    assert [s.run_id for s in specs] == [s.run_id for s in sweep.grid(**TINY)]
+    assert len({s.run_id for s in specs}) == 4
+    # the id is a function of the spec's canonical form only: pinned, so stored sweeps stay resumable
+    assert specs[0].run_id == "605dd581487e"
+    assert sweep.RunSpec("tower", 3, 0, 1, 3, 5).run_id == specs[0].run_id  # 1 == 1.0
+    assert sweep.RunSpec("tower", 4, 0, 1.0, 3.0, 5).run_id != specs[0].run_id
+
+
+def test_grid_scale_and_presets():
+    assert [s.F for s in sweep.grid("tower", 1, F=[2.0, 4.0], scale=2.5)] == [5.0, 10.0]
+    t = sweep.preset("table1", 2)
+    assert len(t) == 21 * 2 and all(s.scenario == "bridge" and s.robots == 200 for s in t)
+    paper = {(r["F"], r["B"], r["J"]) for r in table1.read_paper()}
+    assert paper == set(sweep.TABLE1_ROWS)
+    # B and J families share their B=3 / J=5 cells with the F family: the same run ids
+    assert {s.run_id for s in sweep.preset("tower-B", 1)} & {s.run_id for s in sweep.preset("tower-F", 1)}
+
+
+@pytest.mark.parametrize("kw, match", [
+    (dict(scenario="nope", seeds=1), "unknown scenario"),
+    (dict(scenario="tower", seeds=1, F=[0.0]), "F must be > 0"),
+    (dict(scenario="tower", seeds=1, B=[1.0]), "B must be > 1"),
+    (dict(scenario="tower", seeds=1, J=[0]), "J must be"),
+    (dict(scenario="tower", seeds=-1), "seeds must be >= 0"),
+    (dict(scenario="tower", seeds=1, gap=[20.0]), "bridge only"),
+])
+def test_grid_rejects_bad_values(kw, match):
+    with pytest.raises(ScenarioError, match=match):
+        sweep.grid(**kw)
+
+
+def test_sweep_module_imports_no_engine():
+    code = "import sys, rb_bullet.sweep; print('pybullet' in sys.modules, 'numpy' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["False", "False"]
+
+
+# -- records and executors ----------------------------------------------------------------------------------
+
+def test_record_is_tidy(serial_records):
+    r = serial_records[0]
+    for k in ("run_id", "scenario", "seed", "robots", "F", "B", "J", "gap", "n_robots", "joined", "peak_stress",
+              "max_sensed_force", "metric", "value", "height", "sim_steps", "wall_s", "version", "error"):
+        assert k in r
+    assert r["error"] is None and r["metric"] == "height" and r["value"] == r["height"]
+    assert r["growth"]["n"] == [1, 2, 3] and len(r["growth"]["value"]) == 3 == len(r["growth"]["peak_stress"])
+    assert np.asarray(r["spheres"]).shape == (3 * r["joined"], 3)
+    assert max(p[2] for p in r["spheres"]) == pytest.approx(r["height"], abs=0.01)
+
+
+def test_process_pool_gives_equal_records(serial_records, tmp_path):
+    store = sweep.RecordStore(tmp_path)
+    with sweep.local_executor(2) as ex:
+        rep = sweep.execute(sweep.grid(**TINY), ex, store)
+    assert rep.ran == 4
+    assert _by_id(store.collect()) == _by_id(serial_records)
+
+
+def test_dask_cluster_gives_equal_records(serial_records, tmp_path):
+    distributed = pytest.importorskip("dask.distributed")
+    with distributed.LocalCluster(n_workers=2, processes=True, threads_per_worker=1, dashboard_address=None) as lc, \
+            distributed.Client(lc) as client:
+        store = sweep.RecordStore(tmp_path)
+        rep = sweep.execute(sweep.grid(**TINY), sweep.dask_executor(client), store)
+        env = client.run(lambda: os.environ.get("OPENBLAS_NUM_THREADS"))
+    assert rep.ran == 4 and set(env.values()) == {"1"}
+    assert _by_id(store.collect()) == _by_id(serial_records)
+
+
+CALLS: list = []
+
+
+def _counting(spec):
+    CALLS.append(spec.run_id)
+    return sweep.run_one(spec)
+
+
+def test_rerun_skips_and_never_rewrites(tmp_path):
+    store = sweep.RecordStore(tmp_path)
+    CALLS.clear()
+    sweep.execute(sweep.grid(**TINY), sweep.SerialExecutor(), store, task=_counting)
+    assert len(CALLS) == 4
+    before = {p.name: (p.stat().st_mtime_ns, p.read_bytes()) for p in store.dir.glob("*.json")}
+    CALLS.clear()
+    rep = sweep.execute(sweep.grid(**TINY), sweep.SerialExecutor(), store, task=_counting)
+    assert CALLS == [] and (rep.ran, rep.skipped) == (0, 4)
+    more = sweep.grid(**{**TINY, "seeds": 3})
+    rep = sweep.execute(more, sweep.SerialExecutor(), store, task=_counting)
+    assert len(CALLS) == 2 and (rep.ran, rep.skipped) == (2, 4)
+    after = {p.name: (p.stat().st_mtime_ns, p.read_bytes()) for p in store.dir.glob("*.json")}
+    assert all(after[k] == v for k, v in before.items())
+    # even a direct write of a finished run id is refused
+    assert store.write({**store.collect()[0], "value": -1.0}) is False
+    assert not list(store.dir.glob("*.tmp"))
+
+
+def _fail_on_F5(spec):
+    if spec.F == 5.0 and spec.seed == 0:
+        raise RuntimeError("worker went away")
+    return sweep.run_one(spec)
+
+
+def test_failing_run_is_recorded_and_others_complete(tmp_path):
+    bad = sweep.RunSpec("tower", 3, 0, -1.0, 3.0, 5)          # bypasses grid validation: raises inside the run
+    rec = sweep.run_one(bad)
+    assert rec["error"].startswith("ScenarioError: ") and "\n" not in rec["error"] and rec["run_id"] == bad.run_id
+    store = sweep.RecordStore(tmp_path)
+    specs = [bad] + sweep.grid(**TINY)
+    rep = sweep.execute(specs, sweep.SerialExecutor(), store, task=_fail_on_F5)
+    # the simulation's error is a record; a task the executor lost is not (a rerun retries it)
+    assert (rep.ran, rep.errors, rep.lost) == (4, 1, 1)
+    recs = {r["run_id"]: r for r in store.collect()}
+    assert recs[bad.run_id]["error"] and sum(r["error"] is None for r in recs.values()) == 3
+    rep = sweep.execute(specs, sweep.SerialExecutor(), store)
+    assert (rep.ran, rep.skipped) == (1, 4)
+
+
+# -- Table 1's statistics -----------------------------------------------------------------------------------
+
+def test_weibull_censored_fit_recovers_parameters():
+    from scipy import stats
+
+    rng = np.random.default_rng(1)
+    c, s = 1.8, 30.0
+    x = stats.weibull_min.rvs(c, scale=s, size=4000, random_state=rng)
+    cap = 40.0                                      # about 30% right-censored
+    fit = table1.weibull_fit(x[x < cap], np.full(int(np.sum(x >= cap)), cap))
+    assert fit["shape"] == pytest.approx(c, rel=0.06) and fit["scale"] == pytest.approx(s, rel=0.04)
+    assert fit["median"] == pytest.approx(s * np.log(2) ** (1 / c), rel=0.04)
+    assert table1.weibull_fit([], [200, 200]) is None
+    assert table1.weibull_fit([7, 7, 7], [])["median"] == 7
+
+
+def test_table1_cell_stats_success_rate():
+    recs = [{"crossed": True, "robots_to_cross": 12, "n_robots": 12}, {"crossed": True, "robots_to_cross": 150,
+            "n_robots": 150}, {"crossed": False, "robots_to_cross": None, "n_robots": 200}]
+    st = table1.cell_stats(recs)
+    assert st["success_rate"] == pytest.approx(1 / 3) and st["crossed"] == 2 and st["censored_at"] == [200]
+
+
+def test_analysis_fits_and_stall():
+    F = np.array([1, 2.5, 5, 10, 25.0])
+    fit = an.power_fit(F, 3 * F ** 0.5)
+    assert fit["p"] == pytest.approx(0.5) and fit["r2"] == pytest.approx(1.0)
+    assert an.stall_n([1, 5, 9, 10, 10.5, 10.5]) == 3
+    assert an.stall_n([1, 2, 3, 4, 20]) == 5
+
+
+# -- figures and command lines ------------------------------------------------------------------------------
+
+def _synthetic(F, seed, n=30):
+    rng = np.random.default_rng(seed)
+    h = np.sqrt(F) * np.sqrt(np.arange(1, n + 1)) * (1 + 0.05 * rng.standard_normal(n))
+    top = float(h[-1])
+    z = np.concatenate([np.linspace(1, top, 3 * n)])
+    return {"run_id": f"s{F:g}-{seed}", "scenario": "tower", "structure": "tower", "seed": seed, "robots": n,
+            "F": float(F), "B": 3.0, "J": 5, "gap": None, "metric": "height", "value": top, "height": top,
+            "peak_stress": 20.0 * F, "error": None,
+            "growth": {"n": list(range(1, n + 1)), "value": h.tolist(), "peak_stress": (F * np.arange(1, n + 1)).tolist()},
+            "spheres": [[0.0, 0.0, float(v)] for v in z]}
+
+
+def test_figures_from_synthetic_records(tmp_path):
+    store = sweep.RecordStore(tmp_path / "sw")
+    for F in (1.0, 5.0, 25.0):
+        for seed in range(3):
+            store.write(_synthetic(F, seed))
+    out = tmp_path / "fig"
+    r = subprocess.run([sys.executable, "tools/figures.py", "--records", str(tmp_path / "sw"), "--out", str(out)],
+                       cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    names = sorted(p.name for p in out.glob("*.png"))
+    assert names == ["final_vs_F_tower.png", "growth_tower.png", "tower_profile.png"]
+    assert all((out / n).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for n in names)
+
+
+@pytest.mark.parametrize("args, match", [
+    (["tools/sweep.py", "--scenario", "nope", "--out", "OUT"], "unknown scenario"),
+    (["tools/sweep.py", "--preset", "nope", "--out", "OUT"], "unknown preset"),
+    (["tools/sweep.py", "--scenario", "tower", "--F", "1,0", "--out", "OUT"], "--F"),
+    (["tools/sweep.py", "--scenario", "tower", "--B", "1", "--out", "OUT"], "--B"),
+    (["tools/sweep.py", "--scenario", "tower", "--J", "0", "--out", "OUT"], "--J"),
+    (["tools/sweep.py", "--scenario", "tower", "--seeds", "-2", "--out", "OUT"], "--seeds"),
+    (["tools/sweep.py", "--scenario", "tower", "--out", "/nonexistent/dir/x"], "parent folder"),
+    (["tools/figures.py", "--records", "/nonexistent", "--out", "OUT"], "not a folder"),
+    (["tools/results.py", "--records", "/nonexistent"], "not a folder"),
+])
+def test_bad_input_one_line_exit_2(args, match, tmp_path):
+    args = [a.replace("OUT", str(tmp_path / "o")) for a in args]
+    r = subprocess.run([sys.executable, *args], cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and match in lines[0] and "Traceback" not in r.stderr
+    assert not (tmp_path / "o").exists()
+
+
+def test_sweep_command_runs_and_resumes(tmp_path):
+    cmd = [sys.executable, "tools/sweep.py", "--scenario", "tower", "--F", "1", "--seeds", "1", "--robots", "2",
+           "--out", str(tmp_path / "sw")]
+    r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0 and "1 ran" in r.stdout, r.stderr
+    r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert "1 already done" in r.stdout and r.stderr == ""
+    assert json.loads((tmp_path / "sw" / "sweep.json").read_text())["runs"] == 1

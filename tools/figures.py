@@ -1,0 +1,172 @@
+"""Figures from sweep records (never runs the simulation): PNGs into an output folder.
+
+    python tools/figures.py --records runs/sweeps --out docs/figures
+
+Per structure found (tower, chain, cantilever; B=3, J=5):
+  growth_<structure>.png   metric and peak stress against n, mean +/- 1 sd, one curve per F (Figs. 5, 7, 9)
+  final_vs_F_<structure>.png  final metric and peak stress against F, log-log, fitted power laws with R^2
+and for the tower:
+  tower_profile.png        spheres within 1 of a height, summed over final towers, against distance from the top
+Bad input: one line on stderr, exit status 2.
+"""
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # run from a checkout
+os.environ.setdefault("MPLBACKEND", "Agg")
+
+from rb_bullet import analysis as an  # noqa: E402
+from rb_bullet.cli import Parser, die  # noqa: E402
+
+LABEL = {"height": "height (sphere radii)", "depth": "depth below the edge (sphere radii)",
+         "reach": "reach beyond the edge (sphere radii)"}
+
+
+def _family(records: list[dict], structure: str) -> dict[float, list[dict]]:
+    """The F family of one structure at B=3, J=5 (the largest robot budget), by F."""
+    recs = [r for r in records if r.get("structure") == structure and r["B"] == 3.0 and r["J"] == 5]
+    if not recs:
+        return {}
+    budget = max(r["robots"] for r in recs)
+    fam = {}
+    for r in recs:
+        if r["robots"] == budget:
+            fam.setdefault(r["F"], []).append(r)
+    return dict(sorted(fam.items()))
+
+
+def growth_figure(fam: dict, structure: str, path: Path) -> None:
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    metric = next(iter(fam.values()))[0]["metric"]
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4), constrained_layout=True)
+    for F, recs in fam.items():
+        for ax, field in zip(axes, ("value", "peak_stress")):
+            m, sd = an.mean_sd(an.growth(recs, field))
+            n = np.arange(1, len(m) + 1)
+            line, = ax.plot(n, m, label=f"F={F:g} ({len(recs)} runs)")
+            ax.fill_between(n, m - sd, m + sd, color=line.get_color(), alpha=0.2, lw=0)
+    axes[0].set_ylabel(LABEL.get(metric, metric))
+    axes[1].set_ylabel("peak connection stress")
+    for ax in axes:
+        ax.set_xlabel("robots added, N")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.suptitle(f"{structure} growth, B=3, J=5: mean +/- 1 sd")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def final_figure(fam: dict, structure: str, path: Path) -> None:
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    metric = next(iter(fam.values()))[0]["metric"]
+    F = np.array(list(fam))
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4), constrained_layout=True)
+    for ax, field, ylabel in ((axes[0], "value", LABEL.get(metric, metric)), (axes[1], "peak_stress", "peak stress")):
+        vals = [np.array([r[field] for r in fam[f]], float) for f in F]
+        m = np.array([v.mean() for v in vals])
+        sd = np.array([v.std(ddof=1) if len(v) > 1 else 0.0 for v in vals])
+        ax.errorbar(F, m, yerr=sd, fmt="o", capsize=3, label="mean +/- 1 sd")
+        fit = an.power_fit(F, m)
+        if np.isfinite(fit["p"]):
+            xs = np.geomspace(F.min(), F.max(), 50)
+            ax.plot(xs, fit["a"] * xs ** fit["p"], "-", label=f"{fit['a']:.3g} F^{fit['p']:.2f}, R^2={fit['r2']:.3f}")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("threshold force F")
+        ax.set_ylabel(f"final {ylabel}")
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=8)
+    fig.suptitle(f"{structure}: final values against F (B=3, J=5), log-log least squares")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def profile_figure(fam: dict, path: Path) -> None:
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    fig, ax = plt.subplots(figsize=(6, 4.5), constrained_layout=True)
+    for F, recs in fam.items():
+        d, count, d_common = an.profile(recs, from_top=True)
+        keep = d >= 1
+        line, = ax.plot(d[keep], count[keep], "o", ms=3)
+        fit = an.profile_fit(d, count, d_common)
+        if np.isfinite(fit["p"]):
+            xs = np.linspace(1, d_common, 30)
+            ax.plot(xs, fit["a"] * xs ** fit["p"], "-", color=line.get_color(),
+                    label=f"F={F:g}: d^{fit['p']:.2f}, R^2={fit['r2']:.3f} (d<={d_common:.0f})")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("distance from the top, d (sphere radii)")
+    ax.set_ylabel("spheres within 1 of the height, summed over towers")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7)
+    ax.set_title("tower cross-section profile (paper: ~ d^2)")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def make_figures(records: list[dict], out: Path) -> list[Path]:
+    """Write every figure the records allow; returns the paths written."""
+    written = []
+    recs = an.ok(records)
+    for structure in ("tower", "chain", "cantilever"):
+        fam = _family(recs, structure)
+        if not fam:
+            continue
+        p = out / f"growth_{structure}.png"
+        growth_figure(fam, structure, p)
+        written.append(p)
+        if len(fam) >= 2:
+            p = out / f"final_vs_F_{structure}.png"
+            final_figure(fam, structure, p)
+            written.append(p)
+        if structure == "tower":
+            p = out / "tower_profile.png"
+            profile_figure(fam, p)
+            written.append(p)
+    return written
+
+
+def main(argv=None) -> int:
+    ap = Parser(prog="tools/figures.py", description="Figures from sweep records (PNG).")
+    ap.add_argument("--records", nargs="+", required=True, metavar="DIR", help="sweep folders (searched for records/)")
+    ap.add_argument("--out", required=True, metavar="DIR", help="folder for the PNGs (created if its parent exists)")
+    args = ap.parse_args(argv)
+    from rb_bullet.sweep import collect
+
+    for d in args.records:
+        if not Path(d).is_dir():
+            die(f"--records {d}: not a folder")
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        die(f"--out {out} exists and is not a folder")
+    if not out.resolve().parent.is_dir():
+        die(f"--out {out}: parent folder {out.resolve().parent} does not exist")
+    try:
+        records = collect(*args.records)
+    except (OSError, ValueError) as e:
+        die(f"cannot read the records: {' '.join(str(e).split())}")
+    if not an.ok(records):
+        die(f"no finished records under {', '.join(args.records)}")
+    out.mkdir(exist_ok=True)
+    try:
+        written = make_figures(records, out)
+    except (KeyError, TypeError) as e:
+        die(f"a record lacks what the figures need: {e}")
+    if not written:
+        die("no tower, chain or cantilever records at B=3, J=5 to plot")
+    for p in written:
+        print(p)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

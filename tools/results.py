@@ -1,0 +1,387 @@
+"""Regenerate ``docs/results.md`` from sweep records: a scorecard of the paper's section 4.
+
+    python tools/results.py --records runs/sweeps --out docs/results.md [--figures docs/figures] [--scale S]
+
+Every quantitative claim of section 4 gets the paper's value, ours, the runs
+behind ours and a verdict (reproduces / partly / does not / not run), scored
+at the paper's F. The scale of F (FireAnt3D-notes) is measured once, on one
+reference (Table 1, F=10 B=3 J=5, gap 25: the paper's median 17.8 robots),
+and reported; with ``--scale S`` the claims are scored again at F = S x the
+paper's F, side by side, wherever records at those F exist. Never runs the
+simulation. Bad input: one line, exit status 2.
+"""
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # run from a checkout
+
+import numpy as np  # noqa: E402
+
+from rb_bullet import analysis as an  # noqa: E402
+from rb_bullet import table1 as t1  # noqa: E402
+from rb_bullet.cli import Parser, die, pos_float  # noqa: E402
+
+PAPER_F = (1.0, 2.5, 5.0, 10.0, 25.0)
+RULES = """Verdicts. An exponent p (log-log least squares over cell means) **reproduces** when
+|p - p_paper| <= 0.1 max(1, p_paper) and R^2 >= 0.9, is **partly** reproduced when
+|p - p_paper| <= 0.25 max(1, p_paper) (or the trend's sign is right), and otherwise **does not**.
+A trend (taller with smaller J, ...) reproduces when it holds for every pair of neighbouring
+cells, partly when for most. "Stalls at N": per run, the first n after which the reach grows by
+less than 2 sphere radii (one sphere diameter) over the rest of the run (`analysis.stall_n`);
+the cell's median over runs; a stall N within max(5, 50%) of the paper's reproduces. A run that
+is "still lengthening" has its stall N in the last 20% of its robots. Table 1 cells: SR within
+15 points and median within 30% (or both '-') reproduces; SR within 30 points is partly."""
+
+
+def exp_verdict(p, r2, target) -> str:
+    if p is None or not np.isfinite(p):
+        return "not run"
+    tol = max(1.0, abs(target))
+    if abs(p - target) <= 0.1 * tol and r2 >= 0.9:
+        return "reproduces"
+    if abs(p - target) <= 0.25 * tol or np.sign(p) == np.sign(target) and abs(p - target) <= 0.5 * tol:
+        return "partly"
+    return "does not"
+
+
+def fam(recs, structure, scale=1.0, B=3.0, J=5, Fs=PAPER_F):
+    """{paper F: records at F = scale x F} for one structure at B, J (largest budget only)."""
+    out = {}
+    for F in Fs:
+        r = an.select(recs, structure=structure, F=F * scale, B=B, J=J)
+        if r:
+            budget = max(x["robots"] for x in r)
+            out[F] = [x for x in r if x["robots"] == budget]
+    return out
+
+
+def _runs(f: dict) -> str:
+    if not f:
+        return "none"
+    return f"{sum(len(v) for v in f.values())} runs: " + ", ".join(f"F={k:g}: {len(v)}" for k, v in f.items())
+
+
+def _mean(rs, field):
+    return float(np.mean([r[field] for r in rs]))
+
+
+def claim(section, text, paper, ours, runs, verdict, why=""):
+    return {"section": section, "claim": text, "paper": paper, "ours": ours, "runs": runs, "verdict": verdict,
+            "why": why}
+
+
+def final_law(recs, structure, field, target, paper_r2, text, scale):
+    f = fam(recs, structure, scale)
+    if len(f) < 2:
+        return claim(structure, text, f"~F^{target:g} (R^2 {paper_r2})", "-", _runs(f), "not run")
+    F = np.array(list(f)) * scale
+    fit = an.power_fit(F, [_mean(v, field) for v in f.values()])
+    means = ", ".join(f"{_mean(v, field):.1f}" for v in f.values())
+    return claim(structure, text, f"~F^{target:g} (R^2 {paper_r2})",
+                 f"F^{fit['p']:.2f} (R^2 {fit['r2']:.3f}); means {means}", _runs(f),
+                 exp_verdict(fit["p"], fit["r2"], target))
+
+
+def late_growth(recs, structure, field, target, kind, paper_r2, text, scale, n0=25):
+    """After N = n0: power law (kind 'power', exponent target) or linear in log N (kind 'log')."""
+    f = fam(recs, structure, scale)
+    if not f:
+        return claim(structure, text, f"R^2 {paper_r2}", "-", "none", "not run")
+    per = []
+    for F, rs in f.items():
+        m, _ = an.mean_sd(an.growth(rs, field))
+        n = np.arange(1, len(m) + 1)
+        keep = n >= n0
+        if keep.sum() < 3:
+            continue
+        if kind == "power":
+            fit = an.power_fit(n[keep], m[keep])
+            per.append((F, fit["p"], an.linear_fit(n[keep], m[keep])["r2"] if target == 1 else fit["r2"]))
+        else:
+            lin = an.linear_fit(np.log(n[keep]), m[keep])
+            per.append((F, an.power_fit(n[keep], m[keep])["p"], lin["r2"]))
+    if not per:
+        return claim(structure, text, f"R^2 {paper_r2}", "-", _runs(f), "not run", "runs shorter than N=25")
+    ours = "; ".join(f"F={F:g}: N^{p:.2f}, R^2 {r2:.3f}" for F, p, r2 in per)
+    p_med = float(np.median([p for _, p, _ in per]))
+    r2_med = float(np.median([r for _, _, r in per]))
+    if kind == "power":
+        verdict = exp_verdict(p_med, r2_med, target)
+        paper = f"~N^{target:g} (R^2 {paper_r2})"
+    else:
+        verdict = "reproduces" if r2_med >= 0.9 else "partly" if r2_med >= 0.7 else "does not"
+        paper = f"~log N (R^2 {paper_r2})"
+        ours += " (R^2 of the fit linear in log N)"
+    return claim(structure, text, paper, ours, _runs(f), verdict)
+
+
+def profile_claim(recs, structure, target, paper_r2, text, scale):
+    f = fam(recs, structure, scale)
+    if not f:
+        return claim(structure, text, f"~d^{target:g} (mean R^2 {paper_r2})", "-", "none", "not run")
+    fits = []
+    for F, rs in f.items():
+        if structure == "tower":
+            d, c, dc = an.profile(rs, from_top=True)
+        else:   # the chain: from its tip (lowest center), ignoring the part near the edge (above z = -3)
+            d, c, dc = an.profile(rs, from_top=False, z_limit=-3.0)
+        fit = an.profile_fit(d, c, dc)
+        if np.isfinite(fit["p"]):
+            fits.append((F, fit["p"], fit["r2"], an.fixed_power_r2(d[(d >= 1) & (d <= dc)],
+                                                                   c[(d >= 1) & (d <= dc)], target)))
+    if not fits:
+        return claim(structure, text, f"~d^{target:g}", "-", _runs(f), "not run", "structures too short to fit")
+    ours = "; ".join(f"F={F:g}: d^{p:.2f} (R^2 {r2:.3f}; R^2 at p={target:g}: {r2f:.3f})" for F, p, r2, r2f in fits)
+    p_med = float(np.median([x[1] for x in fits]))
+    r2_mean = float(np.mean([x[2] for x in fits]))
+    return claim(structure, text, f"~d^{target:g} (mean R^2 {paper_r2})",
+                 f"{ours}; median p {p_med:.2f}, mean R^2 {r2_mean:.3f}", _runs(f),
+                 exp_verdict(p_med, r2_mean, target))
+
+
+def trend_claim(recs, structure, key, values, F_values, field, sign, text, paper, scale):
+    """``field`` moves with ``key`` in direction ``sign`` (+1 rising, -1 falling) at each F."""
+    pairs = holds = 0
+    parts, nruns = [], 0
+    for F in F_values:
+        means = []
+        for v in values:
+            kw = {"B": 3.0, "J": 5}
+            kw[key] = v
+            rs = an.select(recs, structure=structure, F=F * scale, **kw)
+            nruns += len(rs)
+            means.append(_mean(rs, field) if rs else None)
+        if any(m is None for m in means):
+            continue
+        parts.append(f"F={F:g}: " + ", ".join(f"{key}={v:g}: {m:.1f}" for v, m in zip(values, means)))
+        for a, b in zip(means, means[1:]):
+            pairs += 1
+            holds += (b - a) * sign > 0
+    if not pairs:
+        return claim(structure, text, paper, "-", f"{nruns} runs", "not run", "the B/J cells were not swept")
+    verdict = "reproduces" if holds == pairs else "partly" if holds >= pairs / 2 else "does not"
+    return claim(structure, text, paper, "; ".join(parts) + f" ({holds}/{pairs} steps in the paper's direction)",
+                 f"{nruns} runs", verdict)
+
+
+def cantilever_claims(recs, scale):
+    out = []
+    f = fam(recs, "cantilever", scale)
+    paper = {1.0: 5, 2.5: 17, 5.0: 20}
+    if not f:
+        return [claim("cantilever", "lengthening stops after about N = 5, 17, 20 for F = 1, 2.5, 5", "5, 17, 20",
+                      "-", "none", "not run")]
+    stall = {F: [an.stall_n(r["growth"]["value"]) for r in rs] for F, rs in f.items()}
+    med = {F: float(np.median(v)) for F, v in stall.items()}
+    budget = {F: rs[0]["robots"] for F, rs in f.items()}
+    got = [F for F in paper if F in med]
+    ok_ = [abs(med[F] - paper[F]) <= max(5, 0.5 * paper[F]) for F in got]
+    out.append(claim("cantilever", "lengthening stops after about N = 5, 17, 20 for F = 1, 2.5, 5",
+                     "N = 5, 17, 20", ", ".join(f"F={F:g}: N={med[F]:.0f} (IQR {np.percentile(stall[F], 25):.0f}-"
+                                                f"{np.percentile(stall[F], 75):.0f}), reach {_mean(f[F], 'value'):.1f}"
+                                                for F in got),
+                     _runs({F: f[F] for F in got}),
+                     "not run" if not got else "reproduces" if all(ok_) else "partly" if any(ok_) else "does not"))
+    late = [F for F in (10.0, 25.0) if F in med]
+    keeps = [med[F] >= 0.8 * budget[F] for F in late]
+    out.append(claim("cantilever", "F = 10 and 25 keep lengthening to the end of the run", "still lengthening at N=100",
+                     ", ".join(f"F={F:g}: stall N={med[F]:.0f} of {budget[F]}" for F in late),
+                     _runs({F: f[F] for F in late}),
+                     "not run" if not late else "reproduces" if all(keeps) else "partly" if any(keeps) else "does not"))
+    sup = {F: float(np.median([an.support_height(r) for r in rs])) for F, rs in f.items()}
+    grows = [F for F, h in sup.items() if h >= 2.0]
+    out.append(claim("cantilever", "a support structure grows behind the edge",
+                     "yes (becomes the main area of construction)",
+                     "median height of robots stacked behind the edge: " +
+                     ", ".join(f"F={F:g}: {h:.1f}" for F, h in sup.items()), _runs(f),
+                     "reproduces" if len(grows) == len(sup) else "partly" if grows else "does not"))
+    return out
+
+
+def bridge_claims(recs, scale, paper_rows):
+    rows = t1.table(recs, paper_rows, scale)
+    done = [r for r in rows if r["ours"]]
+    out = []
+    if not done:
+        return [claim("bridge", "Table 1", "21 cells", "-", "none", "not run")], rows
+    good = part = 0
+    for r in done:
+        p, o = r["paper"], r["ours"]
+        d_sr = abs(o["success_rate"] - p["success_rate"])
+        med_ok = (p["median"] is None and o["median"] is None) or (
+            p["median"] is not None and o["median"] is not None and abs(o["median"] - p["median"]) <= 0.3 * p["median"])
+        good += d_sr <= 0.15 and med_ok
+        part += d_sr <= 0.30
+    n = len(done)
+    out.append(claim("bridge", "Table 1 cells (median, variance, SR)", f"{len(rows)} cells",
+                     f"{good} of {n} cells run reproduce, {part} within 30 SR points",
+                     f"{sum(r['ours']['runs'] for r in done)} runs in {n} cells",
+                     "reproduces" if good == n else "partly" if part >= n / 2 else "does not"))
+    # higher F more reliable over wider gaps (B=3, J=5)
+    sr = {(r["paper"]["F"], r["paper"]["gap"]): r["ours"]["success_rate"] for r in done
+          if r["paper"]["B"] == 3.0 and r["paper"]["J"] == 5}
+    steps = [(sr[(a, g)], sr[(b, g)]) for g in (25.0, 30.0) for a, b in ((5.0, 10.0), (10.0, 25.0))
+             if (a, g) in sr and (b, g) in sr]
+    if steps:
+        holds = sum(b >= a for a, b in steps)
+        flat = all(a == b == 0 for a, b in steps)
+        out.append(claim("bridge", "higher F more reliable over wider gaps (SR at gaps 25, 30)",
+                         "SR rises with F", ", ".join(f"F={k[0]:g} gap {k[1]:g}: {100 * v:.0f}%" for k, v in sr.items()),
+                         f"{len(sr)} cells", "does not" if flat else "reproduces" if holds == len(steps) else "partly",
+                         "no bridge crossed at all" if flat else ""))
+    return out, rows
+
+
+def measure_scale(recs, paper_rows) -> tuple[float | None, str]:
+    """F_ours / F_paper at which our gap-25 (B=3, J=5) Weibull median equals the paper's at F=10 (17.8)."""
+    ref = next(p for p in paper_rows if (p["F"], p["B"], p["J"], p["gap"]) == (10.0, 3.0, 5, 25.0))
+    pts = []
+    for F in sorted({r["F"] for r in recs if r.get("scenario") == "bridge"}):
+        rs = an.select(recs, scenario="bridge", F=F, B=3.0, J=5, gap=25.0)
+        if rs:
+            s = t1.cell_stats(rs)
+            pts.append((F, s["median"]))
+    txt = ", ".join(f"F={F:g}: {'-' if m is None else f'{m:.1f}'}" for F, m in pts)
+    fin = [(F, m) for F, m in pts if m is not None]
+    target = ref["median"]
+    for (f0, m0), (f1, m1) in zip(fin, fin[1:]):
+        if (m0 - target) * (m1 - target) <= 0 and m0 != m1:  # log-log interpolation between bracketing F
+            t = (math.log(target) - math.log(m0)) / (math.log(m1) - math.log(m0))
+            F_star = math.exp(math.log(f0) + t * (math.log(f1) - math.log(f0)))
+            return F_star / 10.0, f"our gap-25 medians {txt}; median {target} at F = {F_star:.1f}"
+    if fin and fin[0][1] <= target:
+        return None, f"our gap-25 medians {txt}: already at or below {target} at our smallest F (scale < {fin[0][0] / 10:g})"
+    top = max((F for F, _ in pts), default=None)
+    return None, (f"our gap-25 medians {txt}: no F run reaches the paper's {target}"
+                  + (f" (scale > {top / 10:g})" if top else ""))
+
+
+def scorecard(recs, scale, paper_rows):
+    c = []
+    c.append(final_law(recs, "tower", "value", 0.5, "1.000", "final height ~ sqrt(F)", scale))
+    c.append(final_law(recs, "tower", "peak_stress", 1.0, "0.999", "final peak stress ~ F", scale))
+    c.append(late_growth(recs, "tower", "peak_stress", 1.0, "power", "0.870", "after N=25, stress ~ N", scale))
+    c.append(late_growth(recs, "tower", "value", 0.5, "power", "0.983", "after N=25, height ~ sqrt(N)", scale))
+    c.append(profile_claim(recs, "tower", 2.0, "0.992", "spheres near a height ~ (distance from top)^2", scale))
+    for field, name in (("peak_stress", "stress"), ("value", "height")):
+        c.append(trend_claim(recs, "tower", "B", (1.5, 3.0, 6.0, 10.0), (2.5, 5.0), field, -1,
+                             f"{name} falls with B (~1/B)", "~1/B (R^2 0.993, 0.976)", scale))
+    c.append(trend_claim(recs, "tower", "J", (1000, 5, 2, 1), (2.5, 5.0), "value", +1,
+                         "smaller J taller (J=5 close to J=1000)", "taller as J falls", scale))
+    c.append(final_law(recs, "chain", "peak_stress", 1.0, "0.998", "final stress ~ F", scale))
+    c.append(final_law(recs, "chain", "value", 0.75, "0.999", "length ~ F^0.75", scale))
+    c.append(profile_claim(recs, "chain", 1.75, "0.992", "shape ~ (distance from tip)^1.75", scale))
+    c.append(late_growth(recs, "chain", "peak_stress", 0, "log", "0.970", "after N=25, stress ~ log N", scale))
+    c.append(late_growth(recs, "chain", "value", 0, "log", "0.901", "after N=25, length ~ log N", scale))
+    c += cantilever_claims(recs, scale)
+    b, rows = bridge_claims(recs, scale, paper_rows)
+    return c + b, rows
+
+
+def errors_note(records) -> list[str]:
+    bad = [r for r in records if r.get("error")]
+    out = []
+    by = {}
+    for r in bad:
+        by.setdefault((r["scenario"], r["error"]), []).append(r)
+    for (s, e), rs in sorted(by.items()):
+        Fs = ", ".join(f"{F:g}" for F in sorted({r["F"] for r in rs}))
+        out.append(f"- {s}: {len(rs)} runs raised `{e}` (F = {Fs})")
+    return out
+
+
+def render(records, scale, figures: Path | None, out: Path, note: str | None) -> str:
+    recs = an.ok(records)
+    paper_rows = t1.read_paper()
+    cards, rows = scorecard(recs, 1.0, paper_rows)
+    scaled = scorecard(recs, scale, paper_rows) if scale != 1.0 else None
+    s_meas, s_txt = measure_scale(recs, paper_rows)
+    L = ["# Results: the paper's section 4, scored", "",
+         f"Generated by `python tools/results.py` on {time.strftime('%Y-%m-%d')} from {len(records)} sweep records "
+         f"({len(records) - len(recs)} of them runs that raised). Do not edit by hand: rerun the command.", ""]
+    if note:
+        L += [note, ""]
+    L += ["## Tallies", "", "| structure | F | B | J | gap | robots | runs | finished | mean metric | mean peak stress |",
+          "|---|---|---|---|---|---|---|---|---|---|"]
+    for key, rs in an.cells(records).items():
+        fin = an.ok(rs)
+        mm = f"{np.mean([r['value'] for r in fin]):.1f}" if fin else "-"
+        ms = f"{np.mean([r['peak_stress'] for r in fin]):.0f}" if fin else "-"
+        sc, robots, F, B, J, gap = key
+        L.append(f"| {sc} | {F:g} | {B:g} | {J} | {'-' if gap is None else f'{gap:g}'} | {robots} | {len(rs)} | "
+                 f"{len(fin)} | {mm} | {ms} |")
+    L += [""] + (["Runs that raised:", ""] + errors_note(records) + [""] if errors_note(records) else [])
+    L += ["## Scorecard (at the paper's F)", "", RULES, "",
+          "| structure | claim | paper | ours | runs | verdict |" + (f" at F x {scale:g} |" if scaled else ""),
+          "|---|---|---|---|---|---|" + ("---|" if scaled else "")]
+    for i, c in enumerate(cards):
+        why = f" ({c['why']})" if c["why"] else ""
+        extra = ""
+        if scaled:
+            sc_ = scaled[0][i]
+            extra = f" {sc_['verdict']}: {sc_['ours']} |"
+        L.append(f"| {c['section']} | {c['claim']} | {c['paper']} | {c['ours']} | {c['runs']} | "
+                 f"**{c['verdict']}**{why} |{extra}")
+    counts = {v: sum(c["verdict"] == v for c in cards) for v in ("reproduces", "partly", "does not", "not run")}
+    L += ["", "Verdicts: " + ", ".join(f"{v} {n}" for v, n in counts.items()), ""]
+    L += ["## Table 1 (bridges), ours beside the paper's", "",
+          "Ours: Weibull (loc 0) fit to the robots needed, runs that did not cross right-censored at the run's robot "
+          "cap (`cap`; the paper's is 200); SR = crossed with fewer than 100 robots. '-': nothing crossed, no fit.",
+          "", t1.markdown(rows), ""]
+    if scaled:
+        L += [f"At F x {scale:g}:", "", t1.markdown(scaled[1]), ""]
+    L += ["## The scale of F", "",
+          "Reference (one, for every scenario): Table 1, F=10, B=3, J=5, gap 25, the paper's Weibull median of 17.8 "
+          "robots; the scale is our F at which our median is 17.8, divided by 10 (log-log interpolation between "
+          "the F we ran).", "",
+          f"Measured: {'%.2f' % s_meas if s_meas else 'not determined'} ({s_txt}).", ""]
+    if figures is not None:
+        pngs = sorted(figures.glob("*.png"))
+        if pngs:
+            L += ["## Figures", ""]
+            for p in pngs:
+                try:
+                    rel = p.resolve().relative_to(out.resolve().parent)
+                except ValueError:
+                    rel = p
+                L.append(f"![{p.stem}]({rel.as_posix()})")
+            L.append("")
+    return "\n".join(L)
+
+
+def main(argv=None) -> int:
+    ap = Parser(prog="tools/results.py", description="Regenerate docs/results.md from sweep records.")
+    ap.add_argument("--records", nargs="+", required=True, metavar="DIR", help="sweep folders")
+    ap.add_argument("--out", default="docs/results.md", help="the Markdown file to write (default docs/results.md)")
+    ap.add_argument("--figures", default="docs/figures", help="folder of the figures to link (default docs/figures)")
+    ap.add_argument("--scale", type=pos_float, default=1.0, help="also score at F = S x the paper's F")
+    ap.add_argument("--note", help="a paragraph to include (e.g. the code version the runs used)")
+    args = ap.parse_args(argv)
+    from rb_bullet.output import atomic_write
+    from rb_bullet.sweep import collect
+
+    for d in args.records:
+        if not Path(d).is_dir():
+            die(f"--records {d}: not a folder")
+    out = Path(args.out)
+    if not out.resolve().parent.is_dir():
+        die(f"--out {out}: parent folder does not exist")
+    try:
+        records = collect(*args.records)
+    except (OSError, json.JSONDecodeError) as e:
+        die(f"cannot read the records: {' '.join(str(e).split())}")
+    if not records:
+        die(f"no records under {', '.join(args.records)}")
+    fig = Path(args.figures) if args.figures else None
+    atomic_write(out, render(records, args.scale, fig if fig and fig.is_dir() else None, out, args.note) + "\n")
+    print(f"wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
