@@ -427,6 +427,8 @@ def snapshot(world, path, camera, caption: str | None = None, points=None, legen
     try:
         if not cv2.imwrite(str(tmp), img[..., ::-1]):
             raise OSError(f"could not write PNG {path}")
+        from .output import _umask
+        os.chmod(tmp, 0o666 & ~_umask())
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
