@@ -490,6 +490,8 @@ class VideoWriter:
             raise ValueError(f"no frames were written to {self.path}")
         self._gen.close()
         self._gen = None
+        from .output import _umask
+        os.chmod(self._tmp, 0o666 & ~_umask())
         os.replace(self._tmp, self.path)
         return self.path
 
