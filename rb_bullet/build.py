@@ -162,7 +162,7 @@ def _spawn(sc: Scenario, lay: Layout, side: int, st: Structure, obs, rng: np.ran
 
 def run(sc: Scenario, gait: GaitParams | None = None, exe: ExecParams | None = None,
         fem: truss.TrussParams | None = None, on_robot=None, on_flip=None, on_end=None,
-        progress=None) -> BuildResult:
+        progress=None, visual: bool = False) -> BuildResult:
     """Run a scenario to its end.
 
     Args:
@@ -173,6 +173,7 @@ def run(sc: Scenario, gait: GaitParams | None = None, exe: ExecParams | None = N
         on_end: called as ``on_end(result, world)`` once the last robot has joined,
             while the world is still open (for a final still).
         progress: called as ``progress(done, total)`` after each robot.
+        visual: give frozen robots visual bodies (needed to render; slower).
     """
     t_run = time.perf_counter()
     gait = gait or GaitParams()
@@ -183,7 +184,7 @@ def run(sc: Scenario, gait: GaitParams | None = None, exe: ExecParams | None = N
     res = BuildResult(sc, Structure())
     res.timing = {"gait_s": 0.0, "fem_s": 0.0, "recruit_s": 0.0}
     zones = np.zeros((0, 3), dtype=int)
-    world = World(lay.env)
+    world = World(lay.env, visual=visual)
     try:
         for n in range(1, sc.robots + 1):
             t0 = time.perf_counter()

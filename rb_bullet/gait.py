@@ -254,7 +254,7 @@ class Climber:
 
 
 def walk(world_name: str, seed: int, gait: GaitParams | None = None, exe: ExecParams | None = None,
-         max_flips: int | None = None, gui: bool = False, on_flip=None):
+         max_flips: int | None = None, gui: bool = False, on_flip=None, visual: bool = False):
     """Walk one robot in a named test world (``worlds.WORLDS``).
 
     Returns ``(climber, gait_world)``; the climber's ``world`` is still open (close it).
@@ -263,7 +263,7 @@ def walk(world_name: str, seed: int, gait: GaitParams | None = None, exe: ExecPa
     from . import worlds
 
     gw = worlds.make(world_name, seed)
-    w = World(gw.env, gui=gui)
+    w = World(gw.env, gui=gui, visual=visual or gui)
     for pose in gw.frozen:
         w.add_frozen(pose)
     c = Climber(w, gw.start, gw.goal, gait or GaitParams(), exe or ExecParams())
@@ -325,7 +325,8 @@ def main(argv=None) -> int:
         on_flip = recorder.frame
     gait = GaitParams(policy=args.policy, joints=args.joints)
     exe = ExecParams(monitor=args.monitor)
-    c, gw = walk(args.world, args.seed, gait, exe, args.flips, gui=args.gui, on_flip=on_flip)
+    c, gw = walk(args.world, args.seed, gait, exe, args.flips, gui=args.gui, on_flip=on_flip,
+                 visual=recorder is not None)
     try:
         print(f"world {gw.name}  seed {args.seed}  policy {args.policy}  joints {args.joints}  "
               f"goal {np.round(gw.goal, 2).tolist()}")

@@ -219,7 +219,7 @@ def _run(sc: Scenario, gait, out: Path, args) -> int:
         if rec is not None:
             hooks["on_end"] = rec.on_end
         try:
-            res = build.run(sc, gait=gait, progress=_progress(args.quiet), **hooks)
+            res = build.run(sc, gait=gait, progress=_progress(args.quiet), visual=rec is not None, **hooks)
         except KeyboardInterrupt:
             stop.ignore()
             code = 128 + (stop.signum or signal.SIGINT)

@@ -6,8 +6,9 @@ mass 1, gravity is 1 (so a sphere weighs 1, as in the FEM), and time is in
 ``tau = sqrt(radius / g)``. A flip is quasi-static at the default speeds
 (see ``gait.ExecParams``).
 
-Joined robots are frozen: each is one static body (mass 0) made of its three
-sphere collision shapes, so a hundred of them cost almost nothing per step.
+Joined robots are frozen: static (mass 0) compound bodies of sphere collision
+shapes, up to ``CHUNK`` robots each, so a hundred of them cost little per
+step; a separate collision-free visual body per robot carries its color.
 Because they never move, a bond to a frozen robot is a fixed constraint to
 the world frame at the contact.
 """
@@ -61,6 +62,8 @@ from .planner import Obstacles
 
 ENV_COLOR = (0.72, 0.72, 0.70, 1.0)
 FROZEN_COLOR = (0.55, 0.55, 0.60, 1.0)
+#: Frozen robots per merged collision body.
+CHUNK = 16
 #: Default time step, in tau = sqrt(radius / g).
 DT = 1.0 / 15.0
 
@@ -73,9 +76,11 @@ class World:
         gui: open Bullet's GUI instead of the headless DIRECT mode.
         dt: time step, in tau.
         gravity: gravity along -z, in radii / tau^2 (1 makes a sphere weigh 1).
+        visual: give each frozen robot a visual body (for rendering); without, runs are faster.
     """
 
-    def __init__(self, env: Environment, gui: bool = False, dt: float = DT, gravity: float = 1.0):
+    def __init__(self, env: Environment, gui: bool = False, dt: float = DT, gravity: float = 1.0,
+                 visual: bool = True):
         if not (dt > 0 and np.isfinite(dt)):
             raise ValueError(f"dt must be positive, got {dt!r}")
         self.env = env
@@ -86,11 +91,11 @@ class World:
         self.bc.setPhysicsEngineParameter(numSolverIterations=30, deterministicOverlappingPairs=1, erp=0.9)
         self.dt = dt
         self.env_bodies = [self._add_primitive(prim) for prim in env.primitives]
-        self.frozen_bodies: list[int] = []
+        self.visual = visual
+        self.frozen_bodies: list[int] = []   # visual bodies, one per frozen robot (visual=True)
         self.frozen_poses: list[Pose] = []
-        self._sphere_col = self.bc.createCollisionShapeArray(
-            [pb.GEOM_SPHERE] * 3, radii=[robot.SPHERE_RADIUS] * 3,
-            collisionFramePositions=[list(c) for c in robot.sphere_offsets()])
+        self._chunks: list = []              # [collision body, robot ids]
+        self._sphere_col = None
         self._obstacles: Obstacles | None = None
         self.sim_steps = 0
 
@@ -119,18 +124,53 @@ class World:
         return bc.createMultiBody(0, col, vis, basePosition=list(pos), baseOrientation=orn)
 
     # -- frozen robots ----------------------------------------------------
-    def add_frozen(self, pose: Pose, color=FROZEN_COLOR) -> int:
-        """Freeze a joined robot at ``pose`` as one static body; returns its body id."""
+    def add_frozen(self, pose: Pose, color=FROZEN_COLOR) -> int | None:
+        """Freeze a joined robot at ``pose``; returns its visual body id (None without visuals).
+
+        Collision: the frozen spheres are merged into static bodies of up to
+        ``CHUNK`` robots each (Bullet's cost per step grows with the number of
+        bodies, static or not, and a compound's own tree finds its spheres),
+        rebuilt as robots join. Visuals (with ``visual=True``): one static,
+        collision-free body per robot, so each can be recolored.
+        """
+        self.frozen_poses.append(pose.copy())
+        self._obstacles = None
+        if not self._chunks or len(self._chunks[-1][1]) >= CHUNK:
+            self._chunks.append([None, []])
+        chunk = self._chunks[-1]
+        chunk[1].append(len(self.frozen_poses) - 1)
+        if chunk[0] is not None:
+            self.bc.removeBody(chunk[0])
+        centers = np.vstack([self.frozen_poses[i].spheres() for i in chunk[1]])
+        col = self.bc.createCollisionShapeArray([pb.GEOM_SPHERE] * len(centers), radii=[robot.SPHERE_RADIUS] * len(centers),
+                                                collisionFramePositions=[list(c) for c in centers])
+        # a speck of invisible visual: the hardware (EGL) renderer draws nothing at all while a body
+        # without any visual shape exists
+        speck = self.bc.createVisualShape(pb.GEOM_SPHERE, radius=1e-3, rgbaColor=[1, 1, 1, 0],
+                                          visualFramePosition=list(centers[0]))
+        chunk[0] = self.bc.createMultiBody(0, col, speck)
+        if not self.visual:
+            return None
         vis = self.bc.createVisualShapeArray(
             [pb.GEOM_SPHERE] * 4, radii=[robot.SPHERE_RADIUS] * 3 + [robot.CENTER_RADIUS * 2],
             visualFramePositions=[list(c) for c in robot.sphere_offsets()] + [[0, 0, 0]],
             rgbaColors=[list(color)] * 4)
+        if self._sphere_col is None:
+            self._sphere_col = self.bc.createCollisionShapeArray(
+                [pb.GEOM_SPHERE] * 3, radii=[robot.SPHERE_RADIUS] * 3,
+                collisionFramePositions=[list(c) for c in robot.sphere_offsets()])
+        # the hardware (EGL) renderer draws only bodies with a collision object: give it one that collides
+        # with nothing (the chunks do the colliding)
         body = self.bc.createMultiBody(0, self._sphere_col, vis, basePosition=list(pose.p),
                                        baseOrientation=matrix_to_quat(pose.R))
+        self.bc.setCollisionFilterGroupMask(body, -1, 0, 0)
         self.frozen_bodies.append(body)
-        self.frozen_poses.append(pose.copy())
-        self._obstacles = None
         return body
+
+    @property
+    def static_bodies(self) -> list[int]:
+        """Every body a climber can touch: the environment and the frozen robots' collision chunks."""
+        return self.env_bodies + [c[0] for c in self._chunks]
 
     def set_robot_color(self, i: int, rgba) -> None:
         """Recolor frozen robot ``i`` (all its shapes)."""
@@ -191,7 +231,7 @@ class World:
     def touching(self, body: int, k: int, tol: float = 0.02) -> bool:
         """Whether Bullet sees sphere ``k`` of ``body`` within ``tol`` of anything static."""
         link = robot.sphere_link(k)
-        for other in self.env_bodies + self.frozen_bodies:
+        for other in self.static_bodies:
             if self.bc.getClosestPoints(body, other, tol, linkIndexA=link):
                 return True
         return False
