@@ -53,12 +53,16 @@ def best_distances(pairs, obs, goal: np.ndarray, params) -> np.ndarray:
     for b, idx in enumerate(near):
         nbr[b, :len(idx)] = obs.spheres[idx]
 
+    nbr2 = (nbr * nbr).sum(-1)                                               # (B, nb)
+    nbrT = np.ascontiguousarray(nbr.transpose(0, 2, 1))                     # (B, 3, nb)
+
     def clearance(c):  # c (B, ..., 3) -> (B, ...)
         g = obs.env.sdf(c) - robot.SPHERE_RADIUS
-        shp = c.shape
-        flat = c.reshape(B, -1, 1, 3)
-        d = np.sqrt(((flat - nbr[:, None, :, :]) ** 2).sum(-1)).min(-1) - DIAM
-        return np.minimum(g, d.reshape(shp[:-1]))
+        flat = c.reshape(B, -1, 3)
+        # |a - b|^2 = |a|^2 + |b|^2 - 2 a.b, the cross term as one batched matrix product
+        d2 = (flat * flat).sum(-1)[..., None] + nbr2[:, None, :] - 2.0 * (flat @ nbrT)
+        d = np.sqrt(np.maximum(d2.min(-1), 0.0)) - DIAM
+        return np.minimum(g, d.reshape(c.shape[:-1]))
 
     roll = a0[:, None, None] + dirs[None, :, 0, None] * s[None, None, :]        # (B, m, ns)
     hinge = b0[:, None, None] + dirs[None, :, 1, None] * s[None, None, :]

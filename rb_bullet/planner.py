@@ -113,8 +113,11 @@ class Obstacles:
         """Gap (...,) between robot spheres at ``centers`` (..., 3) and the nearest obstacle."""
         g = self.env.sdf(centers) - robot.SPHERE_RADIUS
         if len(idx):
-            d = np.linalg.norm(centers[..., None, :] - self.spheres[idx], axis=-1) - DIAM
-            g = np.minimum(g, d.min(axis=-1))
+            sp = self.spheres[idx]
+            flat = centers.reshape(-1, 3)
+            d2 = (flat * flat).sum(-1)[:, None] + (sp * sp).sum(-1)[None, :] - 2.0 * (flat @ sp.T)
+            d = np.sqrt(np.maximum(d2.min(-1), 0.0)) - DIAM
+            g = np.minimum(g, d.reshape(centers.shape[:-1]))
         return g
 
     def partners(self, center: np.ndarray, tol: float) -> list:
