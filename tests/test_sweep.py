@@ -222,6 +222,23 @@ def test_figures_from_synthetic_records(tmp_path):
     assert all((out / n).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for n in names)
 
 
+def test_results_from_synthetic_records(tmp_path):
+    store = sweep.RecordStore(tmp_path / "sw")
+    for F in (1.0, 2.5, 5.0, 10.0, 25.0):
+        for seed in range(2):
+            store.write(_synthetic(F, seed))
+    store.write({"run_id": "bad", "scenario": "chain", "seed": 0, "robots": 100, "F": 10.0, "B": 3.0, "J": 5,
+                 "gap": None, "structure": None, "error": "RuntimeError: boom"})
+    out = tmp_path / "results.md"
+    r = subprocess.run([sys.executable, "tools/results.py", "--records", str(tmp_path / "sw"), "--out", str(out),
+                        "--figures", ""], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    text = out.read_text()
+    # synthetic heights ~ sqrt(F) and stress ~ F: both laws reproduce; the chain's runs all raised
+    assert "| tower | final height ~ sqrt(F) | ~F^0.5 (R^2 1.000) | F^0.50" in text
+    assert "**does not** (every run raised `RuntimeError: boom`" in text
+
+
 @pytest.mark.parametrize("args, match", [
     (["tools/sweep.py", "--scenario", "nope", "--out", "OUT"], "unknown scenario"),
     (["tools/sweep.py", "--preset", "nope", "--out", "OUT"], "unknown preset"),

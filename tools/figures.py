@@ -25,6 +25,16 @@ LABEL = {"height": "height (sphere radii)", "depth": "depth below the edge (sphe
          "reach": "reach beyond the edge (sphere radii)"}
 
 
+def _plain_log(ax) -> None:
+    """Log axes labelled with plain numbers (2, 5, 10, 20) rather than 2 x 10^0."""
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+
+    for axis in (ax.xaxis, ax.yaxis):
+        axis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
+        axis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+        axis.set_minor_formatter(NullFormatter())
+
+
 def _family(records: list[dict], structure: str) -> dict[float, list[dict]]:
     """The F family of one structure at B=3, J=5 (the largest robot budget), by F."""
     recs = [r for r in records if r.get("structure") == structure and r["B"] == 3.0 and r["J"] == 5]
@@ -79,6 +89,7 @@ def final_figure(fam: dict, structure: str, path: Path) -> None:
             ax.plot(xs, fit["a"] * xs ** fit["p"], "-", label=f"{fit['a']:.3g} F^{fit['p']:.2f}, R^2={fit['r2']:.3f}")
         ax.set_xscale("log")
         ax.set_yscale("log")
+        _plain_log(ax)
         ax.set_xlabel("threshold force F")
         ax.set_ylabel(f"final {ylabel}")
         ax.grid(alpha=0.3, which="both")
@@ -104,6 +115,7 @@ def profile_figure(fam: dict, path: Path) -> None:
                     label=f"F={F:g}: d^{fit['p']:.2f}, R^2={fit['r2']:.3f} (d<={d_common:.0f})")
     ax.set_xscale("log")
     ax.set_yscale("log")
+    _plain_log(ax)
     ax.set_xlabel("distance from the top, d (sphere radii)")
     ax.set_ylabel("spheres within 1 of the height, summed over towers")
     ax.grid(alpha=0.3, which="both")

@@ -27,9 +27,14 @@ from rb_bullet import table1 as t1  # noqa: E402
 from rb_bullet.cli import Parser, die, pos_float  # noqa: E402
 
 PAPER_F = (1.0, 2.5, 5.0, 10.0, 25.0)
+REPO = Path(__file__).resolve().parent.parent
 RULES = """Verdicts. An exponent p (log-log least squares over cell means) **reproduces** when
 |p - p_paper| <= 0.1 max(1, p_paper) and R^2 >= 0.9, is **partly** reproduced when
-|p - p_paper| <= 0.25 max(1, p_paper) (or the trend's sign is right), and otherwise **does not**.
+|p - p_paper| <= 0.25 max(1, p_paper) (whatever R^2), and otherwise **does not**. "After N=25" laws
+are fitted to the mean growth curve over 25 <= N <= 100 at each F; the verdict uses the median
+exponent and R^2 over F (for "stress ~ N", R^2 of the straight-line fit). Profiles: spheres
+within 1 of heights 1 apart, summed over a cell's final structures, fitted over 1 <= d <= the
+shortest structure's length (so that every structure contributes to every fitted point).
 A trend (taller with smaller J, ...) reproduces when it holds for every pair of neighbouring
 cells, partly when for most. "Stalls at N": per run, the first n after which the reach grows by
 less than 2 sphere radii (one sphere diameter) over the rest of the run (`analysis.stall_n`);
@@ -44,7 +49,7 @@ def exp_verdict(p, r2, target) -> str:
     tol = max(1.0, abs(target))
     if abs(p - target) <= 0.1 * tol and r2 >= 0.9:
         return "reproduces"
-    if abs(p - target) <= 0.25 * tol or np.sign(p) == np.sign(target) and abs(p - target) <= 0.5 * tol:
+    if abs(p - target) <= 0.25 * tol:
         return "partly"
     return "does not"
 
@@ -283,6 +288,62 @@ def scorecard(recs, scale, paper_rows):
     return c + b, rows
 
 
+KNOWN = {  # error text -> what is known of its cause (from reading the build loop and probing one run)
+    "could not find a free start position": (
+        "at this code version chain robots stop (reversal) on the ledge top short of the edge: a goal 600 below "
+        "makes each flip's gain toward it smaller than the planner's progress margin; the ledge top fills behind "
+        "the edge, the spawn area with it, and `build._spawn` gives up after 100 tries (a few robots that do "
+        "reach the edge end inside the ledge's solid, z < 0 at x < 0)"),
+}
+
+
+def annotate(cards: list[dict], records: list[dict], scale: float) -> None:
+    """A claim with no finished runs whose runs all raised: verdict 'does not', why = the error (and its cause)."""
+    for c in cards:
+        if c["verdict"] != "not run":
+            continue
+        bad = [r for r in records if r.get("error") and r.get("scenario") == c["section"]
+               and any(np.isclose(r["F"], F * scale) for F in PAPER_F) and r["B"] == 3.0 and r["J"] == 5]
+        if not bad:
+            continue
+        msgs = sorted({r["error"] for r in bad})
+        c["verdict"] = "does not"
+        c["runs"] = f"{len(bad)} runs, all raised"
+        why = f"every run raised `{msgs[0]}`" + (f" (and {len(msgs) - 1} other messages)" if len(msgs) > 1 else "")
+        for key, cause in KNOWN.items():
+            if key in msgs[0]:
+                why += f": {cause}"
+        c["why"] = why
+
+
+def stops(rs: list[dict]) -> str:
+    """Share of robots by stop reason over finished runs: recruited / reversal / other, in percent."""
+    tot = {}
+    for r in rs:
+        for k, v in r.items():
+            if k.startswith("stop_"):
+                tot[k[5:]] = tot.get(k[5:], 0) + v
+    n = sum(tot.values())
+    if not n:
+        return "-"
+    rec, rev = tot.get("recruited", 0), tot.get("reversal", 0)
+    return f"{100 * rec / n:.0f} / {100 * rev / n:.0f} / {100 * (n - rec - rev) / n:.0f}"
+
+
+def provenance(roots: list[str]) -> list[str]:
+    out = []
+    for root in roots:
+        for p in sorted(Path(root).glob("**/sweep.json")) or sorted(Path(root).glob("sweep.json")):
+            try:
+                meta = json.loads(p.read_text())
+            except (OSError, ValueError):
+                continue
+            argv = " ".join(meta.get("argv", [])).replace(str(REPO) + "/", "")
+            out.append(f"- `{p.parent.name}`: `python tools/sweep.py {argv}` "
+                       f"(started {meta.get('started', '?')}, code {meta.get('code') or 'see the note above'})")
+    return out
+
+
 def errors_note(records) -> list[str]:
     bad = [r for r in records if r.get("error")]
     out = []
@@ -295,27 +356,36 @@ def errors_note(records) -> list[str]:
     return out
 
 
-def render(records, scale, figures: Path | None, out: Path, note: str | None) -> str:
+def render(records, scale, figures: Path | None, out: Path, note: str | None, roots=()) -> str:
     recs = an.ok(records)
     paper_rows = t1.read_paper()
     cards, rows = scorecard(recs, 1.0, paper_rows)
+    annotate(cards, records, 1.0)
     scaled = scorecard(recs, scale, paper_rows) if scale != 1.0 else None
+    if scaled:
+        annotate(scaled[0], records, scale)
     s_meas, s_txt = measure_scale(recs, paper_rows)
     L = ["# Results: the paper's section 4, scored", "",
          f"Generated by `python tools/results.py` on {time.strftime('%Y-%m-%d')} from {len(records)} sweep records "
          f"({len(records) - len(recs)} of them runs that raised). Do not edit by hand: rerun the command.", ""]
     if note:
         L += [note, ""]
-    L += ["## Tallies", "", "| structure | F | B | J | gap | robots | runs | finished | mean metric | mean peak stress |",
-          "|---|---|---|---|---|---|---|---|---|---|"]
+    L += ["## Tallies", "", "Per cell: runs, finished runs (the rest raised), mean final metric (tower height, chain "
+          "depth, cantilever or bridge reach, sphere radii), mean final peak stress, and how the robots stopped "
+          "(percent recruited / reversal / other: stuck, budget, crossed).", "",
+          "| structure | F | B | J | gap | robots | runs | finished | mean metric | mean peak stress | stops % |",
+          "|---|---|---|---|---|---|---|---|---|---|---|"]
     for key, rs in an.cells(records).items():
         fin = an.ok(rs)
         mm = f"{np.mean([r['value'] for r in fin]):.1f}" if fin else "-"
         ms = f"{np.mean([r['peak_stress'] for r in fin]):.0f}" if fin else "-"
         sc, robots, F, B, J, gap = key
         L.append(f"| {sc} | {F:g} | {B:g} | {J} | {'-' if gap is None else f'{gap:g}'} | {robots} | {len(rs)} | "
-                 f"{len(fin)} | {mm} | {ms} |")
+                 f"{len(fin)} | {mm} | {ms} | {stops(fin)} |")
     L += [""] + (["Runs that raised:", ""] + errors_note(records) + [""] if errors_note(records) else [])
+    prov = provenance(list(roots))
+    if prov:
+        L += ["The sweeps behind it (rerun a command to resume or extend it; finished runs are skipped):", ""] + prov + [""]
     L += ["## Scorecard (at the paper's F)", "", RULES, "",
           "| structure | claim | paper | ours | runs | verdict |" + (f" at F x {scale:g} |" if scaled else ""),
           "|---|---|---|---|---|---|" + ("---|" if scaled else "")]
@@ -378,7 +448,8 @@ def main(argv=None) -> int:
     if not records:
         die(f"no records under {', '.join(args.records)}")
     fig = Path(args.figures) if args.figures else None
-    atomic_write(out, render(records, args.scale, fig if fig and fig.is_dir() else None, out, args.note) + "\n")
+    atomic_write(out, render(records, args.scale, fig if fig and fig.is_dir() else None, out, args.note,
+                             args.records) + "\n")
     print(f"wrote {out}")
     return 0
 

@@ -126,19 +126,21 @@ def main(argv=None) -> int:
             raise ScenarioError(f"--out {out}: parent folder {out.resolve().parent} does not exist")
     except (ScenarioError, ValueError) as e:
         die(str(e))
-    store = sweep.RecordStore(out)
+    client = None
+    if args.scheduler:  # connect before anything is written: a bad address leaves no folder behind
+        try:
+            from dask.distributed import Client
+            client = Client(args.scheduler, timeout="20s")
+        except Exception as e:  # noqa: BLE001 - one line, whatever went wrong
+            die(f"cannot connect to the Dask scheduler {args.scheduler}: {' '.join(str(e).split())}")
     from rb_bullet.output import atomic_write
+
+    store = sweep.RecordStore(out)
     atomic_write(out / "sweep.json", json.dumps({"argv": sys.argv[1:] if argv is None else list(argv),
                                                   "code": _git_rev(), "runs": len(specs),
                                                   "started": time.strftime("%Y-%m-%dT%H:%M:%S")}, indent=1) + "\n")
-    client = None
     try:
-        if args.scheduler:
-            try:
-                from dask.distributed import Client
-                client = Client(args.scheduler, timeout="20s")
-            except Exception as e:  # noqa: BLE001 - one line, whatever went wrong
-                die(f"cannot connect to the Dask scheduler {args.scheduler}: {' '.join(str(e).split())}")
+        if client is not None:
             executor = sweep.dask_executor(client)
         elif args.workers > 1:
             executor = sweep.local_executor(args.workers)
