@@ -35,7 +35,7 @@ from scipy.spatial import cKDTree
 
 from . import robot
 from .env import Environment
-from .kinematics import OFFSETS, THETA, Pose, flip_centers, pose_after, rot_y, rot_z
+from .kinematics import OFFSETS, THETA, Pose, flip_centers, path_points, pose_after, rot_y, rot_z
 
 POLICIES = ("search", "lookahead", "greedy", "naive")
 JOINTS = ("2dof", "hinge")
@@ -63,7 +63,7 @@ class GaitParams:
     sample_angle: float = np.radians(6.0)
     margin: float = 0.05
     contact_tol: float = 1e-3
-    beam: int = 8
+    beam: int = 4
     search_nodes: int = 40
     hang: bool = True
     measure: str = "sphere"
@@ -204,10 +204,13 @@ def find_flips(pose: Pose, k: int, obs: Obstacles, params: GaitParams, refine: b
         hi = hi - h * (-g_hi) / np.maximum(g_lo - g_hi, 1e-12)
     else:
         lo = s[first - 1]
-        for _ in range(16):  # bisection, all directions at once: 6 deg / 2**16 ~ 2e-6 rad
+        rs, ps = pose.sphere_rotation(k)[None], pivot[None]
+        rel = (OFFSETS[others] - OFFSETS[k])[None]
+        for _ in range(12):  # bisection, all directions at once: 6 deg / 2**12 ~ 3e-5 rad
             mid = 0.5 * (lo + hi)
-            _, c = _centers_at(pose, k, d, mid)
-            hit = obs.clearance(c[:, others, :], idx).min(axis=-1) <= 0.5 * params.contact_tol
+            c = path_points(rs, ps, (pose.q[2 * k] + d[:, 0] * mid)[None], (pose.q[2 * k + 1] + d[:, 1] * mid)[None],
+                            THETA[[k]], rel)[0]
+            hit = obs.clearance(c, idx).min(axis=-1) <= 0.5 * params.contact_tol
             hi = np.where(hit, mid, hi)
             lo = np.where(hit, lo, mid)
     R, c = _centers_at(pose, k, d, hi)

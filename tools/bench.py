@@ -238,9 +238,10 @@ def bench_gait(args: argparse.Namespace) -> dict:
     from rb_bullet.world import World
 
     rows = []
-    print(f"{'world':>6} {'flips':>6} {'median ms/flip':>15} {'plan ms':>8} {'exec ms':>8} {'steps/flip':>11}")
+    print(f"{'world':>6} {'flips':>6} {'median ms/flip':>15} {'cpu ms/flip':>12} {'plan ms':>8} {'exec ms':>8} "
+          f"{'steps/flip':>11}")
     for name in ("floor", "pile"):
-        per, plan, exe, steps = [], [], [], []
+        per, cpu, plan, exe, steps = [], [], [], [], []
         for seed in range(args.gait_walks):
             rng = np.random.default_rng(seed)
             with World(Environment((Plane(),))) as w:
@@ -255,22 +256,25 @@ def bench_gait(args: argparse.Namespace) -> dict:
                     start, goal = flat_pose([0.0, 0.0], rng.uniform(0, 6.3)), [15.0, 0.0, 1.0]
                 c = Climber(w, start, np.array(goal, dtype=float))
                 for _ in range(60):
-                    t0 = time.perf_counter()
+                    t0, c0 = time.perf_counter(), time.process_time()
                     flip, reason = c.next_flip()
                     t1 = time.perf_counter()
                     if flip is None:
                         break
                     tr = c.execute(flip)
-                    t2 = time.perf_counter()
+                    t2, c2 = time.perf_counter(), time.process_time()
                     per.append(t2 - t0)
+                    cpu.append(c2 - c0)
                     plan.append(t1 - t0)
                     exe.append(t2 - t1)
                     steps.append(tr.sim_steps)
         row = {"world": name, "flips": len(per), "median_s": statistics.median(per),
+               "cpu_median_s": statistics.median(cpu),
                "plan_median_s": statistics.median(plan), "exec_median_s": statistics.median(exe),
                "steps_median": statistics.median(steps), "pile_robots": args.gait_pile if name == "pile" else 0}
         rows.append(row)
-        print(f"{name:>6} {len(per):>6} {1e3 * row['median_s']:>15.2f} {1e3 * row['plan_median_s']:>8.2f} "
+        print(f"{name:>6} {len(per):>6} {1e3 * row['median_s']:>15.2f} {1e3 * row['cpu_median_s']:>12.2f} "
+              f"{1e3 * row['plan_median_s']:>8.2f} "
               f"{1e3 * row['exec_median_s']:>8.2f} {row['steps_median']:>11.0f}")
     return {"rows": rows, "targets_ms": {"floor": 5, "pile": 15}}
 
