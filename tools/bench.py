@@ -95,9 +95,30 @@ def _maxrss() -> int | None:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * scale
 
 
+def grown_towers(n_robots: int, steps: int, slope: float = 0.5) -> list[Structure]:
+    """The pile of ``tower_structure(n_robots)`` as it grows: its first
+    ``n_robots - steps`` .. ``n_robots`` robots, bonded where they touch."""
+    full = tower_structure(n_robots, slope=slope)
+    out = []
+    for m in range(max(n_robots - steps, 1), n_robots + 1):
+        s = Structure()
+        for c, sp in zip(full.centers[:m], full.spheres[:m]):
+            s.add_robot(c, sp)
+        bond_touching(s, ground_z=0.0)
+        out.append(s)
+    return out
+
+
 @section("fem")
 def bench_fem(args: argparse.Namespace) -> dict:
     """Truss assemble+solve: median wall time and peak traced memory vs robots.
+
+    ``cg its`` is the conjugate-gradient iterations (``-``: solved directly).
+    With ``--fem-direct`` the direct solve (``method="direct"``, sparse LU)
+    is timed beside it, same structures, same run. Then the growing pile
+    (``--fem-grow``): the last ``--fem-grow-steps`` robots of each size join
+    one by one, with a solve after each, started from zero (cold) or from the
+    previous solve's result (warm, ``guess=``); median per solve.
 
     tracemalloc sees numpy's arrays but not SuperLU's own allocations (the
     factors); ``maxrss_bytes`` (the process's peak resident size so far) is
@@ -106,24 +127,51 @@ def bench_fem(args: argparse.Namespace) -> dict:
     from rb_bullet import truss
 
     rows = []
-    print(f"{'robots':>7} {'bonds':>6} {'dofs':>7} {'median ms':>10} {'min ms':>8} {'traced MiB':>10} "
-          f"{'maxrss MiB':>10}")
+    direct_head = f" {'direct ms':>10}" if args.fem_direct else ""
+    print(f"{'robots':>7} {'bonds':>6} {'dofs':>7} {'median ms':>10} {'min ms':>8} {'cg its':>6}"
+          f"{direct_head} {'traced MiB':>10} {'maxrss MiB':>10}")
     for n in args.fem_sizes:
         s = tower_structure(n, slope=args.fem_slope)
-        truss.solve(s)  # warm up (imports, caches)
+        res = truss.solve(s)  # warm up (imports, caches)
         med, times = _median_time(lambda: truss.solve(s), args.repeats)
         tracemalloc.start()
         truss.solve(s)
         peak = tracemalloc.get_traced_memory()[1]
         tracemalloc.stop()
         row = {"robots": n, "bonds": len(s.bonds), "dofs": 48 * int(s.connected_to_env().sum()),
-               "median_s": med, "min_s": min(times), "repeats": len(times), "peak_bytes": peak,
-               "maxrss_bytes": _maxrss(), "height": float(s.spheres[..., 2].max() + 1.0)}
+               "median_s": med, "min_s": min(times), "repeats": len(times), "cg_iterations": res.iterations,
+               "peak_bytes": peak, "maxrss_bytes": _maxrss(), "height": float(s.spheres[..., 2].max() + 1.0)}
+        direct = ""
+        if args.fem_direct:
+            row["direct_median_s"], _ = _median_time(lambda: truss.solve(s, method="direct"), args.repeats)
+            direct = f" {1e3 * row['direct_median_s']:>10.1f}"
         rows.append(row)
         rss = f"{row['maxrss_bytes'] / 2**20:.0f}" if row["maxrss_bytes"] else "-"
+        its = "-" if res.iterations is None else str(res.iterations)
         print(f"{n:>7} {row['bonds']:>6} {row['dofs']:>7} {1e3 * med:>10.1f} "
-              f"{1e3 * min(times):>8.1f} {peak / 2**20:>10.1f} {rss:>10}")
-    return {"structure": f"tower_structure (conical honeycomb pile, slope {args.fem_slope})", "rows": rows}
+              f"{1e3 * min(times):>8.1f} {its:>6}{direct} {peak / 2**20:>10.1f} {rss:>10}")
+    grow = []
+    if args.fem_grow:
+        print(f"growing pile, {args.fem_grow_steps} robots joining one by one:")
+        print(f"{'robots':>7} {'cold ms':>8} {'cold its':>8} {'warm ms':>8} {'warm its':>8}")
+    for n in args.fem_grow:
+        piles = grown_towers(n, args.fem_grow_steps, slope=args.fem_slope)
+        row = {"robots": n, "steps": len(piles) - 1}
+        for mode in ("cold", "warm"):
+            prev, times, its = truss.solve(piles[0]), [], []
+            for s in piles[1:]:
+                t0 = time.perf_counter()
+                prev = truss.solve(s, guess=prev if mode == "warm" else None)
+                times.append(time.perf_counter() - t0)
+                its.append(prev.iterations)
+            row[f"{mode}_median_s"], row[f"{mode}_iterations"] = statistics.median(times), its
+        grow.append(row)
+        med_its = {m: statistics.median(i for i in row[f"{m}_iterations"] if i is not None)
+                   if any(i is not None for i in row[f"{m}_iterations"]) else "-" for m in ("cold", "warm")}
+        print(f"{n:>7} {1e3 * row['cold_median_s']:>8.1f} {med_its['cold']:>8} "
+              f"{1e3 * row['warm_median_s']:>8.1f} {med_its['warm']:>8}")
+    return {"structure": f"tower_structure (conical honeycomb pile, slope {args.fem_slope})", "rows": rows,
+            "grow": grow}
 
 
 @section("sweep")
@@ -317,6 +365,31 @@ def bench_tower(args: argparse.Namespace) -> dict:
             "per_robot_s": {str(k): v for k, v in per.items()}, "tower_max": args.tower_max}
 
 
+@section("video")
+def bench_video(args: argparse.Namespace) -> dict:
+    """The wall time ``--video`` adds to a 30-robot tower (same seed, with and without)."""
+    from rb_bullet import build, scenario
+    from rb_bullet.recording import BuildRecorder
+
+    sc = scenario.get("tower").with_overrides(robots=30, seed=0)
+    plain, video = [], []
+    with tempfile.TemporaryDirectory() as tmp:
+        for r in range(args.video_repeats):
+            t0 = time.perf_counter()
+            build.run(sc)
+            plain.append(time.perf_counter() - t0)
+            rec = BuildRecorder(video=Path(tmp) / f"t{r}.mp4", scenario=sc)
+            t0 = time.perf_counter()
+            res = build.run(sc, on_flip=rec.on_flip, on_robot=rec.on_robot, visual=True)
+            rec.close(res)
+            video.append(time.perf_counter() - t0)
+            frames = rec.writer.frames
+    p, v = statistics.median(plain), statistics.median(video)
+    print(f"30-robot tower: {p:.2f} s without video, {v:.2f} s with ({frames} frames at 480x360); "
+          f"video adds {v - p:.2f} s = {(v - p) / p:.2f}x the run (target <= 1x)")
+    return {"plain_s": plain, "video_s": video, "frames": frames, "added_ratio": (v - p) / p}
+
+
 def _write_json(path: Path, data: dict) -> None:
     """Write atomically: a temp file beside ``path``, then rename."""
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -335,10 +408,17 @@ def main(argv: list[str] | None = None) -> int:
                         help="robot counts for the fem section")
     parser.add_argument("--fem-slope", type=float, default=0.5,
                         help="fem tower: radius lost per unit of height (smaller = taller, thinner)")
+    parser.add_argument("--fem-direct", action="store_true",
+                        help="fem: also time the direct solve (method='direct') on each size")
+    parser.add_argument("--fem-grow", type=int, nargs="*", default=[100, 1000],
+                        help="fem: growing-pile sizes, cold vs warm-started solves (none: skip)")
+    parser.add_argument("--fem-grow-steps", type=int, default=5,
+                        help="fem: robots that join one by one in the growing pile")
     parser.add_argument("--gait-walks", type=int, default=5, help="walks per world for the gait section")
     parser.add_argument("--gait-pile", type=int, default=100, help="frozen robots in the gait section's pile")
     parser.add_argument("--tower-repeats", type=int, default=3, help="100-robot towers timed (seeds 0..)")
     parser.add_argument("--tower-max", type=int, default=200, help="robots in the growth-cost tower run")
+    parser.add_argument("--video-repeats", type=int, default=3, help="runs per case in the video section")
     parser.add_argument("--render-robots", type=int, default=100, help="frozen robots for the render section")
     parser.add_argument("--render-size", type=int, nargs=2, default=[640, 480], metavar=("W", "H"),
                         help="frame size for the render section (even, for the video)")
@@ -351,8 +431,10 @@ def main(argv: list[str] | None = None) -> int:
     if unknown:
         print(f"bench.py: unknown section(s) {unknown}; choose from {sorted(SECTIONS)}", file=sys.stderr)
         return 2
-    if args.repeats < 1 or any(n < 1 for n in args.fem_sizes) or not args.fem_slope > 0:
-        print("bench.py: --repeats, --fem-sizes and --fem-slope must be positive", file=sys.stderr)
+    if args.repeats < 1 or any(n < 1 for n in args.fem_sizes + args.fem_grow) or not args.fem_slope > 0 \
+            or args.fem_grow_steps < 1:
+        print("bench.py: --repeats, --fem-sizes, --fem-grow, --fem-grow-steps and --fem-slope "
+              "must be positive", file=sys.stderr)
         return 2
     if min(args.sweep_runs, args.sweep_robots, args.sweep_repeats, *args.sweep_workers) < 1:
         print("bench.py: --sweep-runs, --sweep-robots, --sweep-workers and --sweep-repeats must be positive",
