@@ -85,15 +85,20 @@ class BuildRecorder:
 
     def close(self, res) -> None:
         """Finish the video."""
-        if self.writer is not None:
-            if self.writer.frames:
-                self.writer.close()
-            else:
-                self.writer.abort()
+        _finish(self.writer)
 
     def abort(self) -> None:
         if self.writer is not None:
             self.writer.abort()
+
+
+def _finish(writer) -> None:
+    """Close a video that has frames; drop one that has none (an empty MP4 is no video)."""
+    if writer is not None:
+        if writer.frames:
+            writer.close()
+        else:
+            writer.abort()
 
 
 def _quat(R):
@@ -130,8 +135,4 @@ class GaitRecorder:
         self.count += 1
 
     def close(self, climber) -> None:
-        if self.writer is not None:
-            if self.writer.frames:
-                self.writer.close()
-            else:
-                self.writer.abort()
+        _finish(self.writer)
