@@ -18,6 +18,29 @@ from rb_bullet.truss import StructureError, TrussParams, solve
 
 RTOL = 1e-6
 UP = np.array([0.0, 0.0, 1.0])
+RESULT_FIELDS = ("sensed_force", "arm_axial", "arm_shear", "arm_bending", "arm_torsion",
+                 "bond_axial", "bond_shear", "bond_bending", "bond_torsion", "bond_force",
+                 "bond_moment", "bond_stress", "env_reaction", "displacements", "node_displacements")
+
+
+@pytest.fixture(autouse=True, params=["iterative", "direct"])
+def solver(request, monkeypatch):
+    """Every test here runs twice: CG at every size (no direct shortcut for small
+    structures), and the direct solve alone."""
+    monkeypatch.setattr(truss, "DIRECT_BELOW", 0 if request.param == "iterative" else 10**9)
+    return request.param
+
+
+def assert_same_result(r, q, rtol=RTOL):
+    """Two results of one structure agree field by field: to rtol of the total weight (forces,
+    moments, stresses) or of the largest value (displacements); values that are 0 in exact
+    arithmetic come out as rounding noise of either sign."""
+    weight = 3.0 * (len(q.sensed_force) - len(q.floating))
+    for name in RESULT_FIELDS:
+        a, b = getattr(r, name), getattr(q, name)
+        scale = np.abs(b).max(initial=0) if "displacements" in name else max(np.abs(b).max(initial=0), weight)
+        np.testing.assert_allclose(a, b, rtol=rtol, atol=rtol * scale, err_msg=name)
+    assert r.floating == q.floating and r.peak_stress == pytest.approx(q.peak_stress, rel=rtol)
 
 
 def flat_spheres(center, yaw: float = 0.0) -> np.ndarray:
@@ -263,8 +286,9 @@ def test_singular_or_inaccurate_solves_are_errors(monkeypatch):
         def solve(self, f):
             return np.ones_like(f)
     monkeypatch.setattr(truss, "splu", lambda *a, **k: Garbage())
-    with pytest.raises(StructureError, match="backward error .* singular or nearly so"):
-        solve(column(2))
+    for method in ("auto", "direct"):  # garbage in CG's coarse level too: CG fails, falls back
+        with pytest.raises(StructureError, match="backward error .* singular or nearly so"):
+            solve(column(2), method=method)
 
 
 @pytest.mark.parametrize("kwargs, match", [
@@ -289,3 +313,86 @@ def test_core_imports_no_physics_engine():
             "print('pybullet' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+def hand_statics_structures():
+    return [column(6), cantilever(5), cantilever(30)] + [random_pile(np.random.default_rng(seed))
+                                                        for seed in range(3)]
+
+
+def test_cg_converges_on_its_own_and_agrees_with_the_direct_solve(monkeypatch, solver):
+    if solver == "direct":
+        pytest.skip("compares the two")
+    structures = hand_statics_structures()
+    direct = [solve(s, method="direct") for s in structures]
+    for pairs in (False, True):   # coarse aggregates: single tetrahedra, and bonded pairs
+        monkeypatch.setattr(truss, "PAIRS_FROM", 0 if pairs else 10**9)
+
+        def no_fallback(*a, **k):
+            raise AssertionError("CG fell back to the direct solve")
+        with monkeypatch.context() as m:
+            m.setattr(truss, "_factor_solve", no_fallback)
+            iterative = [solve(s) for s in structures]
+        for r, q in zip(iterative, direct):
+            assert_same_result(r, q)
+
+
+def test_node_displacements_average_to_the_tetrahedron_displacements():
+    r = solve(cantilever(4))
+    assert r.node_displacements.shape == (4, 4, 4, 3)
+    np.testing.assert_allclose(r.node_displacements.mean(axis=2), r.displacements, rtol=1e-12, atol=0)
+    assert np.abs(r.node_displacements).max() > 0
+
+
+def test_a_guess_changes_the_iterations_not_the_answer(monkeypatch, solver):
+    s_full = random_pile(np.random.default_rng(3))
+    n = s_full.n_robots
+    grown = Structure()
+    for c, sp in zip(s_full.centers, s_full.spheres):
+        grown.add_robot(c, sp)
+    bond_touching(grown, ground_z=0.0)
+    before = Structure()
+    for c, sp in zip(s_full.centers[:-1], s_full.spheres[:-1]):
+        before.add_robot(c, sp)
+    bond_touching(before, ground_z=0.0)
+    prev = solve(before)
+    iterations = []
+    real_pcg = truss._pcg
+
+    def spy(*a, **k):
+        x, it = real_pcg(*a, **k)
+        iterations.append(it)
+        return x, it
+    monkeypatch.setattr(truss, "_pcg", spy)
+    plain = solve(grown)
+    for guess in (prev, prev.node_displacements, prev.displacements, np.zeros((n + 5, 4, 4, 3))):
+        assert_same_result(solve(grown, guess=guess), plain)
+    exact = solve(grown, guess=plain)          # started at the answer: nothing left to do
+    assert_same_result(exact, plain)
+    if solver == "iterative":
+        assert iterations[-1] == 0 == exact.iterations and iterations[0] == plain.iterations > 0
+    else:
+        assert iterations == [] and plain.iterations is None
+
+
+@pytest.mark.parametrize("guess", [np.zeros((3, 4, 3, 3)), np.zeros(5), np.full((2, 4, 3), np.nan), "x"])
+def test_bad_guess_raises(guess):
+    with pytest.raises(ValueError, match="guess must be"):
+        solve(column(2), guess=guess)
+
+
+def test_bad_method_raises():
+    with pytest.raises(ValueError, match='method must be "auto" or "direct"'):
+        solve(column(2), method="cg")
+
+
+def test_cg_that_does_not_converge_falls_back_to_the_direct_solve(monkeypatch):
+    s = cantilever(6)
+    expected = solve(s, method="direct")
+    monkeypatch.setattr(truss, "CG_MAXITER", 1)
+    assert_same_result(solve(s), expected)
+
+    def broken(*a, **k):
+        raise np.linalg.LinAlgError("not positive definite")
+    monkeypatch.setattr(truss, "_TwoLevel", broken)
+    assert_same_result(solve(s), expected)
