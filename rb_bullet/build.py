@@ -204,9 +204,9 @@ def run(sc: Scenario, gait: GaitParams | None = None, exe: ExecParams | None = N
                     crossed = True
                 if on_flip is not None:
                     on_flip(c, res, world)
-                return crossed
+                return "crossed" if crossed else None
 
-            reason = _climb(climber, recruited, after_flip, gait.max_flips)
+            reason = climber.run(gait.max_flips, recruited, after_flip)
             t1 = time.perf_counter()
             contacts = climber.contacts_all()
             pose = climber.pose
@@ -249,23 +249,6 @@ def run(sc: Scenario, gait: GaitParams | None = None, exe: ExecParams | None = N
         world.close()
     res.wall_s = time.perf_counter() - t_run
     return res
-
-
-def _climb(climber: Climber, recruited, after_flip, budget: int) -> str:
-    """Algorithm 1 for one robot: flip until reversal, recruitment, stuck or budget."""
-    for _ in range(budget):
-        if recruited(climber):
-            return "recruited"
-        flip, reason = climber.next_flip()
-        if flip is None:
-            return reason
-        try:
-            climber.execute(flip)
-        except RuntimeError:
-            return "stuck"
-        if after_flip(climber):
-            return "crossed"
-    return "recruited" if recruited(climber) else "budget"
 
 
 def _touches_far(c: Climber, lay: Layout, side: int) -> bool:

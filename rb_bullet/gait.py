@@ -206,26 +206,38 @@ class Climber:
         return choose(self.pose, sorted(self.bonds), self.world.obstacles(), self.goal, self.gait,
                       self.best, self.last_pivot, self.visited)
 
-    def run(self, max_flips: int | None = None, recruited=None) -> str:
-        """Flip until a stop reason; ``recruited(climber) -> bool`` is checked after every flip."""
+    def run(self, max_flips: int | None = None, recruited=None, after_flip=None) -> str:
+        """Algorithm 1 for this robot: flip until a stop reason, which it returns.
+
+        Args:
+            max_flips: the flip budget (default ``gait.max_flips``).
+            recruited: ``recruited(climber) -> bool``, checked before every flip
+                and at the budget: the robot stops with ``recruited``.
+            after_flip: ``after_flip(climber) -> str | None``, called after every
+                flip; a string stops the robot with that reason.
+        """
         budget = self.gait.max_flips if max_flips is None else max_flips
+        self.stop_reason = "budget"
         for _ in range(budget):
             if recruited is not None and recruited(self):
                 self.stop_reason = "recruited"
-                return self.stop_reason
+                break
             flip, reason = self.next_flip()
             if flip is None:
                 self.stop_reason = reason
-                return reason
+                break
             try:
                 self.execute(flip)
             except RuntimeError:
                 self.stop_reason = "stuck"
-                return self.stop_reason
-        if recruited is not None and recruited(self):
-            self.stop_reason = "recruited"
+                break
+            stop = after_flip(self) if after_flip is not None else None
+            if stop:
+                self.stop_reason = stop
+                break
         else:
-            self.stop_reason = "budget"
+            if recruited is not None and recruited(self):
+                self.stop_reason = "recruited"
         return self.stop_reason
 
     def contacts(self) -> list[tuple[int, object, np.ndarray]]:
@@ -267,21 +279,7 @@ def walk(world_name: str, seed: int, gait: GaitParams | None = None, exe: ExecPa
     for pose in gw.frozen:
         w.add_frozen(pose)
     c = Climber(w, gw.start, gw.goal, gait or GaitParams(), exe or ExecParams())
-    budget = (gait or GaitParams()).max_flips if max_flips is None else max_flips
-    for _ in range(budget):
-        flip, reason = c.next_flip()
-        if flip is None:
-            c.stop_reason = reason
-            break
-        try:
-            c.execute(flip)
-        except RuntimeError:
-            c.stop_reason = "stuck"
-            break
-        if on_flip is not None:
-            on_flip(c)
-    else:
-        c.stop_reason = "budget"
+    c.run(max_flips, after_flip=None if on_flip is None else (lambda cl: on_flip(cl) and None))
     return c, gw
 
 
