@@ -216,7 +216,7 @@ def run(sc: Scenario, gait: GaitParams | None = None, exe: ExecParams | None = N
             for k, partner, point in contacts:
                 res.structure.add_bond((rid, k), None if partner == "env" else tuple(partner), point)
             world.add_frozen(pose)
-            res.fem = truss.solve(res.structure, fem)
+            res.fem = truss.solve(res.structure, fem, guess=res.fem)  # the last solution starts the solver
             t2 = time.perf_counter()
             rv = recruitment.recruit_value(res.fem.sensed_force, sc.params.F, sc.params.B, sc.params.J)
             zones = recruitment.propagate(np.atleast_1d(rv), [(b.a, b.b) for b in res.structure.robot_bonds()])

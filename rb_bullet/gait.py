@@ -160,11 +160,17 @@ class Climber:
         peak, drift, pen, steps = 0.0, 0.0, 0.0, 0
         # a smooth (cosine) ramp: zero joint speed at both ends
         profile = 0.5 - 0.5 * np.cos(np.pi * np.arange(1, n + 1) / n)
-        for i in range(n + self.exe.settle_steps):
-            target = q0 + (q1 - q0) * profile[min(i, n - 1)]
-            bc.setJointMotorControlArray(self.body, joints, pb.POSITION_CONTROL, targetPositions=list(target),
-                                         forces=forces, positionGains=[self.exe.position_gain] * 6)
-            bc.stepSimulation()
+        profile = np.concatenate([profile, np.ones(self.exe.settle_steps)])
+        targets = (q0[None, :] + (q1 - q0)[None, :] * profile[:, None]).tolist()
+        gains = [self.exe.position_gain] * 6
+        # the raw module functions with the client id: BulletClient's per-call wrapper costs more
+        # than the step itself here
+        cid, body = w.client_id, self.body
+        motor, step, mode = pb.setJointMotorControlArray, pb.stepSimulation, pb.POSITION_CONTROL
+        for target in targets:
+            motor(body, joints, mode, targetPositions=target, forces=forces, positionGains=gains,
+                  physicsClientId=cid)
+            step(physicsClientId=cid)
             steps += 1
             if self.exe.monitor:
                 st = bc.getJointStates(self.body, [robot.roll_joint(k), robot.hinge_joint(k)])

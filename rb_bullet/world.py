@@ -90,6 +90,7 @@ class World:
         self.bc.setTimeStep(dt)
         self.bc.setPhysicsEngineParameter(numSolverIterations=30, deterministicOverlappingPairs=1, erp=0.9)
         self.dt = dt
+        self.client_id = self.bc._client  # for the hot loop, which calls pybullet directly
         self.env_bodies = [self._add_primitive(prim) for prim in env.primitives]
         self.visual = visual
         self.frozen_bodies: list[int] = []   # visual bodies, one per frozen robot (visual=True)
