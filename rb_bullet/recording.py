@@ -16,6 +16,15 @@ import numpy as np
 from . import render
 
 
+def view_yaw(sc) -> float:
+    """The camera's azimuth for a scenario: a ledge is seen from its open side (+x), so
+    what hangs or reaches beyond the edge is not hidden behind the slab."""
+    default = render.CameraSpec().yaw
+    if sc is not None and sc.structure in ("chain", "cantilever"):
+        return float(np.pi - default)
+    return default
+
+
 def _caption(sc, n: int, peak: float) -> str:
     p = sc.params
     return f"{sc.name}  n={n}  F={p.F:g}  B={p.B:g}  J={p.J}  peak stress {peak:.1f}"
@@ -36,7 +45,7 @@ class BuildRecorder:
                  timelapse: render.TimeLapse | None = None):
         self.sc = scenario
         self.tl = timelapse or render.TimeLapse(max_frames_per_robot=2, hold_frames_on_join=1)
-        self.spec = render.CameraSpec(width=size[0], height=size[1])
+        self.spec = render.CameraSpec(width=size[0], height=size[1], yaw=view_yaw(scenario))
         self.camera = render.Camera(self.spec)
         self.writer = render.VideoWriter(video, fps=self.tl.fps, size=size) if video else None
         self.snapshot_path = Path(snapshot) if snapshot else None
@@ -80,7 +89,7 @@ class BuildRecorder:
         """Write the still of the final structure (while the world is open)."""
         if self.snapshot_path is not None:
             peak = float(res.fem.peak_stress) if res.fem is not None else 0.0
-            spec = render.CameraSpec(width=1024, height=768)
+            spec = render.CameraSpec(width=1024, height=768, yaw=view_yaw(self.sc))
             render.snapshot(world, self.snapshot_path, spec, _caption(self.sc, res.structure.n_robots, peak))
 
     def close(self, res) -> None:
