@@ -13,8 +13,9 @@ flip (``gait.py``).
 Policies:
 
 * ``lookahead`` (default): every feasible candidate is scored by the
-  distance from the robot's center to the goal after it, and, looking one flip
-  further, by the best distance reachable in two flips. The robot takes the
+  robot's distance to the goal after it, and, looking one flip further
+  (only when no single flip makes progress, with ``lazy``, the default), by
+  the best distance reachable in two flips. The robot takes the
   candidate with the best two-flip score; it stops with ``reversal`` when no
   candidate brings it closer than its best distance so far (``progresses``),
   or its best next step would return it to a pose it has been in: its best
@@ -66,6 +67,7 @@ class GaitParams:
     beam: int = 4
     search_nodes: int = 40
     hang: bool = True
+    lazy: bool = True
     measure: str = "sphere"
     max_flips: int = 200
 
@@ -175,8 +177,13 @@ def find_flips(pose: Pose, k: int, obs: Obstacles, params: GaitParams, refine: b
     others = [j for j in range(3) if j != k]
     pivot = pose.p + pose.R @ OFFSETS[k]
     idx = obs.near(pivot, REACH + DIAM + params.contact_tol)
-    Rs, cen = flip_centers(pose, k, dirs, s)             # (m, ns, 3, 3) each
-    gj = obs.clearance(cen[:, :, others, :], idx)        # (m, ns, 2)
+    rs, ps = pose.sphere_rotation(k)[None], pivot[None]
+    rel = (OFFSETS[others] - OFFSETS[k])[None]           # the free spheres, relative to the pivot
+    roll = pose.q[2 * k] + dirs[:, 0, None] * s[None, :]
+    hinge = pose.q[2 * k + 1] + dirs[:, 1, None] * s[None, :]
+    pts = path_points(rs, ps, roll[None], hinge[None], THETA[[k]],
+                      np.concatenate([rel, -OFFSETS[k][None, None, :]], axis=1))[0]   # (m, ns, 3, 3)
+    gj = obs.clearance(pts[:, :, :2, :], idx)            # (m, ns, 2)
     g0 = obs.clearance(pose.spheres()[others], idx)      # (2,)
     gmin = gj.min(axis=-1)                               # (m, ns)
     touch = gmin <= params.contact_tol
@@ -189,7 +196,7 @@ def find_flips(pose: Pose, k: int, obs: Obstacles, params: GaitParams, refine: b
     i = np.maximum(first, 1)
     rows = np.arange(len(dirs))
     ok &= (gmin[rows, i - 1] - gmin[rows, i]) >= MIN_RATE * h
-    hang = _hangs(pose, k, Rs, s, pivot, lifts & ~touch[:, 0], touch, params) if params.hang else []
+    hang = _hangs(pose, k, pts[:, :, 2, 2], s, lifts & ~touch[:, 0], touch, params) if params.hang else []
     m_ok = np.nonzero(ok)[0]
     if len(m_ok) == 0:
         if not build:
@@ -204,9 +211,7 @@ def find_flips(pose: Pose, k: int, obs: Obstacles, params: GaitParams, refine: b
         hi = hi - h * (-g_hi) / np.maximum(g_lo - g_hi, 1e-12)
     else:
         lo = s[first - 1]
-        rs, ps = pose.sphere_rotation(k)[None], pivot[None]
-        rel = (OFFSETS[others] - OFFSETS[k])[None]
-        for _ in range(12):  # bisection, all directions at once: 6 deg / 2**12 ~ 3e-5 rad
+        for _ in range(10):  # bisection, all directions at once: 6 deg / 2**10 ~ 1e-4 rad
             mid = 0.5 * (lo + hi)
             c = path_points(rs, ps, (pose.q[2 * k] + d[:, 0] * mid)[None], (pose.q[2 * k + 1] + d[:, 1] * mid)[None],
                             THETA[[k]], rel)[0]
@@ -231,7 +236,7 @@ def find_flips(pose: Pose, k: int, obs: Obstacles, params: GaitParams, refine: b
     return out
 
 
-def _hangs(pose: Pose, k: int, Rs: np.ndarray, s: np.ndarray, pivot: np.ndarray, free: np.ndarray,
+def _hangs(pose: Pose, k: int, zc: np.ndarray, s: np.ndarray, free: np.ndarray,
            touch: np.ndarray, params: GaitParams) -> list[Flip]:
     """Flips that touch nothing and end where the robot hangs from its pivot.
 
@@ -241,8 +246,7 @@ def _hangs(pose: Pose, k: int, Rs: np.ndarray, s: np.ndarray, pivot: np.ndarray,
     with the pivot as the only bond (``lands = -1``). Only flips that lower
     the center by at least 0.1 count: a robot does not stand up on one sphere.
     """
-    h = s[1] - s[0]
-    zc = pivot[2] - np.einsum("mnj,j->mn", Rs[..., 2, :], OFFSETS[k])    # (m, ns) center heights
+    h = s[1] - s[0]  # zc: (m, ns) the center's height along each path
     out = []
     for m in np.nonzero(free)[0]:
         z = zc[m]
@@ -300,12 +304,19 @@ def _dist(pose: Pose, goal: np.ndarray, measure: str = "center") -> float:
     return float(distance(pose.spheres(), goal, measure))
 
 
-def candidates(pose: Pose, bonded, obs: Obstacles, goal: np.ndarray, params: GaitParams) -> list[Flip]:
-    """All feasible flips from ``pose``, each scored; ``value`` holds the policy's look-ahead."""
+def candidates(pose: Pose, bonded, obs: Obstacles, goal: np.ndarray, params: GaitParams,
+               best_so_far: float = np.inf) -> list[Flip]:
+    """All feasible flips from ``pose``, each scored; ``value`` holds the policy's look-ahead.
+
+    With ``params.lazy`` the second flip is looked at only when no single flip
+    makes progress over ``best_so_far``.
+    """
     flips = [f for k in bonded for f in find_flips(pose, k, obs, params)]
     for f in flips:
         f.score = _dist(f.pose, goal, params.measure)
         f.value = f.score
+    if params.lazy and flips and progresses(min(f.score for f in flips), best_so_far, params.margin):
+        return flips
     if params.policy == "lookahead" and flips:
         from .lookahead import best_distances
 
@@ -358,7 +369,7 @@ def choose(pose: Pose, bonded, obs: Obstacles, goal: np.ndarray, params: GaitPar
         for f in flips:
             f.score = f.value = _dist(f.pose, goal, params.measure)
         return min(flips, key=lambda f: f.score), None
-    flips = candidates(pose, bonded, obs, goal, params)
+    flips = candidates(pose, bonded, obs, goal, params, best_so_far)
     if not flips:
         return None, "stuck"
     best = min(flips, key=lambda f: (f.value, f.score))
