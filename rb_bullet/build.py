@@ -26,6 +26,10 @@ from .world import World
 log = logging.getLogger(__name__)
 
 
+class NoStart(RuntimeError):
+    """No free start position for the next robot: the run ends there, cleanly."""
+
+
 @dataclass
 class Layout:
     """The scenario's geometry: environment, goals per side, edges and the far side's test."""
@@ -82,6 +86,7 @@ class BuildResult:
     wall_s: float = 0.0
     timing: dict = field(default_factory=dict)
     interrupted: bool = False   # stopped early (Ctrl-C): ``rows`` holds the robots finished
+    end: str = "robots"         # why the run ended: robots (the budget), crossed, no_start
 
     def metric(self) -> float:
         return float(self.rows[-1][self.scenario.metric]) if self.rows else 0.0
@@ -102,7 +107,7 @@ class BuildResult:
         if sc.structure == "bridge":
             out["crossed"] = self.crossed
             out["robots_to_cross"] = self.robots_to_cross
-        out.update({"interrupted": self.interrupted, "sim_steps": self.sim_steps,
+        out.update({"end": self.end, "interrupted": self.interrupted, "sim_steps": self.sim_steps,
                     "wall_s": round(self.wall_s, 3), "version": __version__})
         return out
 
@@ -136,9 +141,14 @@ def metric_value(sc: Scenario, lay: Layout, spheres: np.ndarray, sides=None) -> 
 def _spawn(sc: Scenario, lay: Layout, side: int, st: Structure, obs, rng: np.random.Generator) -> Pose:
     """A start pose on the plane or ledge top, outside the structure, touching nothing but the ground."""
     sp = sc.spawn
-    for _ in range(100):
+    for attempt in range(100):
         yaw = rng.uniform(0, 2 * np.pi)
         extra = sp.min_distance + rng.uniform(0, sp.spread)
+        # after 20 misses, step back further each time (and, on a ledge, behind every sphere of the
+        # structure, at any height), so a start is always found behind a pile at the back
+        wider = attempt >= 20
+        if wider:
+            extra += 0.5 * (attempt - 19)
         if sc.structure == "tower":
             rad = 0.0 if st.n_robots == 0 else float(np.max(np.linalg.norm(st.spheres.reshape(-1, 3)[:, :2], axis=1)))
             a = rng.uniform(0, 2 * np.pi)
@@ -146,8 +156,8 @@ def _spawn(sc: Scenario, lay: Layout, side: int, st: Structure, obs, rng: np.ran
         else:
             sign = 1.0 if side == 0 else -1.0  # side 0's ledge extends toward -x
             edge = lay.edges[side]
-            on_top = [c for c in st.spheres.reshape(-1, 3) if abs(c[2] - 1.0) < 0.5 and sign * (c[0] - edge) < 0] \
-                if st.n_robots else []
+            on_top = [c for c in st.spheres.reshape(-1, 3) if (wider or abs(c[2] - 1.0) < 0.5)
+                      and sign * (c[0] - edge) < 0] if st.n_robots else []
             back = min([sign * (c[0] - edge) for c in on_top], default=-robot.ARM)
             x = edge + sign * (min(back, -robot.ARM) - robot.ARM - extra)
             xy = np.array([x, rng.uniform(-2.0, 2.0)])
@@ -157,7 +167,7 @@ def _spawn(sc: Scenario, lay: Layout, side: int, st: Structure, obs, rng: np.ran
             near = obs.near(pose.p, robot.ARM + 2 * robot.SPHERE_RADIUS + 0.05)
             if len(near) == 0:
                 return pose
-    raise RuntimeError("could not find a free start position for a new robot")
+    raise NoStart("could not find a free start position for a new robot")
 
 
 def run(sc: Scenario, gait: GaitParams | None = None, exe: ExecParams | None = None,
@@ -190,7 +200,12 @@ def run(sc: Scenario, gait: GaitParams | None = None, exe: ExecParams | None = N
             t0 = time.perf_counter()
             side = (n - 1) % lay.sides
             goal = lay.goals[side]
-            start = _spawn(sc, lay, side, res.structure, world.obstacles(), rng)
+            try:
+                start = _spawn(sc, lay, side, res.structure, world.obstacles(), rng)
+            except NoStart:
+                res.end = "no_start"  # recorded; the robots so far stand
+                log.warning("robot %d: no free start position; the run ends with %d robots", n, n - 1)
+                break
             climber = Climber(world, start, goal, gait, exe)
             crossed = False
 
@@ -242,6 +257,7 @@ def run(sc: Scenario, gait: GaitParams | None = None, exe: ExecParams | None = N
                 progress(n, sc.robots)
             if crossed:
                 res.crossed, res.robots_to_cross = True, n
+                res.end = "crossed"
                 break
         if on_end is not None:
             on_end(res, world)

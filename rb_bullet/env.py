@@ -136,6 +136,10 @@ class Environment:
         return self.primitives[int(np.argmin(d))].closest(p)
 
 
+#: How far the ground goes on behind a ledge's first slab, in sphere radii.
+BEHIND = 1000.0
+
+
 def ledge(edge_x: float = 0.0, facing: int = +1, radius: float = 1.0, width: float = 60.0,
           length: float = 80.0) -> tuple:
     """A plane that ends in a cylinder at its edge: the chain, cantilever and bridge support.
@@ -156,4 +160,8 @@ def ledge(edge_x: float = 0.0, facing: int = +1, radius: float = 1.0, width: flo
     cx = edge_x - facing * length / 2.0
     slab = Box(center=(cx, 0.0, -radius), half=(length / 2.0, width / 2.0, radius))
     cyl = Cylinder(center=(edge_x, 0.0, -radius), radius=radius, half_length=width / 2.0, axis="y")
-    return (slab, cyl)
+    # the plane goes on behind: a second slab, so robots added behind a long structure still
+    # find ground (kept apart from the first so the geometry near the edge stays as it is)
+    far = Box(center=(edge_x - facing * (length + BEHIND / 2.0), 0.0, -radius),
+              half=(BEHIND / 2.0, width / 2.0, radius))
+    return (slab, cyl, far)
