@@ -146,8 +146,10 @@ def profile(records: list[dict], from_top: bool = True, band: float = 1.0, step:
 
 
 def profile_fit(d: np.ndarray, count: np.ndarray, d_common: float) -> dict:
-    """Power law of count against distance over 1 <= d <= d_common."""
-    keep = (d >= 1.0) & (d <= d_common)
+    """Power law of count against distance over 1 <= d <= d_common (NaN with fewer than 4 points)."""
+    keep = (d >= 1.0) & (d <= d_common) & (count > 0)
+    if keep.sum() < 4:
+        return {"a": float("nan"), "p": float("nan"), "r2": float("nan"), "n": int(keep.sum())}
     return power_fit(d[keep], count[keep])
 
 

@@ -102,7 +102,7 @@ def _fmt(v, pct=False, digits=1) -> str:
 def markdown(rows: list[dict]) -> str:
     """Side by side: per row and gap, ours (runs, budget) and the paper's median / variance / SR."""
     gaps = sorted({r["paper"]["gap"] for r in rows})
-    head = "| F | B | J | " + " | ".join(f"gap {g:g}: ours med / var / SR (runs) | paper" for g in gaps) + " |"
+    head = "| F | B | J | " + " | ".join(f"gap {g:g}: ours med / var / SR | paper" for g in gaps) + " |"
     sep = "|---|---|---|" + "---|---|" * len(gaps)
     lines = [head, sep]
     keys = []
@@ -117,11 +117,14 @@ def markdown(rows: list[dict]) -> str:
                       and x["paper"]["gap"] == g), None)
             p = r["paper"] if r else None
             o = r["ours"] if r else None
-            mine = (f"{_fmt(o['median'])} / {_fmt(o['variance'])} / {_fmt(o['success_rate'], True)} "
-                    f"({o['runs']}, cap {r['budget']})") if o else "not run"
+            beyond = o is not None and o["median"] is not None and o["median"] > r["budget"]
+            mine = (f"{_fmt(o['median'])}{'*' if beyond else ''} / {_fmt(o['variance'])} / "
+                    f"{_fmt(o['success_rate'], True)} "
+                    f"({o['crossed']} of {o['runs']} crossed, cap {r['budget']})") if o else "not run"
             theirs = f"{_fmt(p['median'])} / {_fmt(p['variance'])} / {_fmt(p['success_rate'], True)}" if p else "-"
             cells_ += [mine, theirs]
         lines.append(f"| {k[0]:g} | {k[1]:g} | {k[2]} | " + " | ".join(cells_) + " |")
+    lines += ["", "\\* median beyond the run's robot cap: the fit's extrapolation past the censoring point."]
     return "\n".join(lines)
 
 

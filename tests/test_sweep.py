@@ -266,4 +266,5 @@ def test_sweep_command_runs_and_resumes(tmp_path):
     assert r.returncode == 0 and "1 ran" in r.stdout, r.stderr
     r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=60)
     assert "1 already done" in r.stdout and r.stderr == ""
-    assert json.loads((tmp_path / "sw" / "sweep.json").read_text())["runs"] == 1
+    history = json.loads((tmp_path / "sw" / "sweep.json").read_text())["history"]
+    assert len(history) == 2 and history[-1]["runs"] == 1 and history[-1]["argv"][:2] == ["--scenario", "tower"]

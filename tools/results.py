@@ -288,23 +288,23 @@ def scorecard(recs, scale, paper_rows):
     return c + b, rows
 
 
-KNOWN = {  # error text -> what is known of its cause (from reading the build loop and probing one run)
+KNOWN = {  # error text -> what is known of its cause (from reading the build loop and probing runs)
     "could not find a free start position": (
-        "at this code version chain robots stop (reversal) on the ledge top short of the edge: a goal 600 below "
-        "makes each flip's gain toward it smaller than the planner's progress margin; the ledge top fills behind "
-        "the edge, the spawn area with it, and `build._spawn` gives up after 100 tries (a few robots that do "
-        "reach the edge end inside the ledge's solid, z < 0 at x < 0)"),
+        "`build._spawn` gave up after 100 tries to place a new robot on the ledge top behind the structure: "
+        "robots that stop on the ledge top short of the edge fill the spawn area (at code 9048da2 every chain "
+        "run ended so, its robots stopping by reversal on the ledge top)"),
 }
 
 
 def annotate(cards: list[dict], records: list[dict], scale: float) -> None:
     """A claim with no finished runs whose runs all raised: verdict 'does not', why = the error (and its cause)."""
     for c in cards:
-        if c["verdict"] != "not run":
-            continue
         bad = [r for r in records if r.get("error") and r.get("scenario") == c["section"]
                and any(np.isclose(r["F"], F * scale) for F in PAPER_F) and r["B"] == 3.0 and r["J"] == 5]
         if not bad:
+            continue
+        if c["verdict"] != "not run":
+            c["runs"] += f" (and {len(bad)} that raised, left out)"
             continue
         msgs = sorted({r["error"] for r in bad})
         c["verdict"] = "does not"
@@ -338,9 +338,10 @@ def provenance(roots: list[str]) -> list[str]:
                 meta = json.loads(p.read_text())
             except (OSError, ValueError):
                 continue
-            argv = " ".join(meta.get("argv", [])).replace(str(REPO) + "/", "")
-            out.append(f"- `{p.parent.name}`: `python tools/sweep.py {argv}` "
-                       f"(started {meta.get('started', '?')}, code {meta.get('code') or 'see the note above'})")
+            for m in meta.get("history", [meta]):
+                argv = " ".join(m.get("argv", [])).replace(str(REPO) + "/", "")
+                out.append(f"- `{p.parent.name}`: `python tools/sweep.py {argv}` "
+                           f"(started {m.get('started', '?')}, code {m.get('code') or 'see the note above'})")
     return out
 
 

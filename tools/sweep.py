@@ -8,8 +8,9 @@
 
 Each finished run is one file ``OUT/records/<run_id>.json``; a rerun of the
 same command skips what is recorded (``--retry-errors`` reruns runs whose
-simulation raised). ``OUT/sweep.json`` notes the last command and the code's
-commit. Bad input: one line on stderr, exit status 2.
+simulation raised). ``OUT/sweep.json`` keeps the history of the commands run
+into the folder and the code's commit. Keep one folder per code version: a run
+id names the spec, not the code. Bad input: one line on stderr, exit status 2.
 """
 from __future__ import annotations
 
@@ -105,6 +106,19 @@ def _git_rev() -> str | None:
         return None
 
 
+def _note(path: Path, entry: dict) -> None:
+    """Append this command to the folder's history (``{"history": [...]}``, written atomically)."""
+    from rb_bullet.output import atomic_write
+
+    history = []
+    try:
+        old = json.loads(path.read_text())
+        history = old.get("history", [old] if "argv" in old else [])
+    except (OSError, ValueError, AttributeError):
+        pass
+    atomic_write(path, json.dumps({"history": history + [entry]}, indent=1) + "\n")
+
+
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
     if args.list_presets:
@@ -133,12 +147,9 @@ def main(argv=None) -> int:
             client = Client(args.scheduler, timeout="20s")
         except Exception as e:  # noqa: BLE001 - one line, whatever went wrong
             die(f"cannot connect to the Dask scheduler {args.scheduler}: {' '.join(str(e).split())}")
-    from rb_bullet.output import atomic_write
-
     store = sweep.RecordStore(out)
-    atomic_write(out / "sweep.json", json.dumps({"argv": sys.argv[1:] if argv is None else list(argv),
-                                                  "code": _git_rev(), "runs": len(specs),
-                                                  "started": time.strftime("%Y-%m-%dT%H:%M:%S")}, indent=1) + "\n")
+    _note(out / "sweep.json", {"argv": sys.argv[1:] if argv is None else list(argv), "code": _git_rev(),
+                               "runs": len(specs), "started": time.strftime("%Y-%m-%dT%H:%M:%S")})
     try:
         if client is not None:
             executor = sweep.dask_executor(client)
