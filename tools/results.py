@@ -36,7 +36,7 @@ exponent and R^2 over F (for "stress ~ N", R^2 of the straight-line fit). Profil
 within 1 of heights 1 apart, summed over a cell's final structures, fitted over 1 <= d <= the
 shortest structure's length (so that every structure contributes to every fitted point).
 A trend (taller with smaller J, ...) reproduces when it holds for every pair of neighbouring
-cells, partly when for most. "Stalls at N": per run, the first n after which the reach grows by
+cells, partly when for most; a trend with a law (~1/B) reproduces only if its exponent does at each F. "Stalls at N": per run, the first n after which the reach grows by
 less than 2 sphere radii (one sphere diameter) over the rest of the run (`analysis.stall_n`);
 the cell's median over runs; a stall N within max(5, 50%) of the paper's reproduces. A run that
 is "still lengthening" has its stall N in the last 20% of its robots. Table 1 cells: SR within
@@ -149,10 +149,14 @@ def profile_claim(recs, structure, target, paper_r2, text, scale):
                  exp_verdict(p_med, r2_mean, target))
 
 
-def trend_claim(recs, structure, key, values, F_values, field, sign, text, paper, scale):
-    """``field`` moves with ``key`` in direction ``sign`` (+1 rising, -1 falling) at each F."""
+def trend_claim(recs, structure, key, values, F_values, field, sign, text, paper, scale, exponent=None):
+    """``field`` moves with ``key`` in direction ``sign`` (+1 rising, -1 falling) at each F.
+
+    With ``exponent`` the paper also claims a power law in ``key``: the trend
+    reproduces only if each F's fitted exponent does too.
+    """
     pairs = holds = 0
-    parts, nruns = [], 0
+    parts, nruns, fits, affine = [], 0, [], []
     for F in F_values:
         means = []
         for v in values:
@@ -163,15 +167,29 @@ def trend_claim(recs, structure, key, values, F_values, field, sign, text, paper
             means.append(_mean(rs, field) if rs else None)
         if any(m is None for m in means):
             continue
-        parts.append(f"F={F:g}: " + ", ".join(f"{key}={v:g}: {m:.1f}" for v, m in zip(values, means)))
+        part = f"F={F:g}: " + ", ".join(f"{key}={v:g}: {m:.1f}" for v, m in zip(values, means))
+        if exponent is not None:
+            fit = an.power_fit(values, means)
+            fits.append(fit)
+            aff = an.linear_fit(1.0 / np.asarray(values, float), means)
+            affine.append(aff["r2"])
+            part += f" (~{key}^{fit['p']:.2f}, R^2 {fit['r2']:.2f}; a + b/{key}: R^2 {aff['r2']:.2f})"
+        parts.append(part)
         for a, b in zip(means, means[1:]):
             pairs += 1
             holds += (b - a) * sign > 0
     if not pairs:
         return claim(structure, text, paper, "-", f"{nruns} runs", "not run", "the B/J cells were not swept")
     verdict = "reproduces" if holds == pairs else "partly" if holds >= pairs / 2 else "does not"
+    if exponent is not None and verdict == "reproduces":
+        # the paper's law, not only its direction: every F's exponent must reproduce too
+        if any(exp_verdict(f["p"], f["r2"], exponent) != "reproduces" for f in fits):
+            verdict = "partly"
+    why = ""
+    if exponent is not None and affine and min(affine) >= 0.95 and verdict != "reproduces":
+        why = f"linear in 1/{key} with an intercept (R^2 >= 0.95 at every F), not proportional to it"
     return claim(structure, text, paper, "; ".join(parts) + f" ({holds}/{pairs} steps in the paper's direction)",
-                 f"{nruns} runs", verdict)
+                 f"{nruns} runs", verdict, why)
 
 
 def cantilever_claims(recs, scale):
@@ -275,7 +293,7 @@ def scorecard(recs, scale, paper_rows):
     c.append(profile_claim(recs, "tower", 2.0, "0.992", "spheres near a height ~ (distance from top)^2", scale))
     for field, name in (("peak_stress", "stress"), ("value", "height")):
         c.append(trend_claim(recs, "tower", "B", (1.5, 3.0, 6.0, 10.0), (2.5, 5.0), field, -1,
-                             f"{name} falls with B (~1/B)", "~1/B (R^2 0.993, 0.976)", scale))
+                             f"{name} falls with B (~1/B)", "~1/B (R^2 0.993, 0.976)", scale, exponent=-1.0))
     c.append(trend_claim(recs, "tower", "J", (1000, 5, 2, 1), (2.5, 5.0), "value", +1,
                          "smaller J taller (J=5 close to J=1000)", "taller as J falls", scale))
     c.append(final_law(recs, "chain", "peak_stress", 1.0, "0.998", "final stress ~ F", scale))
