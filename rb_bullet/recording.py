@@ -41,10 +41,10 @@ class BuildRecorder:
         timelapse: which flips become frames.
     """
 
-    def __init__(self, video=None, snapshot=None, scenario=None, size=(480, 360),
+    def __init__(self, video=None, snapshot=None, scenario=None, size=(320, 240),
                  timelapse: render.TimeLapse | None = None):
         self.sc = scenario
-        self.tl = timelapse or render.TimeLapse(max_frames_per_robot=2, hold_frames_on_join=1)
+        self.tl = timelapse or render.TimeLapse(max_frames_per_robot=1, hold_frames_on_join=1)
         self.spec = render.CameraSpec(width=size[0], height=size[1], yaw=view_yaw(scenario))
         self.camera = render.Camera(self.spec)
         self.writer = render.VideoWriter(video, fps=self.tl.fps, size=size) if video else None

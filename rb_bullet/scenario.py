@@ -80,6 +80,18 @@ def check_out_dir(out: str | None) -> Path | None:
     return p
 
 
+def _size(text: str) -> tuple[int, int]:
+    """``WxH`` -> (W, H): even integers from 16 to 4096 (H.264 with yuv420p needs even sizes)."""
+    import argparse
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a size WxH: {text!r}") from None
+    if not (16 <= w <= 4096 and 16 <= h <= 4096 and w % 2 == 0 and h % 2 == 0):
+        raise argparse.ArgumentTypeError(f"width and height must be even, 16..4096, got {text}")
+    return w, h
+
+
 def parser() -> Parser:
     ap = Parser(prog="python -m rb_bullet.scenario",
                                  description="Run a ReactiveBuild scenario with FireAnt3D robots in PyBullet.")
@@ -94,6 +106,8 @@ def parser() -> Parser:
     ap.add_argument("--seed", type=nonneg_int, help="random seed (>= 0)")
     ap.add_argument("--out", metavar="DIR", help="output folder (default runs/<scenario>-s<seed>)")
     ap.add_argument("--video", metavar="MP4", help="record a browser-playable H.264 MP4")
+    ap.add_argument("--video-size", type=_size, default=(320, 240), metavar="WxH",
+                    help="video frame size, even numbers (default 320x240; larger costs more time)")
     ap.add_argument("--snapshot", metavar="PNG", help="write a still of the final structure")
     ap.add_argument("--policy", default="lookahead", choices=("lookahead", "greedy", "naive", "search"),
                     help="flip choice (default lookahead)")
@@ -199,7 +213,7 @@ def _run(sc: Scenario, gait, out: Path, args) -> int:
     rec = None
     if args.video or args.snapshot:
         from .recording import BuildRecorder
-        rec = BuildRecorder(video=args.video, snapshot=args.snapshot, scenario=sc)
+        rec = BuildRecorder(video=args.video, snapshot=args.snapshot, scenario=sc, size=args.video_size)
     seen = {}
     t0 = time.perf_counter()
     with _Stop() as stop:

@@ -385,8 +385,10 @@ def bench_video(args: argparse.Namespace) -> dict:
             video.append(time.perf_counter() - t0)
             frames = rec.writer.frames
     p, v = statistics.median(plain), statistics.median(video)
-    print(f"30-robot tower: {p:.2f} s without video, {v:.2f} s with ({frames} frames at 480x360); "
+    print(f"30-robot tower: {p:.2f} s without video, {v:.2f} s with ({frames} frames); "
           f"video adds {v - p:.2f} s = {(v - p) / p:.2f}x the run (target <= 1x)")
+    print(f"frame size {rec.spec.width}x{rec.spec.height}, {rec.tl.max_frames_per_robot} climbing frame(s) "
+          f"and {rec.tl.hold_frames_on_join} join frame(s) per robot")
     return {"plain_s": plain, "video_s": video, "frames": frames, "added_ratio": (v - p) / p}
 
 
