@@ -291,7 +291,6 @@ def walk(world_name: str, seed: int, gait: GaitParams | None = None, exe: ExecPa
 
 def main(argv=None) -> int:
     """``python -m rb_bullet.gait``: walk one robot in a test world and print the per-flip trace."""
-    import argparse
     import sys
 
     from . import worlds

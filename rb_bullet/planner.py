@@ -36,7 +36,7 @@ from scipy.spatial import cKDTree
 
 from . import robot
 from .env import Environment
-from .kinematics import OFFSETS, THETA, Pose, flip_centers, path_points, pose_after, rot_y, rot_z
+from .kinematics import OFFSETS, THETA, Pose, path_points, pose_after, rot_y, rot_z
 
 POLICIES = ("search", "lookahead", "greedy", "naive")
 JOINTS = ("2dof", "hinge")

@@ -82,7 +82,6 @@ def check_out_dir(out: str | None) -> Path | None:
 
 def _size(text: str) -> tuple[int, int]:
     """``WxH`` -> (W, H): even integers from 16 to 4096 (H.264 with yuv420p needs even sizes)."""
-    import argparse
     try:
         w, h = (int(v) for v in text.lower().split("x"))
     except ValueError:
