@@ -174,6 +174,16 @@ def bench_fem(args: argparse.Namespace) -> dict:
             "grow": grow}
 
 
+def _children_cpu() -> float | None:
+    """User + system CPU seconds of this process's exited children (None where unknown)."""
+    try:
+        import resource
+    except ImportError:
+        return None
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
 @section("sweep")
 def bench_sweep(args: argparse.Namespace) -> dict:
     """Sweep throughput (runs per minute) of a fixed grid with 1 and with N local worker processes.
@@ -183,15 +193,17 @@ def bench_sweep(args: argparse.Namespace) -> dict:
     folder on an already warm spawn pool (workers started and PyBullet
     imported beforehand; that start-up is reported apart); median of
     ``--sweep-repeats``. The ratio is throughput with N workers over 1; it
-    cannot exceed the free cores of the machine.
+    cannot exceed the free cores of the machine: ``cores used`` (the pool's
+    CPU seconds over its wall time) shows how many it got.
     """
     from rb_bullet import sweep
 
     load0 = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
     specs = sweep.grid("tower", args.sweep_runs, robots=args.sweep_robots, F=10.0, B=3.0, J=5)
     rows = []
-    print(f"{'workers':>7} {'runs':>5} {'median s':>9} {'runs/min':>9} {'startup s':>10}")
+    print(f"{'workers':>7} {'runs':>5} {'median s':>9} {'runs/min':>9} {'startup s':>10} {'cores used':>10}")
     for workers in args.sweep_workers:
+        cpu0 = _children_cpu()
         t0 = time.perf_counter()
         with sweep.local_executor(workers) as ex:
             pids = {f.result() for f in [ex.submit(sweep.warm_up, 0.5) for _ in range(workers)]}
@@ -204,10 +216,14 @@ def bench_sweep(args: argparse.Namespace) -> dict:
                     times.append(time.perf_counter() - t1)
                     if rep.ran != len(specs) or rep.errors or rep.lost:
                         raise RuntimeError(f"sweep benchmark: {rep}")
+        # CPU the pool's processes got over the pool's life (known once they have exited): the cores it used
+        cores = (_children_cpu() - cpu0) / (time.perf_counter() - t0) if cpu0 is not None else None
         med = statistics.median(times)
         rows.append({"workers": workers, "runs": len(specs), "median_s": med, "times_s": times,
-                     "runs_per_min": 60.0 * len(specs) / med, "startup_s": startup, "processes": len(pids)})
-        print(f"{workers:>7} {len(specs):>5} {med:>9.2f} {60.0 * len(specs) / med:>9.1f} {startup:>10.2f}")
+                     "runs_per_min": 60.0 * len(specs) / med, "startup_s": startup, "processes": len(pids),
+                     "cores_used": cores})
+        print(f"{workers:>7} {len(specs):>5} {med:>9.2f} {60.0 * len(specs) / med:>9.1f} {startup:>10.2f} "
+              f"{'-' if cores is None else f'{cores:.2f}':>10}")
     base = next((r for r in rows if r["workers"] == 1), None)
     ratios = {}
     for r in rows:

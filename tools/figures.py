@@ -107,8 +107,9 @@ def profile_figure(fam: dict, path: Path) -> None:
     for F, recs in fam.items():
         d, count, d_common = an.profile(recs, from_top=True)
         keep = d >= 1
-        line, = ax.plot(d[keep], count[keep], "o", ms=3)
         fit = an.profile_fit(d, count, d_common)
+        line, = ax.plot(d[keep], count[keep], "o", ms=3,
+                        label=None if np.isfinite(fit["p"]) else f"F={F:g}: too short to fit (d<={d_common:.0f})")
         if np.isfinite(fit["p"]):
             xs = np.linspace(1, d_common, 30)
             ax.plot(xs, fit["a"] * xs ** fit["p"], "-", color=line.get_color(),

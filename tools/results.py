@@ -412,8 +412,8 @@ def render(records, scale, figures: Path | None, out: Path, note: str | None, ro
         why = f" ({c['why']})" if c["why"] else ""
         extra = ""
         if scaled:
-            sc_ = scaled[0][i]
-            extra = f" {sc_['verdict']}: {sc_['ours']} |"
+            sc_ = next((x for x in scaled[0] if (x["section"], x["claim"]) == (c["section"], c["claim"])), None)
+            extra = f" {sc_['verdict']}: {sc_['ours']} |" if sc_ and sc_["verdict"] != "not run" else " not run |"
         L.append(f"| {c['section']} | {c['claim']} | {c['paper']} | {c['ours']} | {c['runs']} | "
                  f"**{c['verdict']}**{why} |{extra}")
     counts = {v: sum(c["verdict"] == v for c in cards) for v in ("reproduces", "partly", "does not", "not run")}
