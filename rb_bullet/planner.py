@@ -2,7 +2,7 @@
 
 A candidate flip is a pivot (a bonded sphere) and a direction in the pivot's
 joint space, ``(d roll, d hinge) = (sin phi, cos phi)``. Along it the free
-spheres sweep known paths (``kinematics.flip_centers``); the flip ends at the
+spheres sweep known paths (``kinematics.path_points``); the flip ends at the
 first new contact of either free sphere with the environment or a joined
 robot's sphere. That contact is found by sampling the path every
 ``GaitParams.sample_angle`` (a free sphere moves at most about 0.1 radius per

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from . import render
+from .kinematics import matrix_to_quat
 
 
 def view_yaw(sc) -> float:
@@ -74,7 +75,7 @@ class BuildRecorder:
             try:
                 for i in kept:
                     p = poses[i]
-                    bc.resetBasePositionAndOrientation(ghost, p.p.tolist(), _quat(p.R))
+                    bc.resetBasePositionAndOrientation(ghost, p.p.tolist(), matrix_to_quat(p.R))
                     for j in range(6):
                         bc.resetJointState(ghost, j, float(p.q[j]))
                     pts = np.vstack([world.frozen_spheres()[0][:-3], p.spheres()])
@@ -108,11 +109,6 @@ def _finish(writer) -> None:
             writer.close()
         else:
             writer.abort()
-
-
-def _quat(R):
-    from .kinematics import matrix_to_quat
-    return matrix_to_quat(R)
 
 
 class GaitRecorder:

@@ -168,11 +168,6 @@ class World:
         self.frozen_bodies.append(body)
         return body
 
-    @property
-    def static_bodies(self) -> list[int]:
-        """Every body a climber can touch: the environment and the frozen robots' collision chunks."""
-        return self.env_bodies + [c[0] for c in self._chunks]
-
     def set_robot_color(self, i: int, rgba) -> None:
         """Recolor frozen robot ``i`` (all its shapes)."""
         self.bc.changeVisualShape(self.frozen_bodies[i], -1, rgbaColor=list(rgba))
@@ -228,14 +223,6 @@ class World:
         """Deepest penetration of the robot into anything (0 when none), from Bullet's contacts."""
         pts = self.bc.getContactPoints(bodyA=body)
         return max([0.0] + [-c[8] for c in pts])
-
-    def touching(self, body: int, k: int, tol: float = 0.02) -> bool:
-        """Whether Bullet sees sphere ``k`` of ``body`` within ``tol`` of anything static."""
-        link = robot.sphere_link(k)
-        for other in self.static_bodies:
-            if self.bc.getClosestPoints(body, other, tol, linkIndexA=link):
-                return True
-        return False
 
     def close(self) -> None:
         if self.bc is not None:
