@@ -127,7 +127,10 @@ class Environment:
         p = np.asarray(p, dtype=float)
         if not self.primitives:
             return np.full(p.shape[:-1], np.inf)
-        return np.min(np.stack([prim.sdf(p) for prim in self.primitives], axis=0), axis=0)
+        d = self.primitives[0].sdf(p)
+        for prim in self.primitives[1:]:
+            d = np.minimum(d, prim.sdf(p))
+        return d
 
     def closest(self, p: np.ndarray) -> np.ndarray:
         """Closest surface point (3,) of the nearest primitive to one point ``p`` (3,)."""

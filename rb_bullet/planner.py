@@ -160,118 +160,180 @@ class Flip:
     also: tuple = ()
 
 
-def find_flips(pose: Pose, k: int, obs: Obstacles, params: GaitParams, refine: bool = True,
-               build: bool = True):
-    """Every feasible flip about sphere ``k``: one per direction that ends in a new contact.
+_FAR = 1e6          # a padding sphere's coordinate: far from everything
+_OTHERS = np.array([[1, 2], [0, 2], [0, 1]])   # the free spheres of each pivot
+
+
+class Sweep:
+    """The sampled flip paths of many ``(pose, pivot)`` pairs at once, and where they touch.
+
+    For every pair and every candidate direction the free spheres' paths are
+    sampled every ``params.sample_angle`` (``path_points``, one vectorized
+    call for all pairs). Obstacles: the environment's signed distance, and
+    per pair the joined spheres within reach of its pivot (padded with far
+    spheres to a common count, so one batched product serves all pairs).
+
+    Attributes (B pairs, m directions, ns samples):
+        s: (ns,) path parameters; dirs: (m, 2) directions.
+        gmin: (B, m, ns) the free spheres' least clearance along each path.
+        touch: (B, m, ns) ``gmin <= contact_tol``.
+        lifts: (B, m) spheres resting at the start lift off (``MIN_RATE``).
+        first: (B, m) index of the first sample in contact (0 if none).
+        lands: (B, m) the path ends in a contact that comes in (a landing).
+        zc: (B, m, ns) the robot center's height along each path.
+    """
+
+    def __init__(self, pairs, obs: "Obstacles", params: GaitParams):
+        self.pairs, self.obs, self.params = pairs, obs, params
+        B = len(pairs)
+        self.dirs = dirs = params.joint_dirs()
+        self.h = h = params.sample_angle
+        self.s = s = np.arange(1, int(np.ceil(params.max_angle / h)) + 1) * h
+        self.ks = ks = np.array([k for _, k in pairs], dtype=int)
+        self.RS = np.stack([p.sphere_rotation(k) for p, k in pairs])              # (B, 3, 3)
+        self.P = np.stack([p.p + p.R @ OFFSETS[k] for p, k in pairs])             # (B, 3) pivots
+        self.a0 = np.array([p.q[2 * k] for p, k in pairs])
+        self.b0 = np.array([p.q[2 * k + 1] for p, k in pairs])
+        self.th = THETA[ks]
+        self.others = others = _OTHERS[ks]                                        # (B, 2)
+        self.rel = OFFSETS[others] - OFFSETS[ks][:, None, :]                      # (B, 2, 3)
+        near = [obs.near(self.P[b], REACH + DIAM + params.contact_tol) for b in range(B)]
+        nb = max(len(x) for x in near)
+        self._nbr2 = self._nbrT = None
+        if nb:
+            nbr = np.full((B, nb, 3), _FAR)
+            for b, idx in enumerate(near):
+                nbr[b, :len(idx)] = obs.spheres[idx]
+            self._nbr2 = (nbr * nbr).sum(-1)                                      # (B, nb)
+            self._nbrT = np.ascontiguousarray(nbr.transpose(0, 2, 1))            # (B, 3, nb)
+
+        roll = self.a0[:, None, None] + dirs[None, :, 0, None] * s[None, None, :]   # (B, m, ns)
+        hinge = self.b0[:, None, None] + dirs[None, :, 1, None] * s[None, None, :]
+        pts = path_points(self.RS, self.P, roll, hinge, self.th,
+                          np.concatenate([self.rel, -OFFSETS[ks][:, None, :]], axis=1))
+        gj = self.clearance(pts[..., :2, :])                                      # (B, m, ns, 2)
+        start = np.stack([p.spheres() for p, _ in pairs])                        # (B, 3, 3)
+        g0 = self.clearance(np.take_along_axis(start, others[:, :, None], axis=1))   # (B, 2)
+        self.zc = pts[..., 2, 2]
+        self.gmin = gmin = gj.min(-1)
+        self.touch = touch = gmin <= params.contact_tol
+        # a sphere resting on something must lift off, not slide or push
+        resting = g0 <= LIFT_TOL
+        self.lifts = np.all(~resting[:, None, :] | (gj[:, :, 0, :] - g0[:, None, :] >= MIN_RATE * h), axis=-1)
+        self.first = first = np.argmax(touch, axis=-1)                            # (B, m)
+        i = np.maximum(first, 1)
+        self.g_hi = np.take_along_axis(gmin, i[..., None], -1)[..., 0]
+        self.g_lo = np.take_along_axis(gmin, (i - 1)[..., None], -1)[..., 0]
+        # ... and the landing sphere must come in, not graze the surface
+        self.lands = self.lifts & ~touch[:, :, 0] & touch.any(-1) & (self.g_lo - self.g_hi >= MIN_RATE * h)
+
+    def clearance(self, c: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
+        """Gap (E, ...) between spheres at ``c`` (E, ..., 3) and the nearest obstacle, where
+        entry e belongs to pair ``rows[e]`` (default: entry b is pair b)."""
+        g = self.obs.env.sdf(c) - robot.SPHERE_RADIUS
+        if self._nbr2 is None:
+            return g
+        n2, nt = (self._nbr2, self._nbrT) if rows is None else (self._nbr2[rows], self._nbrT[rows])
+        flat = c.reshape(len(c), -1, 3)
+        # |a - b|^2 = |a|^2 + |b|^2 - 2 a.b, the cross term as one batched matrix product
+        d2 = (flat * flat).sum(-1)[..., None] + n2[:, None, :] - 2.0 * (flat @ nt)
+        d = np.sqrt(np.maximum(d2.min(-1), 0.0)) - DIAM
+        return np.minimum(g, d.reshape(c.shape[:-1]))
+
+    def points(self, rows: np.ndarray, dq: np.ndarray, angle: np.ndarray, rel: np.ndarray | None = None):
+        """Body points of pairs ``rows`` (E,) flipped along ``dq`` (E, 2) by ``angle`` (E, ...):
+        the free spheres (E, ..., 2, 3) by default, or ``rel`` (E, p, 3) relative to the pivot."""
+        extra = (slice(None),) + (None,) * (angle.ndim - 1)
+        return path_points(self.RS[rows], self.P[rows], self.a0[rows][extra] + dq[:, 0][extra] * angle,
+                           self.b0[rows][extra] + dq[:, 1][extra] * angle, self.th[rows],
+                           self.rel[rows] if rel is None else rel)
+
+    def hang_angles(self, refine: bool):
+        """Paths that touch nothing until the robot would hang from its pivot.
+
+        Along such a path the robot comes to rest at the first interior
+        minimum of its center's height (where it would hang if the pivot let it
+        swing), with no contact up to the sample after it, and only if that
+        lowers the center by at least 0.1 (a robot does not stand up on one
+        sphere). Returns ``(mask (B, m), angle (B, m))``; the angle is the
+        sample's, or with ``refine`` the vertex of the parabola through the
+        samples either side.
+        """
+        zc, s, touch = self.zc, self.s, self.touch
+        interior = np.zeros_like(zc, dtype=bool)
+        interior[..., 1:-1] = (zc[..., 1:-1] <= zc[..., :-2]) & (zc[..., 1:-1] <= zc[..., 2:])
+        im = np.argmax(interior, -1)                                                # first interior minimum
+        clear = ~np.any(touch & (np.arange(len(s)) <= im[..., None] + 1), axis=-1)
+        at = lambda j: np.take_along_axis(zc, j[..., None], -1)[..., 0]            # noqa: E731
+        z0 = np.array([p.p[2] for p, _ in self.pairs])[:, None]
+        mask = self.lifts & ~touch[:, :, 0] & interior.any(-1) & clear & (at(im) <= z0 - 0.1)
+        angle = s[im]
+        if refine:
+            lo, mid, hi = at(np.maximum(im - 1, 0)), at(im), at(np.minimum(im + 1, len(s) - 1))
+            curv = hi - 2 * mid + lo
+            h = s[1] - s[0]
+            safe = np.where(curv > 1e-12, curv, 1.0)
+            angle = np.where(curv > 1e-12, angle - 0.5 * h * (hi - lo) / safe, angle)
+        return mask, angle
+
+
+def find_flips_many(pairs, obs: "Obstacles", params: GaitParams) -> list["Flip"]:
+    """Every feasible flip of each ``(pose, pivot)`` pair: one per direction that ends in a
+    new contact, or, with ``params.hang``, where the robot would hang from its pivot.
 
     A direction is infeasible when a free sphere that touches something at the
     start does not move clear within the first sample (it would push into or
-    drag along the surface), or when no contact comes within ``max_angle``.
-    With ``refine`` the contact angle is bisected to well below
-    ``contact_tol``; without, it is interpolated between the samples on
-    either side of the contact (a look-ahead estimate).
+    drag along the surface), when the landing sphere grazes rather than comes
+    in, or when no contact comes within ``max_angle``. The contact angle is
+    bisected (all directions of all pairs at once) to ``sample_angle / 2**10``.
+    Flips are listed pair by pair, hanging flips first, in direction order.
     """
-    dirs = params.joint_dirs()
-    h = params.sample_angle
-    s = np.arange(1, int(np.ceil(params.max_angle / h)) + 1) * h
-    others = [j for j in range(3) if j != k]
-    pivot = pose.p + pose.R @ OFFSETS[k]
-    idx = obs.near(pivot, REACH + DIAM + params.contact_tol)
-    rs, ps = pose.sphere_rotation(k)[None], pivot[None]
-    rel = (OFFSETS[others] - OFFSETS[k])[None]           # the free spheres, relative to the pivot
-    roll = pose.q[2 * k] + dirs[:, 0, None] * s[None, :]
-    hinge = pose.q[2 * k + 1] + dirs[:, 1, None] * s[None, :]
-    pts = path_points(rs, ps, roll[None], hinge[None], THETA[[k]],
-                      np.concatenate([rel, -OFFSETS[k][None, None, :]], axis=1))[0]   # (m, ns, 3, 3)
-    gj = obs.clearance(pts[:, :, :2, :], idx)            # (m, ns, 2)
-    g0 = obs.clearance(pose.spheres()[others], idx)      # (2,)
-    gmin = gj.min(axis=-1)                               # (m, ns)
-    touch = gmin <= params.contact_tol
-    # a sphere resting on something must lift off, not slide or push
-    resting = g0 <= LIFT_TOL
-    lifts = np.all(~resting | (gj[:, 0, :] - g0 >= MIN_RATE * h), axis=1)
-    ok = lifts & (~touch[:, 0]) & touch.any(axis=1)
-    first = np.argmax(touch, axis=1)
-    # and the landing sphere must come in, not graze the surface
-    i = np.maximum(first, 1)
-    rows = np.arange(len(dirs))
-    ok &= (gmin[rows, i - 1] - gmin[rows, i]) >= MIN_RATE * h
-    hang = _hangs(pose, k, pts[:, :, 2, 2], s, lifts & ~touch[:, 0], touch, params) if params.hang else []
-    m_ok = np.nonzero(ok)[0]
-    if len(m_ok) == 0:
-        if not build:
-            return np.array([f.pose.spheres() for f in hang]).reshape(-1, 3, 3)
-        return hang
-    first = first[m_ok]
-    hi = s[first]
-    d = dirs[m_ok]
-    if not refine:  # interpolate the clearance between the last free sample and the first in contact
-        g_lo = gmin[m_ok, first - 1] - params.contact_tol
-        g_hi = gmin[m_ok, first] - params.contact_tol
-        hi = hi - h * (-g_hi) / np.maximum(g_lo - g_hi, 1e-12)
-    else:
-        lo = s[first - 1]
-        for _ in range(10):  # bisection, all directions at once: 6 deg / 2**10 ~ 1e-4 rad
-            mid = 0.5 * (lo + hi)
-            c = path_points(rs, ps, (pose.q[2 * k] + d[:, 0] * mid)[None], (pose.q[2 * k + 1] + d[:, 1] * mid)[None],
-                            THETA[[k]], rel)[0]
-            hit = obs.clearance(c, idx).min(axis=-1) <= 0.5 * params.contact_tol
-            hi = np.where(hit, mid, hi)
-            lo = np.where(hit, lo, mid)
-    R, c = _centers_at(pose, k, d, hi)
-    gj = obs.clearance(c[:, others, :], idx)  # at the landing
-    centers = pivot - np.einsum("mij,j->mi", R, OFFSETS[k])
-    if not build:
-        sph = centers[:, None, :] + np.einsum("mij,sj->msi", R, OFFSETS)
-        return np.concatenate([sph] + [f.pose.spheres()[None] for f in hang], axis=0)
-    out = hang
-    for i, m in enumerate(m_ok):
+    if not pairs:
+        return []
+    sw = Sweep(pairs, obs, params)
+    tol = params.contact_tol
+    rows, cols = np.nonzero(sw.lands)                       # pair-major, direction order
+    d = sw.dirs[cols]
+    hi = sw.s[sw.first[rows, cols]]
+    lo = sw.s[sw.first[rows, cols] - 1]
+    for _ in range(10):  # bisection: 6 deg / 2**10 ~ 1e-4 rad
+        mid = 0.5 * (lo + hi)
+        hit = sw.clearance(sw.points(rows, d, mid), rows).min(axis=-1) <= 0.5 * tol
+        hi = np.where(hit, mid, hi)
+        lo = np.where(hit, lo, mid)
+    ks = sw.ks[rows]
+    roll, hinge = sw.a0[rows] + d[:, 0] * hi, sw.b0[rows] + d[:, 1] * hi
+    R = sw.RS[rows] @ (rot_y(-hinge) @ rot_z(-sw.th[rows] - roll))             # (E, 3, 3)
+    sph = sw.P[rows][:, None, :] + np.einsum("eij,esj->esi", R, OFFSETS[None] - OFFSETS[ks][:, None, :])
+    oth = sw.others[rows]                                                      # (E, 2)
+    e = np.arange(len(rows))
+    g_land = sw.clearance(sph[e[:, None], oth], rows)                          # (E, 2)
+    centers = sw.P[rows] - np.einsum("eij,ej->ei", R, OFFSETS[ks])
+    near = np.argmin(g_land, axis=1)
+    lands = oth[e, near]
+    second = np.where(g_land[e, 1 - near] <= 2 * tol, oth[e, 1 - near], -1)
+    per_pair = [[] for _ in pairs]
+    if params.hang:
+        mask, angle = sw.hang_angles(refine=True)
+        for b, m in zip(*np.nonzero(mask)):
+            pose, k = pairs[b]
+            dq = sw.dirs[m]
+            per_pair[b].append(Flip(k, dq.copy(), float(angle[b, m]), -1,
+                                    pose_after(pose, k, dq, float(angle[b, m])), np.inf))
+    for j, b in enumerate(rows.tolist()):
+        pose, k = pairs[b]
         q = pose.q.copy()
-        q[2 * k] += d[i, 0] * hi[i]
-        q[2 * k + 1] += d[i, 1] * hi[i]
-        new = Pose(centers[i], R[i], q)
-        lands = others[int(np.argmin(gj[i]))]
-        also = tuple(j for jj, j in enumerate(others) if j != lands and gj[i, jj] <= 2 * params.contact_tol)
-        out.append(Flip(k, d[i].copy(), float(hi[i]), lands, new, np.inf, also=also))
-    return out
+        q[2 * k] = roll[j]
+        q[2 * k + 1] = hinge[j]
+        also = () if second[j] < 0 else (int(second[j]),)
+        per_pair[b].append(Flip(k, d[j].copy(), float(hi[j]), int(lands[j]), Pose(centers[j], R[j], q),
+                                np.inf, also=also))
+    return [f for fl in per_pair for f in fl]
 
 
-def _hangs(pose: Pose, k: int, zc: np.ndarray, s: np.ndarray, free: np.ndarray,
-           touch: np.ndarray, params: GaitParams) -> list[Flip]:
-    """Flips that touch nothing and end where the robot hangs from its pivot.
-
-    Along a direction whose path meets no contact before it, the robot comes
-    to rest at the path's lowest center (its first interior minimum of
-    height: where it would hang if the pivot let it swing). Such a flip ends
-    with the pivot as the only bond (``lands = -1``). Only flips that lower
-    the center by at least 0.1 count: a robot does not stand up on one sphere.
-    """
-    h = s[1] - s[0]  # zc: (m, ns) the center's height along each path
-    out = []
-    for m in np.nonzero(free)[0]:
-        z = zc[m]
-        mins = np.nonzero((z[1:-1] <= z[:-2]) & (z[1:-1] <= z[2:]))[0] + 1
-        if len(mins) == 0:
-            continue
-        i = int(mins[0])
-        if touch[m, : i + 2].any() or z[i] > pose.p[2] - 0.1:
-            continue
-        curv = z[i + 1] - 2 * z[i] + z[i - 1]
-        sh = s[i] - 0.5 * h * (z[i + 1] - z[i - 1]) / curv if curv > 1e-12 else s[i]
-        d = params.joint_dirs()[m]
-        new = pose_after(pose, k, d, float(sh))
-        out.append(Flip(k, d.copy(), float(sh), -1, new, np.inf))
-    return out
-
-
-def _centers_at(pose: Pose, k: int, dirs: np.ndarray, s: np.ndarray):
-    """Sphere centers (m, 3, 3) after flipping along each ``dirs[i]`` by its own ``s[i]``."""
-    rs = pose.sphere_rotation(k)
-    ps = pose.p + pose.R @ OFFSETS[k]
-    roll = pose.q[2 * k] + dirs[:, 0] * s
-    hinge = pose.q[2 * k + 1] + dirs[:, 1] * s
-    R = rs @ (rot_y(-hinge) @ rot_z(-THETA[k] - roll))
-    return R, ps + np.einsum("mij,sj->msi", R, OFFSETS - OFFSETS[k])
+def find_flips(pose: Pose, k: int, obs: "Obstacles", params: GaitParams) -> list["Flip"]:
+    """Every feasible flip about sphere ``k`` of ``pose`` (see ``find_flips_many``)."""
+    return find_flips_many([(pose, k)], obs, params)
 
 
 def _bonded_after(f: Flip) -> tuple:
@@ -311,7 +373,7 @@ def candidates(pose: Pose, bonded, obs: Obstacles, goal: np.ndarray, params: Gai
     With ``params.lazy`` the second flip is looked at only when no single flip
     makes progress over ``best_so_far``.
     """
-    flips = [f for k in bonded for f in find_flips(pose, k, obs, params)]
+    flips = find_flips_many([(pose, k) for k in bonded], obs, params)
     for f in flips:
         f.score = _dist(f.pose, goal, params.measure)
         f.value = f.score
@@ -404,18 +466,17 @@ def search(pose: Pose, bonded, obs: Obstacles, goal: np.ndarray, params: GaitPar
     while heap and expanded < params.search_nodes:
         d, nid, p, piv, _ = heapq.heappop(heap)
         expanded += 1
-        for k in piv:
-            for f in find_flips(p, k, obs, params):
-                kk = key(f.pose)
-                if kk in seen:
-                    continue
-                seen.add(kk)
-                f.score = f.value = _dist(f.pose, goal, params.measure)
-                nodes[counter] = (nid, f)
-                if f.score < best_d:
-                    best_id, best_d = counter, f.score
-                heapq.heappush(heap, (f.score, counter, f.pose, _bonded_after(f), None))
-                counter += 1
+        for f in find_flips_many([(p, k) for k in piv], obs, params):
+            kk = key(f.pose)
+            if kk in seen:
+                continue
+            seen.add(kk)
+            f.score = f.value = _dist(f.pose, goal, params.measure)
+            nodes[counter] = (nid, f)
+            if f.score < best_d:
+                best_id, best_d = counter, f.score
+            heapq.heappush(heap, (f.score, counter, f.pose, _bonded_after(f), None))
+            counter += 1
     path = []
     nid = best_id
     while nid:
