@@ -374,9 +374,10 @@ def candidates(pose: Pose, bonded, obs: Obstacles, goal: np.ndarray, params: Gai
     makes progress over ``best_so_far``.
     """
     flips = find_flips_many([(pose, k) for k in bonded], obs, params)
-    for f in flips:
-        f.score = _dist(f.pose, goal, params.measure)
-        f.value = f.score
+    if flips:
+        scores = distance(np.stack([f.pose.spheres() for f in flips]), goal, params.measure)
+        for f, d in zip(flips, scores.tolist()):
+            f.score = f.value = d
     if params.lazy and flips and progresses(min(f.score for f in flips), best_so_far, params.margin):
         return flips
     if params.policy == "lookahead" and flips:
