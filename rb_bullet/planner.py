@@ -277,6 +277,40 @@ class Sweep:
         return mask, angle
 
 
+#: The contact bisection's 10 halvings, taken in rounds of this many levels each (see ``_bisect``).
+BISECT_ROUNDS = (2, 2, 2, 2, 2)
+
+
+def _bisect(lo: np.ndarray, hi: np.ndarray, depth: int, hit):
+    """``depth`` bisection steps on each interval ``[lo, hi]`` (E,), evaluated at once.
+
+    The predicate ``hit(angles (E, p)) -> (E, p) bool`` is asked at every
+    point that ``depth`` successive halvings could visit (the 2**depth - 1
+    dyadic midpoints, each computed as ``0.5 * (a + b)`` from its parents,
+    exactly as one step at a time would), then the steps are taken; the
+    result equals ``depth`` sequential steps (``hi`` where ``hit``) bit for
+    bit, with one evaluation instead of ``depth``.
+    """
+    bounds = [lo, hi]
+    for _ in range(depth):
+        nxt = [bounds[0]]
+        for a, b in zip(bounds[:-1], bounds[1:]):
+            nxt += [0.5 * (a + b), b]
+        bounds = nxt
+    grid = np.stack(bounds, axis=1)                              # (E, 2**depth + 1)
+    h = np.zeros(grid.shape, dtype=bool)
+    h[:, 1:-1] = hit(grid[:, 1:-1])
+    e = np.arange(len(lo))
+    a, b = np.zeros(len(lo), dtype=int), np.full(len(lo), 2 ** depth)
+    for _ in range(depth):
+        m = (a + b) // 2
+        took = h[e, m]
+        b = np.where(took, m, b)
+        a = np.where(took, a, m)
+    return grid[e, a], grid[e, b]
+
+
+
 def find_flips_many(pairs, obs: "Obstacles", params: GaitParams) -> list["Flip"]:
     """Every feasible flip of each ``(pose, pivot)`` pair: one per direction that ends in a
     new contact, or, with ``params.hang``, where the robot would hang from its pivot.
@@ -296,11 +330,8 @@ def find_flips_many(pairs, obs: "Obstacles", params: GaitParams) -> list["Flip"]
     d = sw.dirs[cols]
     hi = sw.s[sw.first[rows, cols]]
     lo = sw.s[sw.first[rows, cols] - 1]
-    for _ in range(10):  # bisection: 6 deg / 2**10 ~ 1e-4 rad
-        mid = 0.5 * (lo + hi)
-        hit = sw.clearance(sw.points(rows, d, mid), rows).min(axis=-1) <= 0.5 * tol
-        hi = np.where(hit, mid, hi)
-        lo = np.where(hit, lo, mid)
+    for depth in BISECT_ROUNDS if len(rows) else ():  # bisection: 6 deg / 2**10 ~ 1e-4 rad
+        lo, hi = _bisect(lo, hi, depth, lambda a: sw.clearance(sw.points(rows, d, a), rows).min(axis=-1) <= 0.5 * tol)
     ks = sw.ks[rows]
     roll, hinge = sw.a0[rows] + d[:, 0] * hi, sw.b0[rows] + d[:, 1] * hi
     R = sw.RS[rows] @ (rot_y(-hinge) @ rot_z(-sw.th[rows] - roll))             # (E, 3, 3)
