@@ -139,3 +139,39 @@ def test_planner_modules_import_without_pybullet():
     code = ("import sys; import rb_bullet.planner, rb_bullet.kinematics, rb_bullet.env, rb_bullet.piles, "
             "rb_bullet.worlds, rb_bullet.config; assert 'pybullet' not in sys.modules")
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+@pytest.mark.parametrize("depth", [1, 2, 3, 5])
+def test_batched_bisection_equals_one_halving_at_a_time(depth):
+    rng = np.random.default_rng(depth)
+    lo = rng.uniform(0, 1, 50)
+    hi = lo + rng.uniform(0.01, 0.2, 50)
+    # a threshold per interval, and a non-monotone predicate too (where the two could part)
+    cut = lo + rng.uniform(-0.05, 1.05, 50) * (hi - lo)
+    preds = [lambda a: a >= cut[:, None], lambda a: np.sin(a * 977.0) > 0.3]
+    for pred in preds:
+        a, b = lo.copy(), hi.copy()
+        for _ in range(depth):
+            mid = 0.5 * (a + b)
+            hit = pred(mid[:, None])[:, 0]
+            b, a = np.where(hit, mid, b), np.where(hit, a, mid)
+        ga, gb = planner._bisect(lo, hi, depth, pred)
+        assert np.array_equal(ga, a) and np.array_equal(gb, b)
+
+
+def test_flips_of_several_pivots_at_once_equal_one_pivot_at_a_time():
+    rng = np.random.default_rng(5)
+    from rb_bullet.piles import random_pile
+    pile = random_pile(25, rng)
+    sp = np.vstack([p.spheres() for p in pile])
+    own = np.array([(i, k) for i in range(len(pile)) for k in range(3)])
+    obs = planner.Obstacles(FLOOR, sp, own)
+    params = planner.GaitParams()
+    pose = flat_pose([11.0, 3.0], 0.7)
+    together = planner.find_flips_many([(pose, k) for k in range(3)], obs, params)
+    alone = [f for k in range(3) for f in planner.find_flips(pose, k, obs, params)]
+    assert len(together) == len(alone) > 10
+    for f, g in zip(together, alone):
+        assert (f.pivot, f.lands, f.also) == (g.pivot, g.lands, g.also)
+        assert f.angle == pytest.approx(g.angle, abs=1e-12)
+        assert np.allclose(f.pose.spheres(), g.pose.spheres(), atol=1e-12)
