@@ -302,6 +302,18 @@ def bench_gait(args: argparse.Namespace) -> dict:
     from rb_bullet.world import World
 
     rows = []
+    # the host's speed right now: raw steps of one robot resting on the floor (the same work every
+    # time, so a slow figure below that comes with a slow reference is the machine, not the code)
+    with World(Environment((Plane(),))) as w:
+        w.load_robot(flat_pose([0.0, 0.0], 0.3))
+        ref = []
+        for _ in range(5):
+            t0 = time.perf_counter()
+            for _ in range(400):
+                w.bc.stepSimulation()
+            ref.append((time.perf_counter() - t0) / 400)
+    ref_us = 1e6 * statistics.median(ref)
+    print(f"host reference: {ref_us:.1f} us per raw sim step (one robot resting on the floor)")
     print(f"{'world':>6} {'flips':>6} {'median ms/flip':>15} {'cpu ms/flip':>12} {'plan ms':>8} {'exec ms':>8} "
           f"{'steps/flip':>11}")
     for name in ("floor", "pile"):
@@ -340,7 +352,7 @@ def bench_gait(args: argparse.Namespace) -> dict:
         print(f"{name:>6} {len(per):>6} {1e3 * row['median_s']:>15.2f} {1e3 * row['cpu_median_s']:>12.2f} "
               f"{1e3 * row['plan_median_s']:>8.2f} "
               f"{1e3 * row['exec_median_s']:>8.2f} {row['steps_median']:>11.0f}")
-    return {"rows": rows, "targets_ms": {"floor": 5, "pile": 15}}
+    return {"rows": rows, "targets_ms": {"floor": 5, "pile": 15}, "host_reference_us_per_step": ref_us}
 
 
 @section("tower")
