@@ -239,6 +239,29 @@ def test_results_from_synthetic_records(tmp_path):
     assert "**does not** (every run raised `RuntimeError: boom`" in text
 
 
+def test_results_score_chain_B_and_J_trends(tmp_path):
+    store = sweep.RecordStore(tmp_path / "sw")
+    i = 0
+    for F in (2.5, 5.0):
+        cells = [(B, 5, 10 * F / B) for B in (1.5, 3.0, 6.0, 10.0)]           # length ~ 1/B
+        cells += [(3.0, J, 10 * F / 3.0 * (1 + 1 / J) / 1.2) for J in (1, 2, 1000)]  # longer as J falls
+        for B, J, v in cells:
+            for seed in range(2):
+                i += 1
+                store.write({"run_id": f"c{i}", "scenario": "chain", "structure": "chain", "seed": seed,
+                             "robots": 30, "F": F, "B": B, "J": J, "gap": None, "metric": "depth", "value": v,
+                             "depth": v, "peak_stress": 2 * v, "error": None,
+                             "growth": {"n": [1, 2], "value": [v / 2, v], "peak_stress": [v, 2 * v]},
+                             "spheres": [[0.0, 0.0, -v]]})
+    out = tmp_path / "results.md"
+    r = subprocess.run([sys.executable, "tools/results.py", "--records", str(tmp_path / "sw"), "--out", str(out),
+                        "--figures", ""], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    rows = {line.split(" | ")[1]: line for line in out.read_text().splitlines() if line.startswith("| chain |")}
+    assert "**reproduces**" in rows["length falls with B (as the tower, ~1/B)"]
+    assert "**reproduces**" in rows["smaller J longer (as the tower)"]
+
+
 @pytest.mark.parametrize("args, match", [
     (["tools/sweep.py", "--scenario", "nope", "--out", "OUT"], "unknown scenario"),
     (["tools/sweep.py", "--preset", "nope", "--out", "OUT"], "unknown preset"),

@@ -257,6 +257,28 @@ def bridge_claims(recs, scale, paper_rows):
                          "SR rises with F", ", ".join(f"F={k[0]:g} gap {k[1]:g}: {100 * v:.0f}%" for k, v in sr.items()),
                          f"{len(sr)} cells", "does not" if flat else "reproduces" if holds == len(steps) else "partly",
                          "no bridge crossed at all" if flat else ""))
+    # lower B and lower J more reliable over wider gaps (F=10 rows of Table 1)
+    for key, values, fixed in (("B", (1.5, 3.0, 6.0), {"J": 5}), ("J", (2, 5, 10), {"B": 3.0})):
+        cell = {}
+        for r in done:
+            p = r["paper"]
+            if p["F"] == 10.0 and all(p[k] == v for k, v in fixed.items()) and p[key] in values:
+                cell[(p[key], p["gap"])] = r["ours"]["success_rate"]
+        steps = [(cell[(a, g)], cell[(b, g)]) for g in (25.0, 30.0) for a, b in zip(values, values[1:])
+                 if (a, g) in cell and (b, g) in cell]
+        text = f"lower {key} more reliable over wider gaps (SR at gaps 25, 30, F=10)"
+        if not steps:
+            out.append(claim("bridge", text, f"SR falls as {key} rises", "-", "none", "not run",
+                             f"the Table 1 {key} rows were not run"))
+            continue
+        holds = sum(a >= b for a, b in steps)
+        flat = all(a == b == 0 for a, b in steps)
+        ours = ", ".join(f"{key}={k[0]:g} gap {k[1]:g}: {100 * v:.0f}%" for k, v in sorted(cell.items())
+                         if k[1] in (25.0, 30.0))
+        out.append(claim("bridge", text, f"SR falls as {key} rises", ours, f"{len(cell)} cells",
+                         "does not" if flat else "reproduces" if holds == len(steps) else
+                         "partly" if holds >= len(steps) / 2 else "does not",
+                         "no bridge crossed at all" if flat else ""))
     return out, rows
 
 
@@ -301,6 +323,15 @@ def scorecard(recs, scale, paper_rows):
     c.append(profile_claim(recs, "chain", 1.75, "0.992", "shape ~ (distance from tip)^1.75", scale))
     c.append(late_growth(recs, "chain", "peak_stress", 0, "log", "0.970", "after N=25, stress ~ log N", scale))
     c.append(late_growth(recs, "chain", "value", 0, "log", "0.901", "after N=25, length ~ log N", scale))
+    # "B and J as the tower" (the paper, for the chain and the cantilever)
+    for structure, name in (("chain", "length"), ("cantilever", "reach")):
+        fields = (("peak_stress", "stress"), ("value", name)) if structure == "chain" else (("value", name),)
+        for field, what in fields:
+            c.append(trend_claim(recs, structure, "B", (1.5, 3.0, 6.0, 10.0), (2.5, 5.0), field, -1,
+                                 f"{what} falls with B (as the tower, ~1/B)", "as the tower", scale, exponent=-1.0))
+        c.append(trend_claim(recs, structure, "J", (1000, 5, 2, 1), (2.5, 5.0), "value", +1,
+                             f"smaller J {'longer' if structure == 'chain' else 'reaches further'} (as the tower)",
+                             "as the tower", scale))
     c += cantilever_claims(recs, scale)
     b, rows = bridge_claims(recs, scale, paper_rows)
     return c + b, rows
