@@ -310,7 +310,6 @@ def _bisect(lo: np.ndarray, hi: np.ndarray, depth: int, hit):
     return grid[e, a], grid[e, b]
 
 
-
 def find_flips_many(pairs, obs: "Obstacles", params: GaitParams) -> list["Flip"]:
     """Every feasible flip of each ``(pose, pivot)`` pair: one per direction that ends in a
     new contact, or, with ``params.hang``, where the robot would hang from its pivot.
