@@ -231,7 +231,7 @@ class Sweep:
         """Gap (E, ...) between spheres at ``c`` (E, ..., 3) and the nearest obstacle, where
         entry e belongs to pair ``rows[e]`` (default: entry b is pair b)."""
         g = self.obs.env.sdf(c) - robot.SPHERE_RADIUS
-        if self._nbr2 is None:
+        if self._nbr2 is None or c.size == 0:
             return g
         n2, nt = (self._nbr2, self._nbrT) if rows is None else (self._nbr2[rows], self._nbrT[rows])
         flat = c.reshape(len(c), -1, 3)

@@ -175,3 +175,13 @@ def test_flips_of_several_pivots_at_once_equal_one_pivot_at_a_time():
         assert (f.pivot, f.lands, f.also) == (g.pivot, g.lands, g.also)
         assert f.angle == pytest.approx(g.angle, abs=1e-12)
         assert np.allclose(f.pose.spheres(), g.pose.spheres(), atol=1e-12)
+
+
+def test_no_landing_near_a_peer_leaves_only_hanging_flips():
+    # in empty space, a peer sphere touching sphere 1: no path lands anywhere (a resting sphere must lift
+    # off, and nothing else is there), but the peer is within reach of the pivot: only hanging flips remain
+    pose = Pose(np.zeros(3), kin.rot_z(np.arctan2(-0.9230165262799218, 0.3847603048836332)), np.zeros(6))
+    peer = np.array([[1.1662153221309322, 2.5326390491013506, 1.1467918972159115]])
+    obs = planner.Obstacles(Environment(()), peer, np.array([[0, 0]]))
+    flips = planner.find_flips_many([(pose, 0)], obs, planner.GaitParams())
+    assert flips and all(f.lands == -1 for f in flips)
