@@ -5,6 +5,8 @@
 Per structure found (tower, chain, cantilever; B=3, J=5):
   growth_<structure>.png   metric and peak stress against n, mean +/- 1 sd, one curve per F (Figs. 5, 7, 9)
   final_vs_F_<structure>.png  final metric and peak stress against F, log-log, fitted power laws with R^2
+  bj_<structure>.png       final metric and peak stress against B (J=5) and against J (B=3), mean +/- 1 sd,
+                           one curve per F (where the B and J cells were swept)
 and for the tower:
   tower_profile.png        spheres within 1 of a height, summed over final towers, against distance from the top
 Bad input: one line on stderr, exit status 2.
@@ -126,6 +128,63 @@ def profile_figure(fam: dict, path: Path) -> None:
     plt.close(fig)
 
 
+BJ_F = (2.5, 5.0)
+BJ_VALUES = {"B": (1.5, 3.0, 6.0, 10.0), "J": (1, 2, 5, 1000)}
+
+
+def _bj_cells(records: list[dict], structure: str) -> dict:
+    """{(key, F): [(value of key, records), ...]} for the B (J=5) and J (B=3) cells at BJ_F."""
+    out = {}
+    for key, values in BJ_VALUES.items():
+        for F in BJ_F:
+            row = []
+            for v in values:
+                kw = {"B": 3.0, "J": 5}
+                kw[key] = v
+                rs = [r for r in records if r.get("structure") == structure and r["F"] == F
+                      and r["B"] == kw["B"] and r["J"] == kw["J"]]
+                if rs:
+                    budget = max(r["robots"] for r in rs)
+                    row.append((v, [r for r in rs if r["robots"] == budget]))
+            if len(row) >= 2:
+                out[(key, F)] = row
+    return out
+
+
+def bj_figure(cells: dict, structure: str, path: Path) -> None:
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    metric = next(iter(cells.values()))[0][1][0]["metric"]
+    fig, axes = plt.subplots(2, 2, figsize=(10, 7), constrained_layout=True)
+    for col, key in enumerate(("B", "J")):
+        for (k, F), row in cells.items():
+            if k != key:
+                continue
+            x = np.array([v for v, _ in row], float)
+            for ax, field in zip(axes[:, col], ("value", "peak_stress")):
+                vals = [np.array([r[field] for r in rs], float) for _, rs in row]
+                m = np.array([v.mean() for v in vals])
+                sd = np.array([v.std(ddof=1) if len(v) > 1 else 0.0 for v in vals])
+                ax.errorbar(x, m, yerr=sd, fmt="o-", capsize=3,
+                            label=f"F={F:g} ({sum(len(v) for v in vals)} runs)")
+        for ax, ylabel in zip(axes[:, col], (f"final {LABEL.get(metric, metric)}", "final peak stress")):
+            ax.set_xscale("log")
+            from matplotlib.ticker import FuncFormatter, NullFormatter
+
+            ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+            ax.xaxis.set_minor_formatter(NullFormatter())
+            ax.set_xticks(BJ_VALUES[key])
+            ax.set_xlabel(f"{key} ({'J=5' if key == 'B' else 'B=3'})")
+            ax.set_ylabel(ylabel)
+            ax.grid(alpha=0.3)
+            if ax.has_data():
+                ax.legend(fontsize=8)
+    fig.suptitle(f"{structure}: final values against B and J, mean +/- 1 sd")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def make_figures(records: list[dict], out: Path) -> list[Path]:
     """Write every figure the records allow; returns the paths written."""
     written = []
@@ -140,6 +199,11 @@ def make_figures(records: list[dict], out: Path) -> list[Path]:
         if len(fam) >= 2:
             p = out / f"final_vs_F_{structure}.png"
             final_figure(fam, structure, p)
+            written.append(p)
+        cells = _bj_cells(recs, structure)
+        if cells:
+            p = out / f"bj_{structure}.png"
+            bj_figure(cells, structure, p)
             written.append(p)
         if structure == "tower":
             p = out / "tower_profile.png"
