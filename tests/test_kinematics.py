@@ -185,3 +185,33 @@ def test_no_landing_near_a_peer_leaves_only_hanging_flips():
     obs = planner.Obstacles(Environment(()), peer, np.array([[0, 0]]))
     flips = planner.find_flips_many([(pose, 0)], obs, planner.GaitParams())
     assert flips and all(f.lands == -1 for f in flips)
+
+
+def test_flips_near_random_peers_never_raise_and_land_touching():
+    rng = np.random.default_rng(11)
+    from rb_bullet.piles import random_pile
+    pile = random_pile(12, rng)
+    sp = np.vstack([p.spheres() for p in pile])
+    own = np.array([(i, k) for i in range(len(pile)) for k in range(3)])
+    params = planner.GaitParams()
+    checked = hanging_only = 0
+    for env, sp, own in ((FLOOR, sp, own), (Environment(()), sp[:3], own[:3])):   # a pile; one peer in space
+        obs = planner.Obstacles(env, sp, own)
+        for _ in range(60):
+            # a random pose with sphere j resting on a random peer sphere
+            R = kin.rot_z(rng.uniform(0, 2 * np.pi)) @ kin.rot_y(rng.uniform(-1, 1))
+            u = rng.normal(size=3)
+            j = int(rng.integers(3))
+            anchor = sp[rng.integers(len(sp))] + 2.0 * u / np.linalg.norm(u)
+            pose = Pose(anchor - R @ kin.OFFSETS[j], R, np.zeros(6))
+            if obs.clearance(pose.spheres(), np.arange(len(sp))).min() < -1e-9 or pose.spheres()[:, 2].min() < 1.0:
+                continue
+            for k in range(3):
+                flips = planner.find_flips_many([(pose, k)], obs, params)
+                hanging_only += bool(flips) and all(f.lands < 0 for f in flips)
+                for f in flips:
+                    checked += 1
+                    if f.lands >= 0:
+                        g = obs.clearance(f.pose.spheres()[f.lands], np.arange(len(sp)))
+                        assert -1e-6 <= float(g) <= params.contact_tol
+    assert checked > 100 and hanging_only > 0
