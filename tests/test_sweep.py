@@ -259,7 +259,7 @@ def test_results_score_chain_B_and_J_trends(tmp_path):
     assert r.returncode == 0, r.stderr
     rows = {line.split(" | ")[1]: line for line in out.read_text().splitlines() if line.startswith("| chain |")}
     assert "**reproduces**" in rows["length falls with B (as the tower, ~1/B)"]
-    assert "**reproduces**" in rows["smaller J longer (as the tower)"]
+    assert "**reproduces**" in rows["smaller J longer (as the tower, J=5 close to J=1000)"]
 
 
 @pytest.mark.parametrize("args, match", [

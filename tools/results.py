@@ -36,7 +36,7 @@ exponent and R^2 over F (for "stress ~ N", R^2 of the straight-line fit). Profil
 within 1 of heights 1 apart, summed over a cell's final structures, fitted over 1 <= d <= the
 shortest structure's length (so that every structure contributes to every fitted point).
 A trend (taller with smaller J, ...) reproduces when it holds for every pair of neighbouring
-cells, partly when for most; a trend with a law (~1/B) reproduces only if its exponent does at each F. "Stalls at N": per run, the first n after which the reach grows by
+cells (J=1000 to J=5, which the paper calls close, also holds when within 10%), partly when for most; a trend with a law (~1/B) reproduces only if its exponent does at each F. "Stalls at N": per run, the first n after which the reach grows by
 less than 2 sphere radii (one sphere diameter) over the rest of the run (`analysis.stall_n`);
 the cell's median over runs; a stall N within max(5, 50%) of the paper's reproduces. A run that
 is "still lengthening" has its stall N in the last 20% of its robots. Table 1 cells: SR within
@@ -149,11 +149,15 @@ def profile_claim(recs, structure, target, paper_r2, text, scale):
                  exp_verdict(p_med, r2_mean, target))
 
 
-def trend_claim(recs, structure, key, values, F_values, field, sign, text, paper, scale, exponent=None):
+def trend_claim(recs, structure, key, values, F_values, field, sign, text, paper, scale, exponent=None,
+                close=None):
     """``field`` moves with ``key`` in direction ``sign`` (+1 rising, -1 falling) at each F.
 
     With ``exponent`` the paper also claims a power law in ``key``: the trend
-    reproduces only if each F's fitted exponent does too.
+    reproduces only if each F's fitted exponent does too. ``close``: a pair of
+    neighbouring values the paper calls close (J=1000 and J=5): that step
+    holds when the two means are within 10% of each other, or it goes the
+    paper's way.
     """
     pairs = holds = 0
     parts, nruns, fits, affine = [], 0, [], []
@@ -175,9 +179,10 @@ def trend_claim(recs, structure, key, values, F_values, field, sign, text, paper
             affine.append(aff["r2"])
             part += f" (~{key}^{fit['p']:.2f}, R^2 {fit['r2']:.2f}; a + b/{key}: R^2 {aff['r2']:.2f})"
         parts.append(part)
-        for a, b in zip(means, means[1:]):
+        for (va, a), (vb, b) in zip(zip(values, means), zip(values[1:], means[1:])):
             pairs += 1
-            holds += (b - a) * sign > 0
+            near = close is not None and (va, vb) == tuple(close) and abs(b - a) <= 0.1 * abs(a)
+            holds += (b - a) * sign > 0 or near
     if not pairs:
         return claim(structure, text, paper, "-", f"{nruns} runs", "not run", "the B/J cells were not swept")
     verdict = "reproduces" if holds == pairs else "partly" if holds >= pairs / 2 else "does not"
@@ -317,7 +322,7 @@ def scorecard(recs, scale, paper_rows):
         c.append(trend_claim(recs, "tower", "B", (1.5, 3.0, 6.0, 10.0), (2.5, 5.0), field, -1,
                              f"{name} falls with B (~1/B)", "~1/B (R^2 0.993, 0.976)", scale, exponent=-1.0))
     c.append(trend_claim(recs, "tower", "J", (1000, 5, 2, 1), (2.5, 5.0), "value", +1,
-                         "smaller J taller (J=5 close to J=1000)", "taller as J falls", scale))
+                         "smaller J taller (J=5 close to J=1000)", "taller as J falls", scale, close=(1000, 5)))
     c.append(final_law(recs, "chain", "peak_stress", 1.0, "0.998", "final stress ~ F", scale))
     c.append(final_law(recs, "chain", "value", 0.75, "0.999", "length ~ F^0.75", scale))
     c.append(profile_claim(recs, "chain", 1.75, "0.992", "shape ~ (distance from tip)^1.75", scale))
@@ -330,8 +335,8 @@ def scorecard(recs, scale, paper_rows):
             c.append(trend_claim(recs, structure, "B", (1.5, 3.0, 6.0, 10.0), (2.5, 5.0), field, -1,
                                  f"{what} falls with B (as the tower, ~1/B)", "as the tower", scale, exponent=-1.0))
         c.append(trend_claim(recs, structure, "J", (1000, 5, 2, 1), (2.5, 5.0), "value", +1,
-                             f"smaller J {'longer' if structure == 'chain' else 'reaches further'} (as the tower)",
-                             "as the tower", scale))
+                             f"smaller J {'longer' if structure == 'chain' else 'reaches further'} (as the tower, "
+                             "J=5 close to J=1000)", "as the tower", scale, close=(1000, 5)))
     c += cantilever_claims(recs, scale)
     b, rows = bridge_claims(recs, scale, paper_rows)
     return c + b, rows
