@@ -13,6 +13,15 @@ from rb_bullet.kinematics import Pose, flat_pose, pose_after
 FLOOR = Environment((Plane(0.0),))
 
 
+def _pile(n: int, seed: int):
+    """Sphere centers (3n, 3) and owners (3n, 2) of a random settled pile of ``n`` robots."""
+    from rb_bullet.piles import random_pile
+    pile = random_pile(n, np.random.default_rng(seed))
+    sp = np.vstack([p.spheres() for p in pile])
+    own = np.array([(i, k) for i in range(len(pile)) for k in range(3)])
+    return sp, own
+
+
 def test_quaternion_round_trip():
     rng = np.random.default_rng(1)
     for _ in range(20):
@@ -87,11 +96,7 @@ def test_floor_flips_land_touching_and_clear_everywhere_before():
 
 
 def test_flips_onto_peers_never_penetrate():
-    rng = np.random.default_rng(3)
-    from rb_bullet.piles import random_pile
-    pile = random_pile(20, rng)
-    sp = np.vstack([p.spheres() for p in pile])
-    own = np.array([(i, k) for i in range(len(pile)) for k in range(3)])
+    sp, own = _pile(20, 3)
     obs = planner.Obstacles(FLOOR, sp, own)
     pose = flat_pose([12.0, 0.0], 2.0)
     assert np.linalg.norm(pose.spheres()[:, None, :] - sp[None], axis=-1).min() > 2.0
@@ -160,11 +165,7 @@ def test_batched_bisection_equals_one_halving_at_a_time(depth):
 
 
 def test_flips_of_several_pivots_at_once_equal_one_pivot_at_a_time():
-    rng = np.random.default_rng(5)
-    from rb_bullet.piles import random_pile
-    pile = random_pile(25, rng)
-    sp = np.vstack([p.spheres() for p in pile])
-    own = np.array([(i, k) for i in range(len(pile)) for k in range(3)])
+    sp, own = _pile(25, 5)
     obs = planner.Obstacles(FLOOR, sp, own)
     params = planner.GaitParams()
     pose = flat_pose([11.0, 3.0], 0.7)
@@ -188,11 +189,8 @@ def test_no_landing_near_a_peer_leaves_only_hanging_flips():
 
 
 def test_flips_near_random_peers_never_raise_and_land_touching():
+    sp, own = _pile(12, 11)
     rng = np.random.default_rng(11)
-    from rb_bullet.piles import random_pile
-    pile = random_pile(12, rng)
-    sp = np.vstack([p.spheres() for p in pile])
-    own = np.array([(i, k) for i in range(len(pile)) for k in range(3)])
     params = planner.GaitParams()
     checked = hanging_only = 0
     for env, sp, own in ((FLOOR, sp, own), (Environment(()), sp[:3], own[:3])):   # a pile; one peer in space
