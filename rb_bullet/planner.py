@@ -30,6 +30,7 @@ Policies:
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -88,11 +89,19 @@ class GaitParams:
             raise ValueError(f"max_flips must be an integer >= 1, got {self.max_flips!r}")
 
     def joint_dirs(self) -> np.ndarray:
-        """Candidate directions (m, 2) in (d roll, d hinge)."""
-        if self.joints == "hinge":
-            return np.array([[0.0, 1.0], [0.0, -1.0]])
-        phi = 2 * np.pi * np.arange(self.directions) / self.directions
-        return np.stack([np.sin(phi), np.cos(phi)], axis=1)
+        """Candidate directions (m, 2) in (d roll, d hinge) (a read-only array, shared)."""
+        return _joint_dirs(self.joints, int(self.directions))
+
+
+@lru_cache(maxsize=None)
+def _joint_dirs(joints: str, directions: int) -> np.ndarray:
+    if joints == "hinge":
+        out = np.array([[0.0, 1.0], [0.0, -1.0]])
+    else:
+        phi = 2 * np.pi * np.arange(directions) / directions
+        out = np.stack([np.sin(phi), np.cos(phi)], axis=1)
+    out.flags.writeable = False
+    return out
 
 
 class Obstacles:
@@ -215,7 +224,7 @@ class Sweep:
         start = np.stack([p.spheres() for p, _ in pairs])                        # (B, 3, 3)
         g0 = self.clearance(np.take_along_axis(start, others[:, :, None], axis=1))   # (B, 2)
         self.zc = pts[..., 2, 2]
-        self.gmin = gmin = gj.min(-1)
+        self.gmin = gmin = np.minimum(gj[..., 0], gj[..., 1])                   # (B, m, ns)
         self.touch = touch = gmin <= params.contact_tol
         # a sphere resting on something must lift off, not slide or push
         resting = g0 <= LIFT_TOL
@@ -329,8 +338,14 @@ def find_flips_many(pairs, obs: "Obstacles", params: GaitParams) -> list["Flip"]
     d = sw.dirs[cols]
     hi = sw.s[sw.first[rows, cols]]
     lo = sw.s[sw.first[rows, cols] - 1]
+    RS, P, a0, b0, th, rel = sw.RS[rows], sw.P[rows], sw.a0[rows, None], sw.b0[rows, None], sw.th[rows], sw.rel[rows]
+
+    def hit(a):  # (E, p) angles -> does either free sphere touch there (as Sweep.points, pre-gathered)
+        g = sw.clearance(path_points(RS, P, a0 + d[:, 0, None] * a, b0 + d[:, 1, None] * a, th, rel), rows)
+        return np.minimum(g[..., 0], g[..., 1]) <= 0.5 * tol
+
     for depth in BISECT_ROUNDS if len(rows) else ():  # bisection: 6 deg / 2**10 ~ 1e-4 rad
-        lo, hi = _bisect(lo, hi, depth, lambda a: sw.clearance(sw.points(rows, d, a), rows).min(axis=-1) <= 0.5 * tol)
+        lo, hi = _bisect(lo, hi, depth, hit)
     ks = sw.ks[rows]
     roll, hinge = sw.a0[rows] + d[:, 0] * hi, sw.b0[rows] + d[:, 1] * hi
     R = sw.RS[rows] @ (rot_y(-hinge) @ rot_z(-sw.th[rows] - roll))             # (E, 3, 3)
