@@ -293,7 +293,9 @@ def bench_gait(args: argparse.Namespace) -> dict:
 
     ``floor``: an empty floor, goal 15 away; ``pile``: a frozen pile of
     ``--gait-pile`` robots, goal 65 above its top. Medians over every flip of
-    ``--gait-walks`` walks.
+    ``--gait-walks`` walks; the walks are run ``--gait-repeats`` times and the
+    figure is the median of those runs' medians (the spread is printed: the
+    walks are the same each time, so it is the host's).
     """
     from rb_bullet import piles
     from rb_bullet.env import Environment, Plane
@@ -314,43 +316,52 @@ def bench_gait(args: argparse.Namespace) -> dict:
             ref.append((time.perf_counter() - t0) / 400)
     ref_us = 1e6 * statistics.median(ref)
     print(f"host reference: {ref_us:.1f} us per raw sim step (one robot resting on the floor)")
-    print(f"{'world':>6} {'flips':>6} {'median ms/flip':>15} {'cpu ms/flip':>12} {'plan ms':>8} {'exec ms':>8} "
-          f"{'steps/flip':>11}")
+    print(f"{'world':>6} {'flips':>6} {'median ms/flip':>15} {'runs min-max':>13} {'cpu ms/flip':>12} "
+          f"{'plan ms':>8} {'exec ms':>8} {'steps/flip':>11}")
     for name in ("floor", "pile"):
-        per, cpu, plan, exe, steps = [], [], [], [], []
-        for seed in range(args.gait_walks):
-            rng = np.random.default_rng(seed)
-            with World(Environment((Plane(),))) as w:
-                if name == "pile":
-                    pile = piles.random_pile(args.gait_pile, rng)
-                    for pose in pile:
-                        w.add_frozen(pose)
-                    top = max(float(p.spheres()[:, 2].max()) for p in pile)
-                    a = rng.uniform(0, 2 * np.pi)
-                    start, goal = flat_pose([14 * np.cos(a), 14 * np.sin(a)], rng.uniform(0, 6.3)), [0, 0, top + 65]
-                else:
-                    start, goal = flat_pose([0.0, 0.0], rng.uniform(0, 6.3)), [15.0, 0.0, 1.0]
-                c = Climber(w, start, np.array(goal, dtype=float))
-                for _ in range(60):
-                    t0, c0 = time.perf_counter(), time.process_time()
-                    flip, reason = c.next_flip()
-                    t1 = time.perf_counter()
-                    if flip is None:
-                        break
-                    tr = c.execute(flip)
-                    t2, c2 = time.perf_counter(), time.process_time()
-                    per.append(t2 - t0)
-                    cpu.append(c2 - c0)
-                    plan.append(t1 - t0)
-                    exe.append(t2 - t1)
-                    steps.append(tr.sim_steps)
-        row = {"world": name, "flips": len(per), "median_s": statistics.median(per),
-               "cpu_median_s": statistics.median(cpu),
-               "plan_median_s": statistics.median(plan), "exec_median_s": statistics.median(exe),
-               "steps_median": statistics.median(steps), "pile_robots": args.gait_pile if name == "pile" else 0}
+        runs = []
+        for _ in range(args.gait_repeats):  # the same walks each time: the spread is the host's
+            per, cpu, plan, exe, steps = [], [], [], [], []
+            for seed in range(args.gait_walks):
+                rng = np.random.default_rng(seed)
+                with World(Environment((Plane(),))) as w:
+                    if name == "pile":
+                        pile = piles.random_pile(args.gait_pile, rng)
+                        for pose in pile:
+                            w.add_frozen(pose)
+                        top = max(float(p.spheres()[:, 2].max()) for p in pile)
+                        a = rng.uniform(0, 2 * np.pi)
+                        start = flat_pose([14 * np.cos(a), 14 * np.sin(a)], rng.uniform(0, 6.3))
+                        goal = [0, 0, top + 65]
+                    else:
+                        start, goal = flat_pose([0.0, 0.0], rng.uniform(0, 6.3)), [15.0, 0.0, 1.0]
+                    c = Climber(w, start, np.array(goal, dtype=float))
+                    for _ in range(60):
+                        t0, c0 = time.perf_counter(), time.process_time()
+                        flip, reason = c.next_flip()
+                        t1 = time.perf_counter()
+                        if flip is None:
+                            break
+                        tr = c.execute(flip)
+                        t2, c2 = time.perf_counter(), time.process_time()
+                        per.append(t2 - t0)
+                        cpu.append(c2 - c0)
+                        plan.append(t1 - t0)
+                        exe.append(t2 - t1)
+                        steps.append(tr.sim_steps)
+            runs.append({"median_s": statistics.median(per), "cpu_median_s": statistics.median(cpu),
+                         "plan_median_s": statistics.median(plan), "exec_median_s": statistics.median(exe),
+                         "flips": len(per), "steps_median": statistics.median(steps)})
+        # the headline: the median over runs of each run's median per flip
+        row = {"world": name, "flips": runs[0]["flips"], "runs": len(runs),
+               **{k: statistics.median(r[k] for r in runs) for k in
+                  ("median_s", "cpu_median_s", "plan_median_s", "exec_median_s")},
+               "run_medians_s": [r["median_s"] for r in runs],
+               "steps_median": runs[0]["steps_median"], "pile_robots": args.gait_pile if name == "pile" else 0}
         rows.append(row)
-        print(f"{name:>6} {len(per):>6} {1e3 * row['median_s']:>15.2f} {1e3 * row['cpu_median_s']:>12.2f} "
-              f"{1e3 * row['plan_median_s']:>8.2f} "
+        spread = f"{1e3 * min(row['run_medians_s']):.2f}-{1e3 * max(row['run_medians_s']):.2f}"
+        print(f"{name:>6} {row['flips']:>6} {1e3 * row['median_s']:>15.2f} {spread:>13} "
+              f"{1e3 * row['cpu_median_s']:>12.2f} {1e3 * row['plan_median_s']:>8.2f} "
               f"{1e3 * row['exec_median_s']:>8.2f} {row['steps_median']:>11.0f}")
     return {"rows": rows, "targets_ms": {"floor": 5, "pile": 15}, "host_reference_us_per_step": ref_us}
 
@@ -445,6 +456,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--fem-grow-steps", type=int, default=5,
                         help="fem: robots that join one by one in the growing pile")
     parser.add_argument("--gait-walks", type=int, default=5, help="walks per world for the gait section")
+    parser.add_argument("--gait-repeats", type=int, default=5,
+                        help="gait: times the walks are run; the figure is the median of the runs' medians")
     parser.add_argument("--gait-pile", type=int, default=100, help="frozen robots in the gait section's pile")
     parser.add_argument("--tower-repeats", type=int, default=3, help="100-robot towers timed (seeds 0..)")
     parser.add_argument("--tower-max", type=int, default=200, help="robots in the growth-cost tower run")
@@ -465,6 +478,9 @@ def main(argv: list[str] | None = None) -> int:
             or args.fem_grow_steps < 1:
         print("bench.py: --repeats, --fem-sizes, --fem-grow, --fem-grow-steps and --fem-slope "
               "must be positive", file=sys.stderr)
+        return 2
+    if min(args.gait_walks, args.gait_repeats, args.gait_pile) < 1:
+        print("bench.py: --gait-walks, --gait-repeats and --gait-pile must be positive", file=sys.stderr)
         return 2
     if min(args.sweep_runs, args.sweep_robots, args.sweep_repeats, *args.sweep_workers) < 1:
         print("bench.py: --sweep-runs, --sweep-robots, --sweep-workers and --sweep-repeats must be positive",
