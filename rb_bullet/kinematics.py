@@ -164,13 +164,14 @@ def path_points(RS: np.ndarray, P: np.ndarray, roll: np.ndarray, hinge: np.ndarr
     phi = -(theta.reshape((-1,) + (1,) * extra) + roll)[..., None]       # (B, ..., 1)
     cb, sb = np.cos(hinge)[..., None], np.sin(hinge)[..., None]
     r = rel.reshape((rel.shape[0],) + (1,) * extra + rel.shape[1:])      # (B, 1.., p, 3)
-    vx = np.cos(phi) * r[..., 0] - np.sin(phi) * r[..., 1]
-    vy = np.sin(phi) * r[..., 0] + np.cos(phi) * r[..., 1]
-    w = np.stack([vx * cb, vy, vx * sb], axis=-1)                        # Ry(-hinge) applied
+    c, s = np.cos(phi), np.sin(phi)
+    vx = c * r[..., 0] - s * r[..., 1]
+    vy = s * r[..., 0] + c * r[..., 1]
+    # Ry(-hinge) applied: (vx cos(hinge), vy, vx sin(hinge)) in the pivot's frame, then to the world
     shape = (RS.shape[0],) + (1,) * (extra + 1) + (3,)
-    out = P.reshape(shape) + w[..., 0:1] * RS[:, :, 0].reshape(shape)
-    out += w[..., 1:2] * RS[:, :, 1].reshape(shape)
-    out += w[..., 2:3] * RS[:, :, 2].reshape(shape)
+    out = P.reshape(shape) + (vx * cb)[..., None] * RS[:, :, 0].reshape(shape)
+    out += vy[..., None] * RS[:, :, 1].reshape(shape)
+    out += (vx * sb)[..., None] * RS[:, :, 2].reshape(shape)
     return out
 
 
