@@ -272,11 +272,15 @@ class Sweep:
         interior = np.zeros_like(zc, dtype=bool)
         interior[..., 1:-1] = (zc[..., 1:-1] <= zc[..., :-2]) & (zc[..., 1:-1] <= zc[..., 2:])
         im = np.argmax(interior, -1)                                                # first interior minimum
-        clear = ~np.any(touch & (np.arange(len(s)) <= im[..., None] + 1), axis=-1)
+        # no contact up to the sample after it: the first contact, if any, comes later
+        first = np.where(touch.any(-1), self.first, len(s))
+        mask = self.lifts & (first > im + 1) & interior.any(-1)
+        angle = s[im]
+        if not mask.any():
+            return mask, angle
         at = lambda j: np.take_along_axis(zc, j[..., None], -1)[..., 0]            # noqa: E731
         z0 = np.array([p.p[2] for p, _ in self.pairs])[:, None]
-        mask = self.lifts & ~touch[:, :, 0] & interior.any(-1) & clear & (at(im) <= z0 - 0.1)
-        angle = s[im]
+        mask &= at(im) <= z0 - 0.1
         if refine:
             lo, mid, hi = at(np.maximum(im - 1, 0)), at(im), at(np.minimum(im + 1, len(s) - 1))
             curv = hi - 2 * mid + lo
