@@ -40,10 +40,11 @@ def best_distances(pairs, obs, goal: np.ndarray, params) -> np.ndarray:
     i = np.maximum(sw.first, 1)
     sc = s[i] - h * (params.contact_tol - sw.g_hi) / np.maximum(sw.g_lo - sw.g_hi, 1e-12)
     sc = np.clip(sc, 0.0, s[-1])
-    sph = sw.points(rows, dq, sc.ravel(), allrel).reshape(B, -1, 3, 3)
+    ent = sw.entries(rows, dq)
+    sph = ent.points(sc.ravel(), allrel).reshape(B, -1, 3, 3)
     d = np.where(sw.lands, distance(sph, goal, params.measure), np.inf)
     if params.hang:
         hang, sa = sw.hang_angles(refine=False)
-        sh = sw.points(rows, dq, sa.ravel(), allrel).reshape(B, -1, 3, 3)
+        sh = ent.points(sa.ravel(), allrel).reshape(B, -1, 3, 3)
         d = np.minimum(d, np.where(hang, distance(sh, goal, params.measure), np.inf))
     return d.min(axis=1)

@@ -249,13 +249,9 @@ class Sweep:
         d = np.sqrt(np.maximum(d2.min(-1), 0.0)) - DIAM
         return np.minimum(g, d.reshape(c.shape[:-1]))
 
-    def points(self, rows: np.ndarray, dq: np.ndarray, angle: np.ndarray, rel: np.ndarray | None = None):
-        """Body points of pairs ``rows`` (E,) flipped along ``dq`` (E, 2) by ``angle`` (E, ...):
-        the free spheres (E, ..., 2, 3) by default, or ``rel`` (E, p, 3) relative to the pivot."""
-        extra = (slice(None),) + (None,) * (angle.ndim - 1)
-        return path_points(self.RS[rows], self.P[rows], self.a0[rows][extra] + dq[:, 0][extra] * angle,
-                           self.b0[rows][extra] + dq[:, 1][extra] * angle, self.th[rows],
-                           self.rel[rows] if rel is None else rel)
+    def entries(self, rows: np.ndarray, dq: np.ndarray) -> "_Entries":
+        """Paths of pairs ``rows`` (E,) along directions ``dq`` (E, 2), their pivot frames gathered once."""
+        return _Entries(self, rows, dq)
 
     def hang_angles(self, refine: bool):
         """Paths that touch nothing until the robot would hang from its pivot.
@@ -288,6 +284,22 @@ class Sweep:
             safe = np.where(curv > 1e-12, curv, 1.0)
             angle = np.where(curv > 1e-12, angle - 0.5 * h * (hi - lo) / safe, angle)
         return mask, angle
+
+
+class _Entries:
+    """Some (pair, direction) entries of a ``Sweep``, for evaluating their paths at any angles."""
+
+    def __init__(self, sw: Sweep, rows: np.ndarray, dq: np.ndarray):
+        self.RS, self.P, self.th, self.rel = sw.RS[rows], sw.P[rows], sw.th[rows], sw.rel[rows]
+        self.a0, self.b0, self.dq = sw.a0[rows], sw.b0[rows], dq
+
+    def points(self, angle: np.ndarray, rel: np.ndarray | None = None) -> np.ndarray:
+        """Body points flipped by ``angle`` (E, ...): the free spheres (E, ..., 2, 3) by default,
+        or ``rel`` (E, p, 3) relative to the pivot."""
+        extra = (slice(None),) + (None,) * (angle.ndim - 1)
+        return path_points(self.RS, self.P, self.a0[extra] + self.dq[:, 0][extra] * angle,
+                           self.b0[extra] + self.dq[:, 1][extra] * angle, self.th,
+                           self.rel if rel is None else rel)
 
 
 #: The contact bisection's 10 halvings, taken in rounds of this many levels each (see ``_bisect``).
@@ -342,10 +354,10 @@ def find_flips_many(pairs, obs: "Obstacles", params: GaitParams) -> list["Flip"]
     d = sw.dirs[cols]
     hi = sw.s[sw.first[rows, cols]]
     lo = sw.s[sw.first[rows, cols] - 1]
-    RS, P, a0, b0, th, rel = sw.RS[rows], sw.P[rows], sw.a0[rows, None], sw.b0[rows, None], sw.th[rows], sw.rel[rows]
+    ent = sw.entries(rows, d)
 
-    def hit(a):  # (E, p) angles -> does either free sphere touch there (as Sweep.points, pre-gathered)
-        g = sw.clearance(path_points(RS, P, a0 + d[:, 0, None] * a, b0 + d[:, 1, None] * a, th, rel), rows)
+    def hit(a):  # (E, p) angles -> does either free sphere touch there
+        g = sw.clearance(ent.points(a), rows)
         return np.minimum(g[..., 0], g[..., 1]) <= 0.5 * tol
 
     for depth in BISECT_ROUNDS if len(rows) else ():  # bisection: 6 deg / 2**10 ~ 1e-4 rad

@@ -154,6 +154,7 @@ def _bj_cells(records: list[dict], structure: str) -> dict:
 def bj_figure(cells: dict, structure: str, path: Path) -> None:
     import matplotlib.pyplot as plt
     import numpy as np
+    from matplotlib.ticker import FuncFormatter, NullFormatter
 
     metric = next(iter(cells.values()))[0][1][0]["metric"]
     fig, axes = plt.subplots(2, 2, figsize=(10, 7), constrained_layout=True)
@@ -170,8 +171,6 @@ def bj_figure(cells: dict, structure: str, path: Path) -> None:
                             label=f"F={F:g} ({sum(len(v) for v in vals)} runs)")
         for ax, ylabel in zip(axes[:, col], (f"final {LABEL.get(metric, metric)}", "final peak stress")):
             ax.set_xscale("log")
-            from matplotlib.ticker import FuncFormatter, NullFormatter
-
             ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
             ax.xaxis.set_minor_formatter(NullFormatter())
             ax.set_xticks(BJ_VALUES[key])
