@@ -28,13 +28,13 @@ FINAL = ("summary.json", "growth.csv", "structure.json")
 
 def _start(out: Path) -> subprocess.Popen:
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]))
-    return subprocess.Popen([sys.executable, "-m", "rb_bullet.scenario", "tower", "--robots", "40",
+    return subprocess.Popen([sys.executable, "-m", "rb_bullet.scenario", "tower", "--robots", "100",
                              "--out", str(out), "--quiet"], cwd=out.parent, env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
 def _signal_mid_run(out: Path, sig: int) -> tuple[int, str]:
-    """Start a 40-robot tower, send ``sig`` about 2 s in (once its folder exists), wait for it."""
+    """Start a 100-robot tower (about 8 s), send ``sig`` about 2 s in (once its folder exists), wait for it."""
     p = _start(out)
     t0 = time.monotonic()
     while not out.exists() and p.poll() is None and time.monotonic() - t0 < 60:
