@@ -104,6 +104,16 @@ def _joint_dirs(joints: str, directions: int) -> np.ndarray:
     return out
 
 
+def _nearest_gap(flat: np.ndarray, s2: np.ndarray, sT: np.ndarray) -> np.ndarray:
+    """Gap between spheres at ``flat`` (..., n, 3) and the nearest of spheres ``s`` (..., k, 3),
+    given as ``s2`` = |s|^2 (..., k) and ``sT`` = s transposed (..., 3, k): (..., n).
+
+    |a - b|^2 = |a|^2 + |b|^2 - 2 a.b, the cross term as one matrix product.
+    """
+    d2 = (flat * flat).sum(-1)[..., None] + s2[..., None, :] - 2.0 * (flat @ sT)
+    return np.sqrt(np.maximum(d2.min(-1), 0.0)) - DIAM
+
+
 class Obstacles:
     """What a climbing robot can touch: the environment and joined robots' spheres."""
 
@@ -125,9 +135,7 @@ class Obstacles:
         g = self.env.sdf(centers) - robot.SPHERE_RADIUS
         if len(idx):
             sp = self.spheres[idx]
-            flat = centers.reshape(-1, 3)
-            d2 = (flat * flat).sum(-1)[:, None] + (sp * sp).sum(-1)[None, :] - 2.0 * (flat @ sp.T)
-            d = np.sqrt(np.maximum(d2.min(-1), 0.0)) - DIAM
+            d = _nearest_gap(centers.reshape(-1, 3), (sp * sp).sum(-1), sp.T)
             g = np.minimum(g, d.reshape(centers.shape[:-1]))
         return g
 
@@ -243,10 +251,7 @@ class Sweep:
         if self._nbr2 is None or c.size == 0:
             return g
         n2, nt = (self._nbr2, self._nbrT) if rows is None else (self._nbr2[rows], self._nbrT[rows])
-        flat = c.reshape(len(c), -1, 3)
-        # |a - b|^2 = |a|^2 + |b|^2 - 2 a.b, the cross term as one batched matrix product
-        d2 = (flat * flat).sum(-1)[..., None] + n2[:, None, :] - 2.0 * (flat @ nt)
-        d = np.sqrt(np.maximum(d2.min(-1), 0.0)) - DIAM
+        d = _nearest_gap(c.reshape(len(c), -1, 3), n2, nt)       # one batched product for all entries
         return np.minimum(g, d.reshape(c.shape[:-1]))
 
     def entries(self, rows: np.ndarray, dq: np.ndarray) -> "_Entries":
