@@ -1,300 +1,24 @@
-"""The pivoting gait under joint control in Bullet, and its debug command.
+"""The command ``python -m rb_bullet.gait``: walk one robot in a test world and print its flips.
 
-One flip: the pivot sphere stays bonded (a fixed constraint); every other
-bond is released; the pivot's ``roll`` and ``hinge`` joints are driven
-together under position control, with a torque limit, along the planned
-joint-space path while the other four joints hold; the body swings over the
-pivot. The flip ends at the new contact the planner predicted (checked with
-Bullet's own distance query); that sphere bonds. The robot's pose is then
-read back from Bullet, so the engine, not the plan, is the truth for the
-next choice.
+    python -m rb_bullet.gait --world wall --flips 20 [--seed S] [--snapshots DIR] [--video walk.mp4]
 
-Stop reasons: ``reversal`` (the best next step would take it back, see
-``planner.choose``), ``recruited`` (a callback says so), ``stuck`` (no
-feasible flip, or a flip Bullet could not complete), ``budget`` (the flip
-budget).
-
-Run ``python -m rb_bullet.gait --world wall --flips 20`` to watch one robot.
+The gait itself is ``sim.climber``; the test worlds are ``experiments.worlds``.
+Bad input gets one line on stderr and exit status 2.
 """
 from __future__ import annotations
 
-import time
-from dataclasses import asdict, dataclass, field
+import sys
 
 import numpy as np
 
-
-from . import robot
-from .kinematics import Pose
-from .planner import GaitParams, choose, distance, pose_key
-from .world import World, pb
-
-STOP_REASONS = ("reversal", "recruited", "stuck", "budget", "crossed")
-
-
-@dataclass(frozen=True)
-class ExecParams:
-    """How a chosen flip is executed in Bullet.
-
-    Attributes:
-        rad_per_step: joint-space travel per sim step at cruise (radians).
-        torque_limit: the motors' torque limit, in weight x sphere radius.
-        position_gain: Bullet's position-control gain (the fraction of the error corrected per step).
-        max_accel: largest joint-space acceleration of the ramp, radians per step^2.
-        settle_steps: steps held at the end of the path before checking the contact.
-        step_budget: most sim steps one flip may take, settling included (a longer ramp is shortened).
-        touch_tol: a landing sphere within this gap of the predicted partner counts as touching.
-        monitor: check penetration and pivot drift at every step (slower; for tests).
-    """
-
-    rad_per_step: float = 0.05
-    torque_limit: float = 20.0
-    position_gain: float = 0.8
-    max_accel: float = 0.003
-    settle_steps: int = 4
-    step_budget: int = 400
-    touch_tol: float = 0.02
-    monitor: bool = False
-
-    def __post_init__(self):
-        for name in ("rad_per_step", "torque_limit", "touch_tol", "max_accel", "position_gain"):
-            v = getattr(self, name)
-            if not (np.isfinite(v) and v > 0):
-                raise ValueError(f"{name} must be positive and finite, got {v!r}")
-        if int(self.step_budget) != self.step_budget or self.step_budget < 10:
-            raise ValueError(f"step_budget must be an integer >= 10, got {self.step_budget!r}")
-        if int(self.settle_steps) != self.settle_steps or not 0 <= self.settle_steps < self.step_budget:
-            raise ValueError(f"settle_steps must be an integer in [0, step_budget), "
-                             f"got {self.settle_steps!r} with step_budget {self.step_budget!r}")
-
-
-@dataclass
-class FlipTrace:
-    """What one flip did (printable; ``as_dict`` for data)."""
-
-    pivot: int
-    direction: tuple[float, float]
-    angle: float
-    lands: int
-    partner: str
-    sim_steps: int
-    peak_torque: float
-    drift: float
-    penetration: float
-    distance: float
-    wall_s: float
-
-    def as_dict(self) -> dict:
-        return asdict(self)
-
-    def line(self) -> str:
-        return (f"pivot {self.pivot}  dir ({self.direction[0]:+.2f},{self.direction[1]:+.2f})  "
-                f"turn {np.degrees(self.angle):6.1f} deg  lands {self.lands} on {self.partner:<9s} "
-                f"steps {self.sim_steps:4d}  torque {self.peak_torque:6.2f}  drift {self.drift:.1e}  "
-                f"pen {self.penetration:.1e}  dist {self.distance:7.2f}")
-
-
-def _partner_name(partner) -> str:
-    return partner if isinstance(partner, str) else f"r{partner[0]}s{partner[1]}"
-
-
-@dataclass
-class Climber:
-    """One robot climbing a frozen world toward ``goal``.
-
-    Args:
-        world: the Bullet world.
-        pose: the starting pose (resting on something).
-        goal: (3,) target point, in sphere radii.
-        gait: the flip-choice parameters.
-        exe: the execution parameters.
-    """
-
-    world: World
-    pose: Pose
-    goal: np.ndarray
-    gait: GaitParams = field(default_factory=GaitParams)
-    exe: ExecParams = field(default_factory=ExecParams)
-
-    def __post_init__(self):
-        self.goal = np.asarray(self.goal, dtype=float)
-        self.body = self.world.load_robot(self.pose)
-        self.bonds: dict[int, tuple[int, object]] = {}
-        obs = self.world.obstacles()
-        c = self.pose.spheres()
-        for k in range(3):
-            partner = obs.partner(c[k], self.exe.touch_tol)
-            if partner is not None:
-                self.bonds[k] = (self.world.bond(self.body, k), partner[0])
-        if not self.bonds:
-            raise ValueError("the robot's start pose touches nothing: it would fall")
-        self.best = self.distance()
-        self.last_pivot: int | None = None
-        self.visited = {pose_key(self.pose)}
-        self.trace: list[FlipTrace] = []
-        self.sim_steps = 0
-        self.stop_reason: str | None = None
-
-    def distance(self) -> float:
-        """The robot's distance from its goal, as its gait measures it."""
-        return float(distance(self.pose.spheres(), self.goal, self.gait.measure))
-
-    # -- one flip ------------------------------------------------------------
-    def execute(self, flip) -> FlipTrace:
-        """Drive the pivot's joints along ``flip`` and bond the landing sphere."""
-        t0 = time.perf_counter()
-        bc, w, k = self.world.bc, self.world, flip.pivot
-        for j in [j for j in self.bonds if j != k]:
-            w.release(self.bonds.pop(j)[0])
-        q0 = self.pose.q.copy()
-        q1 = flip.pose.q.copy()
-        # cruise at rad_per_step, but never accelerate harder than max_accel (a cosine ramp
-        # over n steps peaks at angle * (pi / n)^2 / 2 per step^2)
-        n = max(8, int(np.ceil(flip.angle / self.exe.rad_per_step)),
-                int(np.ceil(np.pi * np.sqrt(flip.angle / (2.0 * self.exe.max_accel)))))
-        # the step budget wins over the ramp's limits: a flip never takes more than step_budget steps
-        n = min(n, self.exe.step_budget - self.exe.settle_steps)
-        joints = list(range(6))
-        forces = [self.exe.torque_limit] * 6
-        pivot_start = w.sphere_centers(self.body)[k] if self.exe.monitor else None
-        peak, drift, pen, steps = 0.0, 0.0, 0.0, 0
-        # a smooth (cosine) ramp: zero joint speed at both ends
-        profile = 0.5 - 0.5 * np.cos(np.pi * np.arange(1, n + 1) / n)
-        profile = np.concatenate([profile, np.ones(self.exe.settle_steps)])
-        targets = (q0[None, :] + (q1 - q0)[None, :] * profile[:, None]).tolist()
-        gains = [self.exe.position_gain] * 6
-        # the raw module functions with the client id: BulletClient's per-call wrapper costs more
-        # than the step itself here
-        cid, body = w.client_id, self.body
-        motor, step, mode = pb.setJointMotorControlArray, pb.stepSimulation, pb.POSITION_CONTROL
-        for target in targets:
-            motor(body, joints, mode, targetPositions=target, forces=forces, positionGains=gains,
-                  physicsClientId=cid)
-            step(physicsClientId=cid)
-            steps += 1
-            if self.exe.monitor:
-                st = bc.getJointStates(self.body, [robot.roll_joint(k), robot.hinge_joint(k)])
-                peak = max(peak, max(abs(s[3]) for s in st))
-                drift = max(drift, float(np.linalg.norm(w.sphere_centers(self.body)[k] - pivot_start)))
-                pen = max(pen, w.penetration(self.body))
-        if not self.exe.monitor:
-            st = bc.getJointStates(self.body, [robot.roll_joint(k), robot.hinge_joint(k)])
-            peak = max(abs(s[3]) for s in st)
-        self.sim_steps += steps
-        w.sim_steps += steps
-        self.pose = w.read_pose(self.body)
-        obs = w.obstacles()
-        if flip.lands >= 0:
-            partner = obs.partner(self.pose.spheres()[flip.lands], self.exe.touch_tol)
-            if partner is None:
-                raise RuntimeError(f"flip about sphere {k} ended without the predicted contact of sphere {flip.lands}")
-            self.bonds[flip.lands] = (w.bond(self.body, flip.lands), partner[0])
-            c = self.pose.spheres()
-            for j in [j for j in range(3) if j not in self.bonds]:  # a flat landing sets both down
-                other = obs.partner(c[j], self.exe.touch_tol)
-                if other is not None:
-                    self.bonds[j] = (w.bond(self.body, j), other[0])
-        else:
-            partner = ("hanging", None)
-        self.last_pivot = k
-        self.visited.add(pose_key(self.pose))
-        d = self.distance()
-        self.best = min(self.best, d)
-        tr = FlipTrace(k, (float(flip.dq[0]), float(flip.dq[1])), float(flip.angle), int(flip.lands),
-                       _partner_name(partner[0]), steps, float(peak), float(drift), float(pen), d,
-                       time.perf_counter() - t0)
-        self.trace.append(tr)
-        return tr
-
-    # -- the climb -------------------------------------------------------------
-    def next_flip(self):
-        """The planner's choice from the current pose: ``(flip | None, reason | None)``."""
-        return choose(self.pose, sorted(self.bonds), self.world.obstacles(), self.goal, self.gait,
-                      self.best, self.last_pivot, self.visited)
-
-    def run(self, max_flips: int | None = None, recruited=None, after_flip=None) -> str:
-        """Algorithm 1 for this robot: flip until a stop reason, which it returns.
-
-        Args:
-            max_flips: the flip budget (default ``gait.max_flips``).
-            recruited: ``recruited(climber) -> bool``, checked before every flip
-                and at the budget: the robot stops with ``recruited``.
-            after_flip: ``after_flip(climber) -> str | None``, called after every
-                flip; a string stops the robot with that reason.
-        """
-        budget = self.gait.max_flips if max_flips is None else max_flips
-        self.stop_reason = "budget"
-        for _ in range(budget):
-            if recruited is not None and recruited(self):
-                self.stop_reason = "recruited"
-                break
-            flip, reason = self.next_flip()
-            if flip is None:
-                self.stop_reason = reason
-                break
-            try:
-                self.execute(flip)
-            except RuntimeError:
-                self.stop_reason = "stuck"
-                break
-            stop = after_flip(self) if after_flip is not None else None
-            if stop:
-                self.stop_reason = stop
-                break
-        else:
-            if recruited is not None and recruited(self):
-                self.stop_reason = "recruited"
-        return self.stop_reason
-
-    def contacts(self) -> list[tuple[int, object, np.ndarray]]:
-        """Every sphere touching something now: (sphere, partner, contact point)."""
-        obs = self.world.obstacles()
-        c = self.pose.spheres()
-        out = []
-        for k in range(3):
-            pt = obs.partner(c[k], self.exe.touch_tol)
-            if pt is not None:
-                out.append((k, pt[0], np.asarray(pt[1])))
-        return out
-
-    def contacts_all(self) -> list[tuple[int, object, np.ndarray]]:
-        """Every contact of every sphere now (a sphere may touch several things): the bonds it joins with."""
-        obs = self.world.obstacles()
-        c = self.pose.spheres()
-        return [(k, partner, np.asarray(pt)) for k in range(3) for partner, pt in obs.partners(c[k], self.exe.touch_tol)]
-
-    def remove(self) -> None:
-        """Take the multibody out of Bullet (after it has been frozen in its place)."""
-        for cid, _ in self.bonds.values():
-            self.world.release(cid)
-        self.bonds.clear()
-        self.world.bc.removeBody(self.body)
-
-
-def walk(world_name: str, seed: int, gait: GaitParams | None = None, exe: ExecParams | None = None,
-         max_flips: int | None = None, gui: bool = False, on_flip=None, visual: bool = False):
-    """Walk one robot in a named test world (``worlds.WORLDS``).
-
-    Returns ``(climber, gait_world)``; the climber's ``world`` is still open (close it).
-    ``on_flip(climber)`` is called after every flip (for snapshots).
-    """
-    from . import worlds
-
-    gw = worlds.make(world_name, seed)
-    w = World(gw.env, gui=gui, visual=visual or gui)
-    for pose in gw.frozen:
-        w.add_frozen(pose)
-    c = Climber(w, gw.start, gw.goal, gait or GaitParams(), exe or ExecParams())
-    c.run(max_flips, after_flip=None if on_flip is None else (lambda cl: on_flip(cl) and None))
-    return c, gw
+from .core.planner import GaitParams
+from .sim.climber import ExecParams
 
 
 def main(argv=None) -> int:
     """``python -m rb_bullet.gait``: walk one robot in a test world and print the per-flip trace."""
-    import sys
-
-    from . import worlds
     from .cli import Parser, check_new_file, die, nonneg_int, pos_int
+    from .experiments import worlds
 
     ap = Parser(prog="python -m rb_bullet.gait", description=main.__doc__)
     ap.add_argument("--world", default="floor", choices=worlds.WORLDS)
@@ -323,12 +47,12 @@ def main(argv=None) -> int:
     recorder = None
     on_flip = None
     if snap_dir is not None or args.video:
-        from .recording import GaitRecorder
+        from .media.recording import GaitRecorder
         recorder = GaitRecorder(snap_dir=snap_dir, video=args.video)
         on_flip = recorder.frame
     gait = GaitParams(policy=args.policy, joints=args.joints)
     exe = ExecParams(monitor=args.monitor)
-    c, gw = walk(args.world, args.seed, gait, exe, args.flips, gui=args.gui, on_flip=on_flip,
+    c, gw = worlds.walk(args.world, args.seed, gait, exe, args.flips, gui=args.gui, on_flip=on_flip,
                  visual=recorder is not None)
     try:
         print(f"world {gw.name}  seed {args.seed}  policy {args.policy}  joints {args.joints}  "

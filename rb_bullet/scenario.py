@@ -19,9 +19,9 @@ import sys
 import time
 from pathlib import Path
 
-from . import robot
 from .cli import Parser, check_new_file, die, finite_float, nonneg_int, pos_float, pos_int
-from .config import Scenario, ScenarioError, load
+from .core import robot
+from .core.config import Scenario, ScenarioError, load
 
 
 def registry() -> dict[str, Path]:
@@ -142,12 +142,12 @@ def _main(argv=None) -> int:
         else:
             raise ScenarioError("name a scenario (tower, chain, cantilever, bridge) or use --scenario-file or --list")
         sc = sc.with_overrides(robots=args.robots, F=args.F, B=args.B, J=args.J, gap=args.gap, seed=args.seed)
-        from .build import layout
+        from .sim.build import layout
         layout(sc)  # validates the geometry (a goal inside the environment) before anything is written
         # every check before anything is created: bad input leaves no folder behind
         check_new_file(args.video, "--video", ".mp4")
         check_new_file(args.snapshot, "--snapshot")
-        from .planner import GaitParams
+        from .core.planner import GaitParams
         gait = GaitParams(policy=args.policy, joints=args.joints)
         if args.out is None:
             Path("runs").mkdir(exist_ok=True)
@@ -207,11 +207,12 @@ def _complete(res) -> bool:
 
 
 def _run(sc: Scenario, gait, out: Path, args) -> int:
-    from . import build, output
+    from .core import output
+    from .sim import build
 
     rec = None
     if args.video or args.snapshot:
-        from .recording import BuildRecorder
+        from .media.recording import BuildRecorder
         rec = BuildRecorder(video=args.video, snapshot=args.snapshot, scenario=sc, size=args.video_size)
     seen = {}
     t0 = time.perf_counter()

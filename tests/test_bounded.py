@@ -9,12 +9,12 @@ import dataclasses
 
 import pytest
 
-from rb_bullet import build
-from rb_bullet.gait import STOP_REASONS, Climber, ExecParams
-from rb_bullet.planner import GaitParams
+from rb_bullet.sim import build
+from rb_bullet.sim.climber import STOP_REASONS, Climber, ExecParams
+from rb_bullet.core.planner import GaitParams
 from rb_bullet.scenario import get
-from rb_bullet.world import World
-from rb_bullet import worlds
+from rb_bullet.sim.world import World
+from rb_bullet.experiments import worlds
 
 
 def test_tiny_flip_budget_ends_with_budget():

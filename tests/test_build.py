@@ -2,7 +2,9 @@
 import numpy as np
 import pytest
 
-from rb_bullet import build, recruitment, scenario, truss
+from rb_bullet import scenario
+from rb_bullet.core import recruitment, truss
+from rb_bullet.sim import build
 
 
 def _tower(robots=30, seed=0, **kw):
@@ -64,7 +66,7 @@ def test_bridge_crossing_is_on_the_far_top():
 
 
 def test_layout_rejects_a_goal_inside_the_ledge():
-    from rb_bullet.config import ScenarioError
+    from rb_bullet.core.config import ScenarioError
     sc = scenario.get("cantilever")
     import dataclasses
     with pytest.raises(ScenarioError, match="inside the environment"):

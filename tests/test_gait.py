@@ -5,9 +5,10 @@ import sys
 import numpy as np
 import pytest
 
-from rb_bullet import worlds
-from rb_bullet.gait import ExecParams, STOP_REASONS, walk
-from rb_bullet.planner import GaitParams
+from rb_bullet.experiments import worlds
+from rb_bullet.experiments.worlds import walk
+from rb_bullet.sim.climber import STOP_REASONS, ExecParams
+from rb_bullet.core.planner import GaitParams
 
 SEEDS = range(20)
 #: least success over 20 random starts: the summit of a pile (the issue's 80%), the goal elsewhere

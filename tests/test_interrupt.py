@@ -19,7 +19,8 @@ from pathlib import Path
 
 import pytest
 
-from rb_bullet import build, output
+from rb_bullet.core import output
+from rb_bullet.sim import build
 from rb_bullet.scenario import get
 
 REPO = Path(__file__).resolve().parent.parent

@@ -5,17 +5,17 @@ import sys
 import numpy as np
 import pytest
 
-from rb_bullet import kinematics as kin
-from rb_bullet import planner, robot
-from rb_bullet.env import Box, Cylinder, Environment, Plane, ledge
-from rb_bullet.kinematics import Pose, flat_pose, pose_after
+from rb_bullet.core import kinematics as kin
+from rb_bullet.core import planner, robot
+from rb_bullet.core.env import Box, Cylinder, Environment, Plane, ledge
+from rb_bullet.core.kinematics import Pose, flat_pose, pose_after
 
 FLOOR = Environment((Plane(0.0),))
 
 
 def _pile(n: int, seed: int):
     """Sphere centers (3n, 3) and owners (3n, 2) of a random settled pile of ``n`` robots."""
-    from rb_bullet.piles import random_pile
+    from rb_bullet.experiments.piles import random_pile
     pile = random_pile(n, np.random.default_rng(seed))
     sp = np.vstack([p.spheres() for p in pile])
     own = np.array([(i, k) for i in range(len(pile)) for k in range(3)])
@@ -141,8 +141,8 @@ def test_hinge_baseline_has_two_directions():
 
 
 def test_planner_modules_import_without_pybullet():
-    code = ("import sys; import rb_bullet.planner, rb_bullet.kinematics, rb_bullet.env, rb_bullet.piles, "
-            "rb_bullet.worlds, rb_bullet.config; assert 'pybullet' not in sys.modules")
+    code = ("import sys; import rb_bullet.core.planner, rb_bullet.core.kinematics, rb_bullet.core.env, rb_bullet.experiments.piles, "
+            "rb_bullet.experiments.worlds, rb_bullet.core.config; assert 'pybullet' not in sys.modules")
     subprocess.run([sys.executable, "-c", code], check=True)
 
 

@@ -9,7 +9,7 @@ import warnings
 import numpy as np
 import pytest
 
-from rb_bullet.recruitment import (
+from rb_bullet.core.recruitment import (
     RecruitParams,
     is_recruited,
     propagate,
@@ -327,6 +327,6 @@ def test_is_recruited_checks_zones():
 
 
 def test_import_leaves_pybullet_out():
-    code = "import sys, rb_bullet.recruitment; print('pybullet' in sys.modules)"
+    code = "import sys, rb_bullet.core.recruitment; print('pybullet' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"

@@ -12,10 +12,11 @@ import imageio_ffmpeg
 import numpy as np
 import pytest
 
-from rb_bullet import piles, render
-from rb_bullet.env import Environment, Plane
-from rb_bullet.kinematics import flat_pose
-from rb_bullet.world import World
+from rb_bullet.experiments import piles
+from rb_bullet.media import render
+from rb_bullet.core.env import Environment, Plane
+from rb_bullet.core.kinematics import flat_pose
+from rb_bullet.sim.world import World
 
 W, H = 160, 120
 

@@ -21,9 +21,9 @@ from pathlib import Path
 
 import pytest
 
-from rb_bullet import config
-from rb_bullet.gait import STOP_REASONS
-from rb_bullet.output import GROWTH_COLUMNS
+from rb_bullet.core import config
+from rb_bullet.sim.climber import STOP_REASONS
+from rb_bullet.core.output import GROWTH_COLUMNS
 from rb_bullet.scenario import get, registry
 
 REPO = Path(__file__).resolve().parent.parent

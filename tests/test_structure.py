@@ -4,9 +4,9 @@ import json
 import numpy as np
 import pytest
 
-from rb_bullet.kinematics import flat_pose
-from rb_bullet.robot import ARM
-from rb_bullet.structure import Bond, Structure, bond_touching
+from rb_bullet.core.kinematics import flat_pose
+from rb_bullet.core.robot import ARM
+from rb_bullet.core.structure import Bond, Structure, bond_touching
 
 
 def flat_spheres(center, yaw: float = 0.0) -> np.ndarray:

@@ -17,9 +17,9 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from rb_bullet import analysis as an  # noqa: E402
-from rb_bullet import sweep, table1  # noqa: E402
-from rb_bullet.config import ScenarioError  # noqa: E402
+from rb_bullet.experiments import analysis as an  # noqa: E402
+from rb_bullet.experiments import sweep, table1  # noqa: E402
+from rb_bullet.core.config import ScenarioError  # noqa: E402
 
 TINY = dict(scenario="tower", seeds=2, robots=3, F=[1.0, 5.0])
 
@@ -78,7 +78,7 @@ def test_grid_rejects_bad_values(kw, match):
 
 
 def test_sweep_module_imports_no_engine():
-    code = "import sys, rb_bullet.sweep; print('pybullet' in sys.modules, 'numpy' in sys.modules)"
+    code = "import sys, rb_bullet.experiments.sweep; print('pybullet' in sys.modules, 'numpy' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["False", "False"]
 

@@ -10,11 +10,11 @@ import sys
 import numpy as np
 import pytest
 
-from rb_bullet import truss
-from rb_bullet.kinematics import flat_pose
-from rb_bullet.robot import ARM
-from rb_bullet.structure import Structure, bond_touching
-from rb_bullet.truss import StructureError, TrussParams, solve
+from rb_bullet.core import truss
+from rb_bullet.core.kinematics import flat_pose
+from rb_bullet.core.robot import ARM
+from rb_bullet.core.structure import Structure, bond_touching
+from rb_bullet.core.truss import StructureError, TrussParams, solve
 
 RTOL = 1e-6
 UP = np.array([0.0, 0.0, 1.0])
@@ -309,7 +309,7 @@ def test_bad_params_raise(kwargs, match):
 
 
 def test_core_imports_no_physics_engine():
-    code = ("import sys, rb_bullet.structure, rb_bullet.truss; "
+    code = ("import sys, rb_bullet.core.structure, rb_bullet.core.truss; "
             "print('pybullet' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"

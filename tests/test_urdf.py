@@ -21,7 +21,7 @@ import pytest
 import yourdfpy
 from pybullet_utils import bullet_client
 
-from rb_bullet import robot
+from rb_bullet.core import robot
 
 URDF = robot.urdf_path()
 README = URDF.parent / "README.md"
@@ -85,7 +85,7 @@ def _load(client, pos=(0.0, 0.0, 0.0), rpy=(0.0, 0.0, 0.0)) -> int:
 
 def test_checked_in_urdf_equals_generated():
     assert URDF.read_text() == robot.urdf_text(), (
-        f"{URDF} differs from rb_bullet.robot.urdf_text(); regenerate it with `python -m rb_bullet.robot`")
+        f"{URDF} differs from rb_bullet.core.robot.urdf_text(); regenerate it with `python -m rb_bullet.core.robot`")
 
 
 def test_xml_names_inertials_geometry_materials():

@@ -32,9 +32,9 @@ import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # run from a checkout
 
-from rb_bullet.robot import ARM  # noqa: E402
-from rb_bullet.kinematics import flat_pose  # noqa: E402
-from rb_bullet.structure import Structure, bond_touching  # noqa: E402
+from rb_bullet.core.robot import ARM  # noqa: E402
+from rb_bullet.core.kinematics import flat_pose  # noqa: E402
+from rb_bullet.core.structure import Structure, bond_touching  # noqa: E402
 
 SECTIONS: dict[str, Callable[[argparse.Namespace], dict]] = {}
 
@@ -124,7 +124,7 @@ def bench_fem(args: argparse.Namespace) -> dict:
     factors); ``maxrss_bytes`` (the process's peak resident size so far) is
     given beside it for that reason.
     """
-    from rb_bullet import truss
+    from rb_bullet.core import truss
 
     rows = []
     direct_head = f" {'direct ms':>10}" if args.fem_direct else ""
@@ -196,7 +196,7 @@ def bench_sweep(args: argparse.Namespace) -> dict:
     cannot exceed the free cores of the machine: ``cores used`` (the pool's
     CPU seconds over its wall time) shows how many it got.
     """
-    from rb_bullet import sweep
+    from rb_bullet.experiments import sweep
 
     load0 = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
     specs = sweep.grid("tower", args.sweep_runs, robots=args.sweep_robots, F=10.0, B=3.0, J=5)
@@ -247,10 +247,11 @@ def bench_render(args: argparse.Namespace) -> dict:
     ``frame+shadow`` adds TinyRenderer's shadow pass; ``encode`` is the
     VideoWriter's wall time per frame (x264 runs in its own process).
     """
-    from rb_bullet import piles, render
-    from rb_bullet.env import Environment, Plane
-    from rb_bullet.kinematics import flat_pose
-    from rb_bullet.world import World
+    from rb_bullet.experiments import piles
+    from rb_bullet.media import render
+    from rb_bullet.core.env import Environment, Plane
+    from rb_bullet.core.kinematics import flat_pose
+    from rb_bullet.sim.world import World
 
     n, (w, h) = args.render_robots, args.render_size
     repeats = max(args.repeats, 5)
@@ -297,11 +298,11 @@ def bench_gait(args: argparse.Namespace) -> dict:
     figure is the median of those runs' medians (the spread is printed: the
     walks are the same each time, so it is the host's).
     """
-    from rb_bullet import piles
-    from rb_bullet.env import Environment, Plane
-    from rb_bullet.gait import Climber
-    from rb_bullet.kinematics import flat_pose
-    from rb_bullet.world import World
+    from rb_bullet.experiments import piles
+    from rb_bullet.core.env import Environment, Plane
+    from rb_bullet.sim.climber import Climber
+    from rb_bullet.core.kinematics import flat_pose
+    from rb_bullet.sim.world import World
 
     rows = []
     # the host's speed right now: raw steps of one robot resting on the floor (the same work every
@@ -375,7 +376,8 @@ def bench_tower(args: argparse.Namespace) -> dict:
     run, the mean wall time per joined robot around n = 25, 50, 100, 200
     (robots n-4 .. n+5).
     """
-    from rb_bullet import build, scenario
+    from rb_bullet import scenario
+    from rb_bullet.sim import build
 
     walls, shares = [], []
     for seed in range(args.tower_repeats):
@@ -407,8 +409,9 @@ def bench_tower(args: argparse.Namespace) -> dict:
 @section("video")
 def bench_video(args: argparse.Namespace) -> dict:
     """The wall time ``--video`` adds to a 30-robot tower (same seed, with and without)."""
-    from rb_bullet import build, scenario
-    from rb_bullet.recording import BuildRecorder
+    from rb_bullet import scenario
+    from rb_bullet.sim import build
+    from rb_bullet.media.recording import BuildRecorder
 
     sc = scenario.get("tower").with_overrides(robots=30, seed=0)
     plain, video = [], []

@@ -20,7 +20,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # run from a checkout
 os.environ.setdefault("MPLBACKEND", "Agg")
 
-from rb_bullet import analysis as an  # noqa: E402
+from rb_bullet.experiments import analysis as an  # noqa: E402
 from rb_bullet.cli import Parser, die  # noqa: E402
 
 LABEL = {"height": "height (sphere radii)", "depth": "depth below the edge (sphere radii)",
@@ -216,7 +216,7 @@ def main(argv=None) -> int:
     ap.add_argument("--records", nargs="+", required=True, metavar="DIR", help="sweep folders (searched for records/)")
     ap.add_argument("--out", required=True, metavar="DIR", help="folder for the PNGs (created if its parent exists)")
     args = ap.parse_args(argv)
-    from rb_bullet.sweep import collect
+    from rb_bullet.experiments.sweep import collect
 
     for d in args.records:
         if not Path(d).is_dir():

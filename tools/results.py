@@ -22,8 +22,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # run from a ch
 
 import numpy as np  # noqa: E402
 
-from rb_bullet import analysis as an  # noqa: E402
-from rb_bullet import table1 as t1  # noqa: E402
+from rb_bullet.experiments import analysis as an  # noqa: E402
+from rb_bullet.experiments import table1 as t1  # noqa: E402
 from rb_bullet.cli import Parser, die, pos_float  # noqa: E402
 
 PAPER_F = (1.0, 2.5, 5.0, 10.0, 25.0)
@@ -490,8 +490,8 @@ def main(argv=None) -> int:
     ap.add_argument("--note", help="a paragraph to include (e.g. the code version the runs used)")
     ap.add_argument("--note-file", metavar="PATH", help="include this Markdown file's text (after --note)")
     args = ap.parse_args(argv)
-    from rb_bullet.output import atomic_write
-    from rb_bullet.sweep import collect
+    from rb_bullet.core.output import atomic_write
+    from rb_bullet.experiments.sweep import collect
 
     for d in args.records:
         if not Path(d).is_dir():

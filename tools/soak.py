@@ -34,8 +34,8 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
 from rb_bullet.cli import Parser, die, nonneg_int, pos_int  # noqa: E402
-from rb_bullet.gait import STOP_REASONS  # noqa: E402
-from rb_bullet.output import atomic_write  # noqa: E402
+from rb_bullet.sim.climber import STOP_REASONS  # noqa: E402
+from rb_bullet.core.output import atomic_write  # noqa: E402
 from rb_bullet.scenario import registry  # noqa: E402
 
 PROBLEMS = ("crash", "nan", "lost", "unknown")

@@ -22,9 +22,9 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # run from a checkout
 
-from rb_bullet import sweep  # noqa: E402
+from rb_bullet.experiments import sweep  # noqa: E402
 from rb_bullet.cli import Parser, die, nonneg_int, pos_float, pos_int  # noqa: E402
-from rb_bullet.config import ScenarioError  # noqa: E402
+from rb_bullet.core.config import ScenarioError  # noqa: E402
 
 
 def _list(kind, name):
@@ -108,7 +108,7 @@ def _git_rev() -> str | None:
 
 def _note(path: Path, entry: dict) -> None:
     """Append this command to the folder's history (``{"history": [...]}``, written atomically)."""
-    from rb_bullet.output import atomic_write
+    from rb_bullet.core.output import atomic_write
 
     history = []
     try:

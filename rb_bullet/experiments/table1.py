@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-PAPER_CSV = Path(__file__).resolve().parent.parent / "docs" / "paper_table1.csv"
+PAPER_CSV = Path(__file__).resolve().parents[2] / "docs" / "paper_table1.csv"
 SUCCESS_BELOW = 100
 
 
@@ -129,7 +129,7 @@ def markdown(rows: list[dict]) -> str:
 
 
 def main(argv=None) -> int:
-    from .cli import Parser, die, pos_float
+    from ..cli import Parser, die, pos_float
     from .sweep import collect
 
     ap = Parser(prog="python -m rb_bullet.table1", description="Table 1 from bridge sweep records.")

@@ -67,8 +67,8 @@ import numpy as np
 from scipy.sparse import bsr_matrix, coo_matrix, csc_matrix
 from scipy.sparse.linalg import splu
 
-from rb_bullet.robot import N_SPHERES
-from rb_bullet.structure import Structure
+from .robot import N_SPHERES
+from .structure import Structure
 
 #: Backward error |K u - f|_inf / (|K|_inf |u|_inf + |f|_inf) above which a
 #: solve is rejected (a stable solve gives about 1e-16; a singular one, O(1)).

@@ -22,7 +22,7 @@ from typing import Iterable, Tuple
 
 import numpy as np
 
-from rb_bullet.robot import N_SPHERES
+from .robot import N_SPHERES
 
 Zone = Tuple[int, int]
 Bond = Tuple[Zone, Zone]

@@ -57,7 +57,7 @@ def limit_threads() -> None:
 def warm_up(pause_s: float = 0.0) -> int:
     """Import the build loop (and PyBullet) in a worker so that timed work excludes imports; the worker's pid."""
     limit_threads()
-    from . import build  # noqa: F401
+    from ..sim import build  # noqa: F401
 
     time.sleep(pause_s)
     return os.getpid()
@@ -112,8 +112,8 @@ def grid(scenario: str, seeds: int | Iterable[int], robots: int | None = None, F
     Raises:
         ScenarioError (a ValueError) naming a bad scenario or value.
     """
-    from . import scenario as scn
-    from .config import ScenarioError
+    from .. import scenario as scn
+    from ..core.config import ScenarioError
 
     base = scn.get(scenario)
     if not (isinstance(scale, (int, float)) and scale > 0 and scale < float("inf")):
@@ -143,7 +143,7 @@ def grid(scenario: str, seeds: int | Iterable[int], robots: int | None = None, F
 
 def preset(name: str, seeds: int | Iterable[int], scale: float = 1.0, robots: int | None = None) -> list[RunSpec]:
     """The paper's matrix cells (``paper/experiments.md``) by name; see ``PRESETS``."""
-    from .config import ScenarioError
+    from ..core.config import ScenarioError
 
     if name not in PRESETS:
         raise ScenarioError(f"unknown preset {name!r}; choose one of {', '.join(PRESETS)}")
@@ -201,7 +201,8 @@ def run_one(spec: RunSpec) -> dict:
            **spec.params()}
     t0 = time.perf_counter()
     try:
-        from . import build, scenario
+        from .. import scenario
+        from ..sim import build
 
         sc = scenario.get(spec.scenario).with_overrides(robots=spec.robots, seed=spec.seed, F=spec.F,
                                                         B=spec.B, J=spec.J, gap=spec.gap)

@@ -2,7 +2,8 @@
 
 Each world is an environment, frozen robots, a random start pose, a goal and
 a success test, so the same world serves the debug command, the tests and
-the benchmark. Lengths in sphere radii.
+the benchmark; ``walk`` runs one robot in a world in Bullet (importing the
+simulator only when called). Lengths in sphere radii.
 """
 from __future__ import annotations
 
@@ -11,9 +12,9 @@ from typing import Callable
 
 import numpy as np
 
-from . import robot
-from .env import Box, Cylinder, Environment, Plane
-from .kinematics import Pose, flat_pose, rot_axis
+from ..core import robot
+from ..core.env import Box, Cylinder, Environment, Plane
+from ..core.kinematics import Pose, flat_pose, rot_axis
 from .piles import random_pile
 
 WORLDS = ("floor", "wall", "ceiling", "edge", "pile")
@@ -110,3 +111,23 @@ def make(name: str, seed: int) -> GaitWorld:
     if name not in WORLDS:
         raise ValueError(f"unknown world {name!r}; choose one of {', '.join(WORLDS)}")
     return globals()[name](np.random.default_rng(seed))
+
+
+def walk(world_name: str, seed: int, gait: "GaitParams | None" = None, exe: "ExecParams | None" = None,
+         max_flips: int | None = None, gui: bool = False, on_flip=None, visual: bool = False):
+    """Walk one robot in a named test world (``WORLDS``), in Bullet.
+
+    Returns ``(climber, gait_world)``; the climber's ``world`` is still open (close it).
+    ``on_flip(climber)`` is called after every flip (for snapshots).
+    """
+    from ..core.planner import GaitParams
+    from ..sim.climber import Climber, ExecParams
+    from ..sim.world import World
+
+    gw = make(world_name, seed)
+    w = World(gw.env, gui=gui, visual=visual or gui)
+    for pose in gw.frozen:
+        w.add_frozen(pose)
+    c = Climber(w, gw.start, gw.goal, gait or GaitParams(), exe or ExecParams())
+    c.run(max_flips, after_flip=None if on_flip is None else (lambda cl: on_flip(cl) and None))
+    return c, gw

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from . import render
-from .kinematics import matrix_to_quat
+from ..core.kinematics import matrix_to_quat
 
 
 def view_yaw(sc) -> float:
@@ -131,7 +131,7 @@ class GaitRecorder:
         if self.snap_dir is not None:
             import cv2
 
-            from .output import atomic_write
+            from ..core.output import atomic_write
             ok, buf = cv2.imencode(".png", img[..., ::-1])
             if ok:
                 atomic_write(self.snap_dir / f"flip_{self.count + 1:03d}.png", buf.tobytes())

@@ -14,13 +14,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import __version__, recruitment, robot, truss
-from .config import Scenario, ScenarioError
-from .env import Environment, Plane, ledge
-from .gait import Climber, ExecParams
-from .kinematics import Pose, flat_pose
-from .planner import GaitParams
-from .structure import Structure
+from .. import __version__
+from ..core import recruitment, robot, truss
+from ..core.config import Scenario, ScenarioError
+from ..core.env import Environment, Plane, ledge
+from ..core.kinematics import Pose, flat_pose
+from ..core.planner import GaitParams
+from ..core.structure import Structure
+from .climber import Climber, ExecParams
 from .world import World
 
 log = logging.getLogger(__name__)

@@ -55,10 +55,10 @@ with _quiet_stdio():
     import pybullet as pb
     from pybullet_utils import bullet_client
 
-from . import robot
-from .env import Box, Cylinder, Environment, Plane
-from .kinematics import Pose, matrix_to_quat, quat_to_matrix
-from .planner import Obstacles
+from ..core import robot
+from ..core.env import Box, Cylinder, Environment, Plane
+from ..core.kinematics import Pose, matrix_to_quat, quat_to_matrix
+from ..core.planner import Obstacles
 
 ENV_COLOR = (0.72, 0.72, 0.70, 1.0)
 FROZEN_COLOR = (0.55, 0.55, 0.60, 1.0)

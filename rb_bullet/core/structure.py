@@ -18,7 +18,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-from rb_bullet.robot import ARM, N_SPHERES
+from .robot import ARM, N_SPHERES
 
 #: How far (sphere radii) a sphere center may lie from ``ARM`` off its robot's
 #: center before ``add_robot`` rejects the robot as malformed. Loose on

@@ -27,8 +27,8 @@ import cv2
 import imageio_ffmpeg
 import numpy as np
 
-from . import robot
-from .world import pb  # world imports pybullet with its C banner silenced
+from ..core import robot
+from ..sim.world import pb  # world imports pybullet with its C banner silenced
 
 log = logging.getLogger(__name__)
 
@@ -427,7 +427,7 @@ def snapshot(world, path, camera, caption: str | None = None, points=None, legen
     try:
         if not cv2.imwrite(str(tmp), img[..., ::-1]):
             raise OSError(f"could not write PNG {path}")
-        from .output import _umask
+        from ..core.output import _umask
         os.chmod(tmp, 0o666 & ~_umask())
         os.replace(tmp, path)
     finally:
@@ -490,7 +490,7 @@ class VideoWriter:
             raise ValueError(f"no frames were written to {self.path}")
         self._gen.close()
         self._gen = None
-        from .output import _umask
+        from ..core.output import _umask
         os.chmod(self._tmp, 0o666 & ~_umask())
         os.replace(self._tmp, self.path)
         return self.path
