@@ -11,7 +11,7 @@ import sys
 
 import numpy as np
 
-from .core.planner import GaitParams
+from .core.config import GaitParams
 from .sim.climber import ExecParams
 
 

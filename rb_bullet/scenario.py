@@ -147,7 +147,7 @@ def _main(argv=None) -> int:
         # every check before anything is created: bad input leaves no folder behind
         check_new_file(args.video, "--video", ".mp4")
         check_new_file(args.snapshot, "--snapshot")
-        from .core.planner import GaitParams
+        from .core.config import GaitParams
         gait = GaitParams(policy=args.policy, joints=args.joints)
         if args.out is None:
             Path("runs").mkdir(exist_ok=True)

@@ -8,7 +8,7 @@ import pytest
 from rb_bullet.experiments import worlds
 from rb_bullet.experiments.worlds import walk
 from rb_bullet.sim.climber import STOP_REASONS, ExecParams
-from rb_bullet.core.planner import GaitParams
+from rb_bullet.core.config import GaitParams
 
 SEEDS = range(20)
 #: least success over 20 random starts: the summit of a pile (the issue's 80%), the goal elsewhere

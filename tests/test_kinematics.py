@@ -1,4 +1,4 @@
-"""Engine-free kinematics and the flip planner, against exact geometry."""
+"""Engine-free kinematics, flip prediction and the climbing policy, against exact geometry."""
 import subprocess
 import sys
 
@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from rb_bullet.core import kinematics as kin
-from rb_bullet.core import planner, robot
+from rb_bullet.core import config, policy, robot
+from rb_bullet.core import flips as fp
 from rb_bullet.core.env import Box, Cylinder, Environment, Plane, ledge
 from rb_bullet.core.kinematics import Pose, flat_pose, pose_after
 
@@ -46,7 +47,7 @@ def test_hinge_half_turn_on_flat_ground_moves_center_one_step():
 def test_flip_keeps_the_body_rigid_and_the_pivot_fixed():
     rng = np.random.default_rng(2)
     pose = Pose(np.array([0.3, -0.2, 2.0]), kin.rot_axis(rng.normal(size=3), 0.7), rng.normal(size=6))
-    dirs = planner.GaitParams().joint_dirs()
+    dirs = config.GaitParams().joint_dirs()
     R, cen = kin.flip_centers(pose, 1, dirs, np.linspace(0.1, 3.0, 7))
     d01 = np.linalg.norm(cen[..., 0, :] - cen[..., 1, :], axis=-1)
     assert np.allclose(d01, robot.ARM * np.sqrt(3), atol=1e-12)
@@ -82,10 +83,10 @@ def test_ledge_top_is_flush_with_its_cylinder():
 
 def test_floor_flips_land_touching_and_clear_everywhere_before():
     pose = flat_pose([0.0, 0.0], 0.0)
-    obs = planner.Obstacles(FLOOR)
-    params = planner.GaitParams()
+    obs = fp.Obstacles(FLOOR)
+    params = config.GaitParams()
     for k in range(3):
-        flips = planner.find_flips(pose, k, obs, params)
+        flips = fp.find_flips(pose, k, obs, params)
         assert flips, "a robot flat on the floor can flip over any sphere"
         for f in flips:
             if f.lands < 0:
@@ -97,14 +98,14 @@ def test_floor_flips_land_touching_and_clear_everywhere_before():
 
 def test_flips_onto_peers_never_penetrate():
     sp, own = _pile(20, 3)
-    obs = planner.Obstacles(FLOOR, sp, own)
+    obs = fp.Obstacles(FLOOR, sp, own)
     pose = flat_pose([12.0, 0.0], 2.0)
     assert np.linalg.norm(pose.spheres()[:, None, :] - sp[None], axis=-1).min() > 2.0
     goal = np.array([0.0, 0.0, 60.0])
-    best = float(planner.distance(pose.spheres(), goal, "sphere"))
+    best = float(fp.distance(pose.spheres(), goal, "sphere"))
     for _ in range(25):
-        f, reason = planner.choose(pose, planner.bonded_spheres(pose, obs, 2e-3), obs, goal,
-                                   planner.GaitParams(), best)
+        f, reason = policy.choose(pose, fp.bonded_spheres(pose, obs, 2e-3), obs, goal,
+                                   config.GaitParams(), best)
         if f is None:
             break
         c = f.pose.spheres()
@@ -115,11 +116,11 @@ def test_flips_onto_peers_never_penetrate():
 
 def test_progress_rule_scales_with_distance():
     # near the goal a step must gain about margin * STEP / d ...
-    assert not planner.progresses(0.95, 1.0, 0.05)
-    assert planner.progresses(0.8, 1.0, 0.05)
+    assert not policy.progresses(0.95, 1.0, 0.05)
+    assert policy.progresses(0.8, 1.0, 0.05)
     # ... far away, a small but real gain along a surface still counts
-    assert planner.progresses(600.0, 600.05, 0.05)
-    assert not planner.progresses(600.0, 600.0001, 0.05)
+    assert policy.progresses(600.0, 600.05, 0.05)
+    assert not policy.progresses(600.0, 600.0001, 0.05)
 
 
 @pytest.mark.parametrize("kw,match", [
@@ -132,16 +133,16 @@ def test_progress_rule_scales_with_distance():
 ])
 def test_gait_params_reject_bad_values(kw, match):
     with pytest.raises(ValueError, match=match):
-        planner.GaitParams(**kw)
+        config.GaitParams(**kw)
 
 
 def test_hinge_baseline_has_two_directions():
-    d = planner.GaitParams(joints="hinge").joint_dirs()
+    d = config.GaitParams(joints="hinge").joint_dirs()
     assert d.shape == (2, 2) and np.allclose(np.abs(d[:, 1]), 1.0) and np.allclose(d[:, 0], 0.0)
 
 
 def test_planner_modules_import_without_pybullet():
-    code = ("import sys; import rb_bullet.core.planner, rb_bullet.core.kinematics, rb_bullet.core.env, rb_bullet.experiments.piles, "
+    code = ("import sys; import rb_bullet.core.flips, rb_bullet.core.policy, rb_bullet.core.kinematics, rb_bullet.core.env, rb_bullet.experiments.piles, "
             "rb_bullet.experiments.worlds, rb_bullet.core.config; assert 'pybullet' not in sys.modules")
     subprocess.run([sys.executable, "-c", code], check=True)
 
@@ -160,17 +161,17 @@ def test_batched_bisection_equals_one_halving_at_a_time(depth):
             mid = 0.5 * (a + b)
             hit = pred(mid[:, None])[:, 0]
             b, a = np.where(hit, mid, b), np.where(hit, a, mid)
-        ga, gb = planner._bisect(lo, hi, depth, pred)
+        ga, gb = fp._bisect(lo, hi, depth, pred)
         assert np.array_equal(ga, a) and np.array_equal(gb, b)
 
 
 def test_flips_of_several_pivots_at_once_equal_one_pivot_at_a_time():
     sp, own = _pile(25, 5)
-    obs = planner.Obstacles(FLOOR, sp, own)
-    params = planner.GaitParams()
+    obs = fp.Obstacles(FLOOR, sp, own)
+    params = config.GaitParams()
     pose = flat_pose([11.0, 3.0], 0.7)
-    together = planner.find_flips_many([(pose, k) for k in range(3)], obs, params)
-    alone = [f for k in range(3) for f in planner.find_flips(pose, k, obs, params)]
+    together = fp.find_flips_many([(pose, k) for k in range(3)], obs, params)
+    alone = [f for k in range(3) for f in fp.find_flips(pose, k, obs, params)]
     assert len(together) == len(alone) > 10
     for f, g in zip(together, alone):
         assert (f.pivot, f.lands, f.also) == (g.pivot, g.lands, g.also)
@@ -183,18 +184,18 @@ def test_no_landing_near_a_peer_leaves_only_hanging_flips():
     # off, and nothing else is there), but the peer is within reach of the pivot: only hanging flips remain
     pose = Pose(np.zeros(3), kin.rot_z(np.arctan2(-0.9230165262799218, 0.3847603048836332)), np.zeros(6))
     peer = np.array([[1.1662153221309322, 2.5326390491013506, 1.1467918972159115]])
-    obs = planner.Obstacles(Environment(()), peer, np.array([[0, 0]]))
-    flips = planner.find_flips_many([(pose, 0)], obs, planner.GaitParams())
+    obs = fp.Obstacles(Environment(()), peer, np.array([[0, 0]]))
+    flips = fp.find_flips_many([(pose, 0)], obs, config.GaitParams())
     assert flips and all(f.lands == -1 for f in flips)
 
 
 def test_flips_near_random_peers_never_raise_and_land_touching():
     sp, own = _pile(12, 11)
     rng = np.random.default_rng(11)
-    params = planner.GaitParams()
+    params = config.GaitParams()
     checked = hanging_only = 0
     for env, sp, own in ((FLOOR, sp, own), (Environment(()), sp[:3], own[:3])):   # a pile; one peer in space
-        obs = planner.Obstacles(env, sp, own)
+        obs = fp.Obstacles(env, sp, own)
         for _ in range(60):
             # a random pose with sphere j resting on a random peer sphere
             R = kin.rot_z(rng.uniform(0, 2 * np.pi)) @ kin.rot_y(rng.uniform(-1, 1))
@@ -205,7 +206,7 @@ def test_flips_near_random_peers_never_raise_and_land_touching():
             if obs.clearance(pose.spheres(), np.arange(len(sp))).min() < -1e-9 or pose.spheres()[:, 2].min() < 1.0:
                 continue
             for k in range(3):
-                flips = planner.find_flips_many([(pose, k)], obs, params)
+                flips = fp.find_flips_many([(pose, k)], obs, params)
                 hanging_only += bool(flips) and all(f.lands < 0 for f in flips)
                 for f in flips:
                     checked += 1

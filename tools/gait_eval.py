@@ -18,7 +18,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from rb_bullet.experiments.worlds import walk  # noqa: E402
 from rb_bullet.sim.climber import ExecParams  # noqa: E402
-from rb_bullet.core.planner import GaitParams  # noqa: E402
+from rb_bullet.core.config import GaitParams  # noqa: E402
 
 
 def evaluate(world: str, seeds, policy: str = "lookahead", joints: str = "2dof", monitor: bool = False,

@@ -1,10 +1,12 @@
-"""Scenario configuration: frozen, validated dataclasses loaded from TOML files.
+"""Configuration: frozen, validated dataclasses for a scenario (loaded from TOML) and the gait.
 
 A scenario file has the sections ``[scenario]``, ``[params]``,
 ``[environment]``, ``[goal]`` and ``[spawn]`` (see ``scenarios/*.toml``).
 Unknown sections or keys and wrong types are errors naming the key; command
 line options override the file's values through ``Scenario.with_overrides``.
-Lengths in sphere radii.
+``GaitParams`` holds how a robot chooses its flips (``core.policy``) and
+how they are predicted (``core.flips``). Lengths in sphere radii, angles in
+radians.
 """
 from __future__ import annotations
 
@@ -13,7 +15,10 @@ import math
 import re
 import sys
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
+
+import numpy as np
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -23,6 +28,9 @@ else:  # pragma: no cover
 STRUCTURES = ("tower", "chain", "cantilever", "bridge")
 ENVIRONMENTS = ("plane", "ledge", "gap")
 METRICS = {"tower": "height", "chain": "depth", "cantilever": "reach", "bridge": "reach"}
+POLICIES = ("search", "lookahead", "greedy", "naive")
+JOINTS = ("2dof", "hinge")
+MEASURES = ("center", "sphere")
 MAX_ROBOTS = 5000
 MAX_GAP = 200.0
 _NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
@@ -145,6 +153,56 @@ class Scenario:
                 raise ScenarioError(f"--gap applies to a bridge only, not a {self.structure}")
             env = dataclasses.replace(env, gap=kw.pop("gap"))
         return dataclasses.replace(self, params=params, environment=env, **kw)
+
+
+@dataclass(frozen=True)
+class GaitParams:
+    """How a robot chooses its flips. Defaults are the adopted policy."""
+
+    policy: str = "lookahead"
+    joints: str = "2dof"
+    directions: int = 16
+    max_angle: float = 1.2 * np.pi
+    sample_angle: float = np.radians(6.0)
+    margin: float = 0.05
+    contact_tol: float = 1e-3
+    beam: int = 4
+    search_nodes: int = 40
+    hang: bool = True
+    lazy: bool = True
+    measure: str = "sphere"
+    max_flips: int = 200
+
+    def __post_init__(self):
+        if self.policy not in POLICIES:
+            raise ValueError(f"unknown policy {self.policy!r}; choose one of {', '.join(POLICIES)}")
+        if self.measure not in MEASURES:
+            raise ValueError(f"unknown measure {self.measure!r}; choose one of {', '.join(MEASURES)}")
+        if self.joints not in JOINTS:
+            raise ValueError(f"unknown joints {self.joints!r}; choose one of {', '.join(JOINTS)}")
+        if int(self.directions) != self.directions or self.directions < 2:
+            raise ValueError(f"directions must be an integer >= 2, got {self.directions!r}")
+        for name in ("max_angle", "sample_angle", "margin", "contact_tol"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be positive and finite, got {v!r}")
+        if int(self.max_flips) != self.max_flips or self.max_flips < 1:
+            raise ValueError(f"max_flips must be an integer >= 1, got {self.max_flips!r}")
+
+    def joint_dirs(self) -> np.ndarray:
+        """Candidate directions (m, 2) in (d roll, d hinge) (a read-only array, shared)."""
+        return _joint_dirs(self.joints, int(self.directions))
+
+
+@lru_cache(maxsize=None)
+def _joint_dirs(joints: str, directions: int) -> np.ndarray:
+    if joints == "hinge":
+        out = np.array([[0.0, 1.0], [0.0, -1.0]])
+    else:
+        phi = 2 * np.pi * np.arange(directions) / directions
+        out = np.stack([np.sin(phi), np.cos(phi)], axis=1)
+    out.flags.writeable = False
+    return out
 
 
 _SECTIONS = {

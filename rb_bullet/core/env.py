@@ -1,8 +1,8 @@
 """Environment geometry as engine-free primitives.
 
-The same primitives describe the world to the flip planner (signed distances,
+The same primitives describe the world to flip prediction (signed distances,
 closest points) and to Bullet (``world.py`` turns each into a static
-collision shape), so what the planner predicts is what Bullet collides with.
+collision shape), so what is predicted is what Bullet collides with.
 
 Units: sphere radii. The solid is on the negative side of each signed
 distance; a robot sphere (radius 1) touches a primitive when the signed

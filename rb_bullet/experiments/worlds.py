@@ -120,7 +120,7 @@ def walk(world_name: str, seed: int, gait: "GaitParams | None" = None, exe: "Exe
     Returns ``(climber, gait_world)``; the climber's ``world`` is still open (close it).
     ``on_flip(climber)`` is called after every flip (for snapshots).
     """
-    from ..core.planner import GaitParams
+    from ..core.config import GaitParams
     from ..sim.climber import Climber, ExecParams
     from ..sim.world import World
 

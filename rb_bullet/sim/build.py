@@ -16,10 +16,9 @@ import numpy as np
 
 from .. import __version__
 from ..core import recruitment, robot, truss
-from ..core.config import Scenario, ScenarioError
+from ..core.config import GaitParams, Scenario, ScenarioError
 from ..core.env import Environment, Plane, ledge
 from ..core.kinematics import Pose, flat_pose
-from ..core.planner import GaitParams
 from ..core.structure import Structure
 from .climber import Climber, ExecParams
 from .world import World

@@ -4,13 +4,13 @@ One flip: the pivot sphere stays bonded (a fixed constraint); every other
 bond is released; the pivot's ``roll`` and ``hinge`` joints are driven
 together under position control, with a torque limit, along the planned
 joint-space path while the other four joints hold; the body swings over the
-pivot. The flip ends at the new contact the planner predicted (checked with
-Bullet's own distance query); that sphere bonds. The robot's pose is then
-read back from Bullet, so the engine, not the plan, is the truth for the
-next choice.
+pivot. The flip ends at the new contact that was predicted (``core.flips``;
+checked with Bullet's own distance query); that sphere bonds. The robot's
+pose is then read back from Bullet, so the engine, not the plan, is the
+truth for the next choice.
 
 Stop reasons: ``reversal`` (the best next step would take it back, see
-``planner.choose``), ``recruited`` (a callback says so), ``stuck`` (no
+``policy.choose``), ``recruited`` (a callback says so), ``stuck`` (no
 feasible flip, or a flip Bullet could not complete), ``budget`` (the flip
 budget).
 
@@ -24,8 +24,10 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from ..core import robot
+from ..core.config import GaitParams
+from ..core.flips import distance
 from ..core.kinematics import Pose
-from ..core.planner import GaitParams, choose, distance, pose_key
+from ..core.policy import choose, pose_key
 from .world import World, pb
 
 STOP_REASONS = ("reversal", "recruited", "stuck", "budget", "crossed")
@@ -207,7 +209,7 @@ class Climber:
 
     # -- the climb -------------------------------------------------------------
     def next_flip(self):
-        """The planner's choice from the current pose: ``(flip | None, reason | None)``."""
+        """The policy's choice from the current pose: ``(flip | None, reason | None)``."""
         return choose(self.pose, sorted(self.bonds), self.world.obstacles(), self.goal, self.gait,
                       self.best, self.last_pivot, self.visited)
 

@@ -58,7 +58,7 @@ with _quiet_stdio():
 from ..core import robot
 from ..core.env import Box, Cylinder, Environment, Plane
 from ..core.kinematics import Pose, matrix_to_quat, quat_to_matrix
-from ..core.planner import Obstacles
+from ..core.flips import Obstacles
 
 ENV_COLOR = (0.72, 0.72, 0.70, 1.0)
 FROZEN_COLOR = (0.55, 0.55, 0.60, 1.0)
@@ -181,7 +181,7 @@ class World:
         return c, own
 
     def obstacles(self) -> Obstacles:
-        """The planner's view of everything static (rebuilt after a join)."""
+        """What flip prediction sees of everything static (rebuilt after a join)."""
         if self._obstacles is None:
             self._obstacles = Obstacles(self.env, *self.frozen_spheres())
         return self._obstacles

@@ -1,4 +1,4 @@
-"""Choosing the next flip (Algorithm 1), engine-free.
+"""Flip prediction, engine-free: where each candidate flip of a robot ends.
 
 A candidate flip is a pivot (a bonded sphere) and a direction in the pivot's
 joint space, ``(d roll, d hinge) = (sin phi, cos phi)``. Along it the free
@@ -8,43 +8,26 @@ robot's sphere. That contact is found by sampling the path every
 ``GaitParams.sample_angle`` (a free sphere moves at most about 0.1 radius per
 sample, far less than any obstacle's size, so nothing is tunnelled through)
 and refining by bisection. The physics engine then executes only the chosen
-flip (``gait.py``).
+flip (``sim.climber``).
 
-Policies:
-
-* ``lookahead`` (default): every feasible candidate is scored by the
-  robot's distance to the goal after it, and, looking one flip further
-  (only when no single flip makes progress, with ``lazy``, the default), by
-  the best distance reachable in two flips. The robot takes the
-  candidate with the best two-flip score; it stops with ``reversal`` when no
-  candidate brings it closer than its best distance so far (``progresses``),
-  or its best next step would return it to a pose it has been in: its best
-  next step would take it back.
-* ``greedy``: the same with a one-flip horizon.
-* ``naive``: the paper's literal reading: pivot on the bonded sphere closest
-  to the goal; stop when the same sphere comes up as pivot twice in a row.
-
-``joints="hinge"`` restricts directions to the pure hinge (roll locked): the
-1-DOF baseline.
+Holds what a robot can touch (``Obstacles``), the batched paths of many
+flips (``Sweep``), the contact bisection, every feasible flip of a pose
+(``find_flips_many``) and a robot's distance to its goal. Which flip to take
+is the policy's (``core.policy``).
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
 
 import numpy as np
 from scipy.spatial import cKDTree
 
 from . import robot
+from .config import GaitParams
 from .env import Environment
 from .kinematics import OFFSETS, THETA, Pose, path_points, pose_after, rot_y, rot_z
 
-POLICIES = ("search", "lookahead", "greedy", "naive")
-JOINTS = ("2dof", "hinge")
-MEASURES = ("center", "sphere")
 DIAM = 2.0 * robot.SPHERE_RADIUS
-#: How far a flat-ground flip moves the center.
-STEP = 2.0 * robot.ARM
 #: Free spheres stay within this distance of the pivot's center during a flip.
 #: A free sphere within this gap of something at a flip's start counts as resting on it.
 LIFT_TOL = 0.05
@@ -52,56 +35,6 @@ LIFT_TOL = 0.05
 #: landing sphere come in; slower is sliding or grazing, which the gait does not do.
 MIN_RATE = 0.1
 REACH = float(np.max(np.linalg.norm(robot.sphere_offsets()[1:] - robot.sphere_offsets()[0], axis=1)))
-
-
-@dataclass(frozen=True)
-class GaitParams:
-    """How a robot chooses its flips. Defaults are the adopted policy."""
-
-    policy: str = "lookahead"
-    joints: str = "2dof"
-    directions: int = 16
-    max_angle: float = 1.2 * np.pi
-    sample_angle: float = np.radians(6.0)
-    margin: float = 0.05
-    contact_tol: float = 1e-3
-    beam: int = 4
-    search_nodes: int = 40
-    hang: bool = True
-    lazy: bool = True
-    measure: str = "sphere"
-    max_flips: int = 200
-
-    def __post_init__(self):
-        if self.policy not in POLICIES:
-            raise ValueError(f"unknown policy {self.policy!r}; choose one of {', '.join(POLICIES)}")
-        if self.measure not in MEASURES:
-            raise ValueError(f"unknown measure {self.measure!r}; choose one of {', '.join(MEASURES)}")
-        if self.joints not in JOINTS:
-            raise ValueError(f"unknown joints {self.joints!r}; choose one of {', '.join(JOINTS)}")
-        if int(self.directions) != self.directions or self.directions < 2:
-            raise ValueError(f"directions must be an integer >= 2, got {self.directions!r}")
-        for name in ("max_angle", "sample_angle", "margin", "contact_tol"):
-            v = getattr(self, name)
-            if not (np.isfinite(v) and v > 0):
-                raise ValueError(f"{name} must be positive and finite, got {v!r}")
-        if int(self.max_flips) != self.max_flips or self.max_flips < 1:
-            raise ValueError(f"max_flips must be an integer >= 1, got {self.max_flips!r}")
-
-    def joint_dirs(self) -> np.ndarray:
-        """Candidate directions (m, 2) in (d roll, d hinge) (a read-only array, shared)."""
-        return _joint_dirs(self.joints, int(self.directions))
-
-
-@lru_cache(maxsize=None)
-def _joint_dirs(joints: str, directions: int) -> np.ndarray:
-    if joints == "hinge":
-        out = np.array([[0.0, 1.0], [0.0, -1.0]])
-    else:
-        phi = 2 * np.pi * np.arange(directions) / directions
-        out = np.stack([np.sin(phi), np.cos(phi)], axis=1)
-    out.flags.writeable = False
-    return out
 
 
 def _nearest_gap(flat: np.ndarray, s2: np.ndarray, sT: np.ndarray) -> np.ndarray:
@@ -402,14 +335,6 @@ def find_flips(pose: Pose, k: int, obs: "Obstacles", params: GaitParams) -> list
     return find_flips_many([(pose, k)], obs, params)
 
 
-def _bonded_after(f: Flip) -> tuple:
-    """The spheres bonded after flip ``f``: the pivot, the sphere that landed (if any), and
-    the third sphere too when it touches something at the landing (a flat landing sets
-    both free spheres down at once)."""
-    out = [f.pivot] if f.lands < 0 else [f.pivot, f.lands]
-    return tuple(out + [j for j in f.also if j not in out])
-
-
 def bonded_spheres(pose: Pose, obs: Obstacles, tol: float) -> list[int]:
     """Spheres of ``pose`` that touch something (candidate pivots)."""
     c = pose.spheres()
@@ -426,128 +351,3 @@ def distance(spheres: np.ndarray, goal: np.ndarray, measure: str = "center") -> 
     if measure == "center":
         return np.linalg.norm(spheres.mean(axis=-2) - goal, axis=-1)
     return np.min(np.linalg.norm(spheres - goal, axis=-1), axis=-1)
-
-
-def _dist(pose: Pose, goal: np.ndarray, measure: str = "center") -> float:
-    return float(distance(pose.spheres(), goal, measure))
-
-
-def candidates(pose: Pose, bonded, obs: Obstacles, goal: np.ndarray, params: GaitParams,
-               best_so_far: float = np.inf) -> list[Flip]:
-    """All feasible flips from ``pose``, each scored; ``value`` holds the policy's look-ahead.
-
-    With ``params.lazy`` the second flip is looked at only when no single flip
-    makes progress over ``best_so_far``.
-    """
-    flips = find_flips_many([(pose, k) for k in bonded], obs, params)
-    if flips:
-        scores = distance(np.stack([f.pose.spheres() for f in flips]), goal, params.measure)
-        for f, d in zip(flips, scores.tolist()):
-            f.score = f.value = d
-    if params.lazy and flips and progresses(min(f.score for f in flips), best_so_far, params.margin):
-        return flips
-    if params.policy == "lookahead" and flips:
-        from .lookahead import best_distances
-
-        order = sorted(range(len(flips)), key=lambda i: flips[i].score)[: params.beam]
-        pairs = [(flips[i].pose, k) for i in order for k in _bonded_after(flips[i])]
-        owner = [i for i in order for _ in _bonded_after(flips[i])]
-        for i, d in zip(owner, best_distances(pairs, obs, goal, params)):
-            flips[i].value = min(flips[i].value, float(d))
-    return flips
-
-
-def progresses(d_new: float, d_best: float, margin: float) -> bool:
-    """Whether reaching distance ``d_new`` from the goal is progress over ``d_best``.
-
-    Progress is measured on the squared distance: it must fall by at least
-    ``2 * margin * STEP`` (STEP = 2 ARM, a flat-ground flip). Near the goal
-    this asks for about ``margin * STEP / d`` of distance, so a goal far away
-    (a chain's, 600 below) still draws a robot along a surface that only
-    slowly brings it closer, while near a goal wiggles of a few hundredths
-    do not count.
-    """
-    return d_new * d_new < d_best * d_best - 2.0 * margin * STEP
-
-
-def pose_key(pose: Pose, tol: float = 0.1) -> tuple:
-    """A pose's cell: center and plane normal rounded to ``tol`` (to tell a return to a visited pose)."""
-    return tuple(np.round(pose.p / tol).astype(int)) + tuple(np.round(pose.normal() / tol).astype(int))
-
-
-def choose(pose: Pose, bonded, obs: Obstacles, goal: np.ndarray, params: GaitParams,
-           best_so_far: float, last_pivot: int | None = None, visited=None):
-    """The next flip, or the reason to stop: returns ``(flip | None, reason | None)``.
-
-    Reasons: ``reversal`` and ``stuck``. ``reversal`` means the best next step
-    would take the robot back: no candidate gets closer to the goal than
-    ``best_so_far`` by ``margin``, or the best candidate lands on a pose the
-    robot has already been in (``visited``, a set of ``pose_key``); for the
-    naive policy, the same sphere comes up as pivot twice in a row. ``stuck``
-    means no feasible candidate at all.
-    """
-    goal = np.asarray(goal, dtype=float)
-    if params.policy == "naive":
-        c = pose.spheres()
-        k = min(bonded, key=lambda j: float(np.linalg.norm(c[j] - goal)))
-        if last_pivot is not None and k == last_pivot:
-            return None, "reversal"
-        flips = find_flips(pose, k, obs, params)
-        if not flips:
-            return None, "stuck"
-        for f in flips:
-            f.score = f.value = _dist(f.pose, goal, params.measure)
-        return min(flips, key=lambda f: f.score), None
-    flips = candidates(pose, bonded, obs, goal, params, best_so_far)
-    if not flips:
-        return None, "stuck"
-    best = min(flips, key=lambda f: (f.value, f.score))
-    if not progresses(best.value, best_so_far, params.margin):
-        return None, "reversal"
-    if visited is not None and pose_key(best.pose) in visited:
-        return None, "reversal"
-    return best, None
-
-
-def search(pose: Pose, bonded, obs: Obstacles, goal: np.ndarray, params: GaitParams) -> tuple[list[Flip], float]:
-    """Best-first search over flip sequences on the collision-only model.
-
-    Expands up to ``params.search_nodes`` poses, nearest the goal first,
-    each by all its feasible flips (about the pivot and the sphere that
-    landed); poses already seen (center within 0.05, same plane normal within
-    0.05) are not expanded again. Returns the flip sequence to the reached
-    pose nearest the goal, and that pose's distance.
-    """
-    import heapq
-
-    goal = np.asarray(goal, dtype=float)
-
-    def key(p: Pose):
-        return tuple(np.round(p.p / 0.05).astype(int)) + tuple(np.round(p.normal() / 0.05).astype(int))
-
-    start_d = _dist(pose, goal, params.measure)
-    heap = [(start_d, 0, pose, tuple(bonded), None)]
-    nodes = {0: (None, None)}  # id -> (parent id, flip)
-    seen = {key(pose)}
-    best_id, best_d, counter, expanded = 0, start_d, 1, 0
-    while heap and expanded < params.search_nodes:
-        d, nid, p, piv, _ = heapq.heappop(heap)
-        expanded += 1
-        for f in find_flips_many([(p, k) for k in piv], obs, params):
-            kk = key(f.pose)
-            if kk in seen:
-                continue
-            seen.add(kk)
-            f.score = f.value = _dist(f.pose, goal, params.measure)
-            nodes[counter] = (nid, f)
-            if f.score < best_d:
-                best_id, best_d = counter, f.score
-            heapq.heappush(heap, (f.score, counter, f.pose, _bonded_after(f), None))
-            counter += 1
-    path = []
-    nid = best_id
-    while nid:
-        parent, f = nodes[nid]
-        path.append(f)
-        nid = parent
-    return path[::-1], best_d

@@ -1,0 +1,202 @@
+"""The climbing policy (Algorithm 1), engine-free: which flip a robot takes next, or why it stops.
+
+Policies:
+
+* ``lookahead`` (default): every feasible candidate is scored by the
+  robot's distance to the goal after it, and, looking one flip further
+  (only when no single flip makes progress, with ``lazy``, the default), by
+  the best distance reachable in two flips (``best_distances``). The robot
+  takes the candidate with the best two-flip score; it stops with
+  ``reversal`` when no candidate brings it closer than its best distance so
+  far (``progresses``), or its best next step would return it to a pose it
+  has been in: its best next step would take it back.
+* ``greedy``: the same with a one-flip horizon.
+* ``naive``: the paper's literal reading: pivot on the bonded sphere closest
+  to the goal; stop when the same sphere comes up as pivot twice in a row.
+* ``search``: a best-first search over flip sequences (``search``).
+
+``joints="hinge"`` restricts directions to the pure hinge (roll locked): the
+1-DOF baseline. Where each candidate lands is predicted by ``core.flips``.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from . import robot
+from .config import GaitParams
+from .flips import Flip, Obstacles, Sweep, distance, find_flips, find_flips_many
+from .kinematics import OFFSETS, Pose
+
+#: How far a flat-ground flip moves the center.
+STEP = 2.0 * robot.ARM
+
+
+def _bonded_after(f: Flip) -> tuple:
+    """The spheres bonded after flip ``f``: the pivot, the sphere that landed (if any), and
+    the third sphere too when it touches something at the landing (a flat landing sets
+    both free spheres down at once)."""
+    out = [f.pivot] if f.lands < 0 else [f.pivot, f.lands]
+    return tuple(out + [j for j in f.also if j not in out])
+
+
+def _dist(pose: Pose, goal: np.ndarray, measure: str = "center") -> float:
+    return float(distance(pose.spheres(), goal, measure))
+
+
+def candidates(pose: Pose, bonded, obs: Obstacles, goal: np.ndarray, params: GaitParams,
+               best_so_far: float = np.inf) -> list[Flip]:
+    """All feasible flips from ``pose``, each scored; ``value`` holds the policy's look-ahead.
+
+    With ``params.lazy`` the second flip is looked at only when no single flip
+    makes progress over ``best_so_far``.
+    """
+    flips = find_flips_many([(pose, k) for k in bonded], obs, params)
+    if flips:
+        scores = distance(np.stack([f.pose.spheres() for f in flips]), goal, params.measure)
+        for f, d in zip(flips, scores.tolist()):
+            f.score = f.value = d
+    if params.lazy and flips and progresses(min(f.score for f in flips), best_so_far, params.margin):
+        return flips
+    if params.policy == "lookahead" and flips:
+        order = sorted(range(len(flips)), key=lambda i: flips[i].score)[: params.beam]
+        pairs = [(flips[i].pose, k) for i in order for k in _bonded_after(flips[i])]
+        owner = [i for i in order for _ in _bonded_after(flips[i])]
+        for i, d in zip(owner, best_distances(pairs, obs, goal, params)):
+            flips[i].value = min(flips[i].value, float(d))
+    return flips
+
+
+def progresses(d_new: float, d_best: float, margin: float) -> bool:
+    """Whether reaching distance ``d_new`` from the goal is progress over ``d_best``.
+
+    Progress is measured on the squared distance: it must fall by at least
+    ``2 * margin * STEP`` (STEP = 2 ARM, a flat-ground flip). Near the goal
+    this asks for about ``margin * STEP / d`` of distance, so a goal far away
+    (a chain's, 600 below) still draws a robot along a surface that only
+    slowly brings it closer, while near a goal wiggles of a few hundredths
+    do not count.
+    """
+    return d_new * d_new < d_best * d_best - 2.0 * margin * STEP
+
+
+def pose_key(pose: Pose, tol: float = 0.1) -> tuple:
+    """A pose's cell: center and plane normal rounded to ``tol`` (to tell a return to a visited pose)."""
+    return tuple(np.round(pose.p / tol).astype(int)) + tuple(np.round(pose.normal() / tol).astype(int))
+
+
+def choose(pose: Pose, bonded, obs: Obstacles, goal: np.ndarray, params: GaitParams,
+           best_so_far: float, last_pivot: int | None = None, visited=None):
+    """The next flip, or the reason to stop: returns ``(flip | None, reason | None)``.
+
+    Reasons: ``reversal`` and ``stuck``. ``reversal`` means the best next step
+    would take the robot back: no candidate gets closer to the goal than
+    ``best_so_far`` by ``margin``, or the best candidate lands on a pose the
+    robot has already been in (``visited``, a set of ``pose_key``); for the
+    naive policy, the same sphere comes up as pivot twice in a row. ``stuck``
+    means no feasible candidate at all.
+    """
+    goal = np.asarray(goal, dtype=float)
+    if params.policy == "naive":
+        c = pose.spheres()
+        k = min(bonded, key=lambda j: float(np.linalg.norm(c[j] - goal)))
+        if last_pivot is not None and k == last_pivot:
+            return None, "reversal"
+        flips = find_flips(pose, k, obs, params)
+        if not flips:
+            return None, "stuck"
+        for f in flips:
+            f.score = f.value = _dist(f.pose, goal, params.measure)
+        return min(flips, key=lambda f: f.score), None
+    flips = candidates(pose, bonded, obs, goal, params, best_so_far)
+    if not flips:
+        return None, "stuck"
+    best = min(flips, key=lambda f: (f.value, f.score))
+    if not progresses(best.value, best_so_far, params.margin):
+        return None, "reversal"
+    if visited is not None and pose_key(best.pose) in visited:
+        return None, "reversal"
+    return best, None
+
+
+def search(pose: Pose, bonded, obs: Obstacles, goal: np.ndarray, params: GaitParams) -> tuple[list[Flip], float]:
+    """Best-first search over flip sequences on the collision-only model.
+
+    Expands up to ``params.search_nodes`` poses, nearest the goal first,
+    each by all its feasible flips (about the pivot and the sphere that
+    landed); poses already seen (center within 0.05, same plane normal within
+    0.05) are not expanded again. Returns the flip sequence to the reached
+    pose nearest the goal, and that pose's distance.
+    """
+    import heapq
+
+    goal = np.asarray(goal, dtype=float)
+
+    def key(p: Pose):
+        return tuple(np.round(p.p / 0.05).astype(int)) + tuple(np.round(p.normal() / 0.05).astype(int))
+
+    start_d = _dist(pose, goal, params.measure)
+    heap = [(start_d, 0, pose, tuple(bonded), None)]
+    nodes = {0: (None, None)}  # id -> (parent id, flip)
+    seen = {key(pose)}
+    best_id, best_d, counter, expanded = 0, start_d, 1, 0
+    while heap and expanded < params.search_nodes:
+        d, nid, p, piv, _ = heapq.heappop(heap)
+        expanded += 1
+        for f in find_flips_many([(p, k) for k in piv], obs, params):
+            kk = key(f.pose)
+            if kk in seen:
+                continue
+            seen.add(kk)
+            f.score = f.value = _dist(f.pose, goal, params.measure)
+            nodes[counter] = (nid, f)
+            if f.score < best_d:
+                best_id, best_d = counter, f.score
+            heapq.heappush(heap, (f.score, counter, f.pose, _bonded_after(f), None))
+            counter += 1
+    path = []
+    nid = best_id
+    while nid:
+        parent, f = nodes[nid]
+        path.append(f)
+        nid = parent
+    return path[::-1], best_d
+
+
+def best_distances(pairs, obs, goal: np.ndarray, params) -> np.ndarray:
+    """Best reachable distance to ``goal`` after one flip, per pair: the look-ahead's second flip.
+
+    Many ``(pose, pivot)`` pairs at once, with the same feasibility rules as
+    ``flips.find_flips`` (resting spheres must lift off, landings must come
+    in, a path that touches nothing may end hanging; both from one
+    ``flips.Sweep``) but without refining the contact angle: the contact is
+    interpolated between samples, which is all a score needs.
+
+    Args:
+        pairs: list of ``(pose, k)``: a pose and the bonded sphere to pivot on.
+        obs: ``flips.Obstacles``.
+        goal: (3,) in sphere radii.
+        params: ``config.GaitParams``.
+
+    Returns:
+        (len(pairs),) distances (``inf`` where no flip is feasible).
+    """
+    B = len(pairs)
+    if B == 0:
+        return np.zeros(0)
+    sw = Sweep(pairs, obs, params)
+    s, h = sw.s, sw.h
+    rows = np.repeat(np.arange(B), len(sw.dirs))
+    dq = np.tile(sw.dirs, (B, 1))
+    allrel = np.broadcast_to(OFFSETS[None] - OFFSETS[sw.ks][:, None, :], (B, 3, 3))[rows]
+    # contact angle interpolated between the samples either side of it
+    i = np.maximum(sw.first, 1)
+    sc = s[i] - h * (params.contact_tol - sw.g_hi) / np.maximum(sw.g_lo - sw.g_hi, 1e-12)
+    sc = np.clip(sc, 0.0, s[-1])
+    ent = sw.entries(rows, dq)
+    sph = ent.points(sc.ravel(), allrel).reshape(B, -1, 3, 3)
+    d = np.where(sw.lands, distance(sph, goal, params.measure), np.inf)
+    if params.hang:
+        hang, sa = sw.hang_angles(refine=False)
+        sh = ent.points(sa.ravel(), allrel).reshape(B, -1, 3, 3)
+        d = np.minimum(d, np.where(hang, distance(sh, goal, params.measure), np.inf))
+    return d.min(axis=1)
