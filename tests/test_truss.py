@@ -10,7 +10,7 @@ import sys
 import numpy as np
 import pytest
 
-from rb_bullet.core import truss
+from rb_bullet.core import truss, truss_solver
 from rb_bullet.core.kinematics import flat_pose
 from rb_bullet.core.robot import ARM
 from rb_bullet.core.structure import Structure, bond_touching
@@ -27,7 +27,7 @@ RESULT_FIELDS = ("sensed_force", "arm_axial", "arm_shear", "arm_bending", "arm_t
 def solver(request, monkeypatch):
     """Every test here runs twice: CG at every size (no direct shortcut for small
     structures), and the direct solve alone."""
-    monkeypatch.setattr(truss, "DIRECT_BELOW", 0 if request.param == "iterative" else 10**9)
+    monkeypatch.setattr(truss_solver, "DIRECT_BELOW", 0 if request.param == "iterative" else 10**9)
     return request.param
 
 
@@ -280,12 +280,12 @@ def test_degenerate_contact_is_an_error():
 def test_singular_or_inaccurate_solves_are_errors(monkeypatch):
     from scipy.sparse import csc_matrix
     with pytest.raises(StructureError, match="singular stiffness matrix"):
-        truss._factor_solve(csc_matrix((6, 6)), np.ones(6))
+        truss_solver._factor_solve(csc_matrix((6, 6)), np.ones(6))
 
     class Garbage:  # a factorization whose solution does not solve K u = f
         def solve(self, f):
             return np.ones_like(f)
-    monkeypatch.setattr(truss, "splu", lambda *a, **k: Garbage())
+    monkeypatch.setattr(truss_solver, "splu", lambda *a, **k: Garbage())
     for method in ("auto", "direct"):  # garbage in CG's coarse level too: CG fails, falls back
         with pytest.raises(StructureError, match="backward error .* singular or nearly so"):
             solve(column(2), method=method)
@@ -326,12 +326,12 @@ def test_cg_converges_on_its_own_and_agrees_with_the_direct_solve(monkeypatch, s
     structures = hand_statics_structures()
     direct = [solve(s, method="direct") for s in structures]
     for pairs in (False, True):   # coarse aggregates: single tetrahedra, and bonded pairs
-        monkeypatch.setattr(truss, "PAIRS_FROM", 0 if pairs else 10**9)
+        monkeypatch.setattr(truss_solver, "PAIRS_FROM", 0 if pairs else 10**9)
 
         def no_fallback(*a, **k):
             raise AssertionError("CG fell back to the direct solve")
         with monkeypatch.context() as m:
-            m.setattr(truss, "_factor_solve", no_fallback)
+            m.setattr(truss_solver, "_factor_solve", no_fallback)
             iterative = [solve(s) for s in structures]
         for r, q in zip(iterative, direct):
             assert_same_result(r, q)
@@ -357,13 +357,13 @@ def test_a_guess_changes_the_iterations_not_the_answer(monkeypatch, solver):
     bond_touching(before, ground_z=0.0)
     prev = solve(before)
     iterations = []
-    real_pcg = truss._pcg
+    real_pcg = truss_solver._pcg
 
     def spy(*a, **k):
         x, it = real_pcg(*a, **k)
         iterations.append(it)
         return x, it
-    monkeypatch.setattr(truss, "_pcg", spy)
+    monkeypatch.setattr(truss_solver, "_pcg", spy)
     plain = solve(grown)
     for guess in (prev, prev.node_displacements, prev.displacements, np.zeros((n + 5, 4, 4, 3))):
         assert_same_result(solve(grown, guess=guess), plain)
@@ -389,10 +389,10 @@ def test_bad_method_raises():
 def test_cg_that_does_not_converge_falls_back_to_the_direct_solve(monkeypatch):
     s = cantilever(6)
     expected = solve(s, method="direct")
-    monkeypatch.setattr(truss, "CG_MAXITER", 1)
+    monkeypatch.setattr(truss_solver, "CG_MAXITER", 1)
     assert_same_result(solve(s), expected)
 
     def broken(*a, **k):
         raise np.linalg.LinAlgError("not positive definite")
-    monkeypatch.setattr(truss, "_TwoLevel", broken)
+    monkeypatch.setattr(truss_solver, "_TwoLevel", broken)
     assert_same_result(solve(s), expected)

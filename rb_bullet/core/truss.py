@@ -38,25 +38,11 @@ would change with the order the bonds were recorded in); torsion = M . axis
 Robots with no load path to the environment are left out of the solve and
 reported (``TrussResult.floating``), or refused with ``strict=True``.
 
-How the grounded part is solved. K is symmetric positive definite. By
-default (``method="auto"``) it is solved by conjugate gradients with a
-two-level preconditioner built on what makes K hard: the elements inside a
-tetrahedron are 25-70 times stiffer than those between tetrahedra, so each
-tetrahedron moves almost rigidly. The preconditioner is a symmetric V-cycle:
-damped block Jacobi on each tetrahedron's 12x12 diagonal block (its own
-deformation), an exact sparse LU solve of K restricted to rigid motions of
-coarse aggregates (6 per aggregate: each tetrahedron alone, or on large
-structures bonded sphere tetrahedra two by two, which needs about three
-times the iterations but a much cheaper factorization), then block Jacobi
-again. CG stops when the true residual is at ``CG_RTOL`` of the load, or at
-rounding level (``CG_BACKWARD_TOL``, for stiff slender structures whose
-residual cannot get lower in floating point, the direct solve's neither). If
-it does not get there in ``CG_MAXITER`` iterations, or the preconditioner
-cannot be built, the system is solved directly instead (sparse LU, SuperLU
-in symmetric mode, minimum degree on K + K^T), as it is for very small
-structures and with ``method="direct"``; every answer passes the same
-backward-error check (``RESIDUAL_TOL``). A previous solution (``guess``)
-starts CG nearer the answer when a structure grows a robot at a time.
+The grounded part's system K u = f is assembled and solved in
+``core.truss_solver`` (conjugate gradients with a two-level preconditioner,
+a direct sparse solve for small structures and as the fallback; every answer
+checked by its backward error). A previous solution (``guess``) starts the
+solver nearer the answer when a structure grows a robot at a time.
 """
 from __future__ import annotations
 
@@ -64,36 +50,13 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.sparse import bsr_matrix, coo_matrix, csc_matrix
-from scipy.sparse.linalg import splu
 
 from .robot import N_SPHERES
 from .structure import Structure
+from .truss_solver import StructureError, assemble, solve_free
 
-#: Backward error |K u - f|_inf / (|K|_inf |u|_inf + |f|_inf) above which a
-#: solve is rejected (a stable solve gives about 1e-16; a singular one, O(1)).
-RESIDUAL_TOL = 1e-9
 #: Shortest element accepted, in sphere radii (shorter means coincident nodes).
 MIN_ELEMENT_LENGTH = 1e-6
-#: Relative residual |f - K u|_2 / |f|_2 at which conjugate gradients stop. A
-#: connection force's error is at most the sum of the nodal residuals on one
-#: side of it, <= sqrt(dofs) |f - K u|_2: on the 1000-robot benchmark pile
-#: 6e-7 weights, 2e-10 of its weight, far inside the 1e-6 the tests ask.
-CG_RTOL = 1e-10
-#: ... or a backward error |f - K u|_inf / (|K|_inf |u|_inf + |f|_inf) this
-#: small: rounding level, what the direct solve reaches (about 1e-16).
-CG_BACKWARD_TOL = 1e-15
-#: Conjugate-gradient iterations before falling back to the direct solve (the
-#: piles measured need 5-9 with single tetrahedra as aggregates, about 25 with
-#: pairs).
-CG_MAXITER = 200
-#: Below this many free tetrahedra (25 robots) the direct solve is as fast: use it.
-DIRECT_BELOW = 100
-#: From this many free tetrahedra (500 robots) on, the coarse level takes
-#: bonded sphere tetrahedra two by two: about 3 times the iterations, but a
-#: coarse factorization 4-5 times cheaper, which is what counts on large piles
-#: (measured on the benchmark's towers: even at about 500 robots, 1.5x faster at 1000).
-PAIRS_FROM = 2000
 
 # Regular tetrahedron, circumradius 1, on alternate corners of a cube aligned
 # with the world axes. Every tetrahedron uses this same world-fixed
@@ -104,11 +67,6 @@ _TET = np.array([[1, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1]], dtype=float)
 _IN_TET = np.array([(i, j) for i in range(4) for j in range(i + 1, 4)])      # (6, 2)
 _CROSS = np.array([(i, j) for i in range(4) for j in range(4)])              # (16, 2)
 _TETS_PER_ROBOT = 1 + N_SPHERES  # center, then spheres 0..2
-
-
-class StructureError(ValueError):
-    """The structure cannot be solved: floating robots (strict mode), degenerate
-    geometry or a singular or inaccurate solve. The message names the cause."""
 
 
 @dataclass(frozen=True)
@@ -286,190 +244,6 @@ def _connection_blocks(e, kl):
     return blk.sum(axis=2), blk.sum(axis=1), off
 
 
-def _assemble(tet_block, diag, off, off_rows, off_cols):
-    """Symmetric stiffness matrix from 12x12 tetrahedron blocks.
-
-    Args:
-        tet_block: (12, 12) inner block added to every free tetrahedron.
-        diag: (F, 4, 3, 3) node diagonal blocks of the F free tetrahedra.
-        off: (B, 12, 12) blocks between free tetrahedra ``off_rows`` and
-            ``off_cols`` (each pair once; the transpose is added here).
-
-    Returns:
-        ``(k, dblk)``: the (12F, 12F) matrix in BSR form (12x12 blocks,
-        sorted) and its (F, 12, 12) diagonal blocks.
-    """
-    n_free = len(diag)
-    full = np.zeros((n_free, 4, 3, 4, 3))
-    node = np.arange(4)
-    full[:, node, :, node, :] = diag.transpose(1, 0, 2, 3)
-    dblk = full.reshape(n_free, 12, 12) + tet_block
-    data = np.concatenate([dblk, off, off.transpose(0, 2, 1)])
-    rows = np.concatenate([np.arange(n_free), off_rows, off_cols])
-    cols = np.concatenate([np.arange(n_free), off_cols, off_rows])
-    order = np.argsort(rows * n_free + cols, kind="stable")
-    indptr = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=n_free))])
-    k = bsr_matrix((data[order], cols[order], indptr), shape=(12 * n_free, 12 * n_free))
-    k.has_sorted_indices = True
-    return k, dblk
-
-
-def _to_csc(k) -> csc_matrix:
-    """CSC form of the symmetric BSR stiffness (its CSR arrays are K^T's CSC ones)."""
-    k = k.tocsr()
-    return csc_matrix((k.data, k.indices, k.indptr), shape=k.shape)
-
-
-def _factor_solve(k, f: np.ndarray) -> np.ndarray:
-    """Solve K u = f once (sparse LU, symmetric ordering), checking the backward error."""
-    if not isinstance(k, csc_matrix):
-        k = _to_csc(k)
-    try:
-        u = splu(k, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                 options={"SymmetricMode": True}).solve(f)
-    except RuntimeError as exc:  # SuperLU: "Factor is exactly singular"
-        raise StructureError(f"singular stiffness matrix ({exc}); "
-                             "a mechanism or degenerate geometry") from None
-    _check_backward_error(k, f, u)
-    return u
-
-
-def _inf_norm(k) -> float:
-    """|K|_inf; for the BSR stiffness from its blocks (every block row holds its diagonal)."""
-    if isinstance(k, bsr_matrix):
-        return float(np.add.reduceat(np.abs(k.data).sum(axis=2), k.indptr[:-1], axis=0).max())
-    return float(abs(k).sum(axis=1).max())
-
-
-def _check_backward_error(k, f: np.ndarray, u: np.ndarray) -> None:
-    """Raise StructureError unless |K u - f|_inf / (|K|_inf |u|_inf + |f|_inf) <= RESIDUAL_TOL."""
-    k_norm = _inf_norm(k)
-    err = np.abs(k @ u - f).max() / (k_norm * np.abs(u).max() + np.abs(f).max())
-    if not np.isfinite(err) or err > RESIDUAL_TOL:
-        raise StructureError(f"truss solve inaccurate: backward error {err:.3g} > {RESIDUAL_TOL}; "
-                             "the stiffness matrix is singular or nearly so")
-
-
-def _aggregates(n_free: int, rows, cols, n_arms: int, pairs: bool) -> np.ndarray:
-    """Coarse aggregate of each free tetrahedron: itself, or with ``pairs`` the
-    tetrahedra of a greedy matching over the sphere-sphere bonds two by two."""
-    if not pairs:
-        return np.arange(n_free)
-    agg = np.full(n_free, -1, dtype=np.int64)
-    n_agg = 0
-    for a, b in zip(rows[n_arms:].tolist(), cols[n_arms:].tolist()):
-        if agg[a] < 0 and agg[b] < 0:
-            agg[a] = agg[b] = n_agg
-            n_agg += 1
-    alone = agg < 0
-    agg[alone] = n_agg + np.arange(int(alone.sum()))
-    return agg
-
-
-class _TwoLevel:
-    """The two-level preconditioner of the module docstring, for the free system.
-
-    Args:
-        k: the free stiffness (BSR, 12x12 blocks); dblk its diagonal blocks.
-        off, rows, cols: its off-diagonal blocks (each pair once).
-        centers: (F, 3) center of each free tetrahedron.
-        agg: (F,) coarse aggregate of each tetrahedron (``_aggregates``).
-        tet_radius: node tetrahedron circumradius.
-    """
-
-    def __init__(self, k, dblk, off, rows, cols, centers, agg, tet_radius: float):
-        n_free = len(dblk)
-        self.k = k
-        # block Jacobi D^-1 from D = L L^T (LinAlgError if a block is not positive definite)
-        linv = np.linalg.inv(np.linalg.cholesky(dblk))
-        self.dinv = linv.transpose(0, 2, 1) @ linv
-        # damping: omega * lambda_max(D^-1 K) <= 1 (< 2, so the V-cycle is SPD), with
-        # lambda_max bounded by the block row sums of |L_i^-1 K_ij L_j^-T|_F (and 1 for i = j)
-        norms = np.linalg.norm(linv[rows] @ off @ linv[cols].transpose(0, 2, 1), axis=(1, 2))
-        bound = 1.0 + (np.bincount(rows, norms, n_free) + np.bincount(cols, norms, n_free)).max()
-        self.omega = 1.0 / bound
-        # rigid motions of each aggregate about its centroid, as node displacements (F, 12, 6)
-        n_agg = int(agg.max()) + 1
-        size = np.bincount(agg, minlength=n_agg)
-        centroid = np.stack([np.bincount(agg, centers[:, a], n_agg) for a in range(3)], 1) / size[:, None]
-        lever = (centers - centroid[agg])[:, None, :] + tet_radius * _TET[None]    # (F, 4, 3)
-        basis = np.zeros((n_free, 4, 3, 6))
-        basis[..., :3] = np.eye(3)
-        for a in range(3):
-            basis[..., 3 + a] = np.cross(np.eye(3)[a], lever)                     # rotation about a
-        basis = basis.reshape(n_free, 12, 6)
-        self.p = bsr_matrix((basis, agg, np.arange(n_free + 1)), shape=(12 * n_free, 6 * n_agg)).tocsr()
-        self.pt = self.p.T.tocsr()
-        # Galerkin coarse matrix P^T K P from the blocks (duplicates summed by COO -> CSC)
-        bt = basis.transpose(0, 2, 1)
-        blocks = np.concatenate([bt @ dblk @ basis, bt[rows] @ off @ basis[cols]])
-        br = np.concatenate([agg, agg[rows]])
-        bc = np.concatenate([agg, agg[cols]])
-        blocks = np.concatenate([blocks, blocks[n_free:].transpose(0, 2, 1)])
-        br, bc = np.concatenate([br, bc[n_free:]]), np.concatenate([bc, br[n_free:]])
-        six = np.arange(6)
-        sr = np.broadcast_to((6 * br)[:, None, None] + six[None, :, None], blocks.shape)
-        sc = np.broadcast_to((6 * bc)[:, None, None] + six[None, None, :], blocks.shape)
-        coarse = coo_matrix((blocks.ravel(), (sr.ravel(), sc.ravel())), shape=(6 * n_agg, 6 * n_agg)).tocsc()
-        self.lu = splu(coarse, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                       options={"SymmetricMode": True})   # RuntimeError if singular
-
-    def _smooth(self, r):
-        return self.omega * (self.dinv @ r.reshape(-1, 12, 1)).ravel()
-
-    def __call__(self, r):
-        z = self._smooth(r)
-        z += self.p @ self.lu.solve(self.pt @ (r - self.k @ z))
-        z += self._smooth(r - self.k @ z)
-        return z
-
-
-def _pcg(k, f, precond, x0, rtol: float, maxiter: int):
-    """Preconditioned CG from ``x0``: ``(x, iterations)``, or ``(None, iterations)`` when it fails.
-
-    Converged means, on the true residual r = f - K x, |r|_2 <= rtol |f|_2,
-    or a backward error |r|_inf / (|K|_inf |x|_inf + |f|_inf) at rounding
-    level (``CG_BACKWARD_TOL``: a stiff, slender structure's residual can
-    not get below rtol in floating point, the direct solve's neither).
-    """
-    target = rtol * np.linalg.norm(f)
-    x = x0.copy()
-    r = f - k @ x
-    restarts, k_norm = 0, None
-    z = precond(r)
-    p = z.copy()
-    rz = r @ z
-    for it in range(maxiter + 1):
-        if np.linalg.norm(r) <= target:
-            # the recurrence drifts from the true residual: confirm on the latter
-            r = f - k @ x
-            if np.linalg.norm(r) <= target:
-                return x, it
-            if k_norm is None:
-                k_norm = _inf_norm(k)
-            if np.abs(r).max() <= CG_BACKWARD_TOL * (k_norm * np.abs(x).max() + np.abs(f).max()):
-                return x, it
-            restarts += 1
-            if restarts > 2:
-                break
-            z = precond(r)
-            p = z.copy()
-            rz = r @ z
-        if it == maxiter:
-            break
-        q = k @ p
-        pq = p @ q
-        if not (pq > 0 and rz > 0 and np.isfinite(pq)):
-            break                                   # not SPD as seen: give up
-        alpha = rz / pq
-        x += alpha * p
-        r -= alpha * q
-        z = precond(r)
-        rz, rz_old = r @ z, rz
-        p = z + (rz / rz_old) * p
-    return None, it
-
-
 def _guess_vector(guess, n: int, free: np.ndarray, bond_a, bond_b, tet_a, tet_b) -> np.ndarray | None:
     """Node displacements of the free tetrahedra from a previous solution, or None."""
     if guess is None:
@@ -504,27 +278,6 @@ def _guess_vector(guess, n: int, free: np.ndarray, bond_a, bond_b, tet_a, tet_b)
         moved = count > 0
         u.reshape(n, -1, 3)[moved] = (shift[moved] / count[moved, None])[:, None, :]
     return u[free].ravel()
-
-
-def _solve_free(k, dblk, off, rows, cols, n_arms, centers, f, params, method, x0):
-    """Displacements of the free dofs (iterative with direct fallback, or direct), and
-    the CG iterations (None for a direct solve)."""
-    n_free = len(dblk)
-    if method == "auto" and n_free >= DIRECT_BELOW:
-        try:
-            agg = _aggregates(n_free, rows, cols, n_arms, pairs=n_free >= PAIRS_FROM)
-            pre = _TwoLevel(k, dblk, off, rows, cols, centers, agg, params.tet_radius)
-        except (np.linalg.LinAlgError, RuntimeError):
-            pre = None                              # singular blocks: let the direct solve say why
-        if pre is not None:
-            u, iterations = _pcg(k, f, pre, np.zeros_like(f) if x0 is None else x0, CG_RTOL, CG_MAXITER)
-            if u is not None:
-                try:
-                    _check_backward_error(k, f, u)
-                    return u, iterations
-                except StructureError:
-                    pass                            # let the direct solve decide
-    return _factor_solve(k, f), None
 
 
 def contact_stress(axial, shear, bending, torsion, radius: float) -> np.ndarray:
@@ -576,7 +329,7 @@ def solve(structure: Structure, params: TrussParams = TrussParams(), strict: boo
             robot i; robots past its end start at 0, so the result of the
             structure before a robot joined is a good guess. It changes
             only how many iterations are needed, never the answer (beyond
-            ``CG_RTOL``); ignored by the direct solve.
+            ``truss_solver.CG_RTOL``); ignored by the direct solve.
         method: ``"auto"`` (conjugate gradients, falling back to the
             direct solve; direct for very small structures) or
             ``"direct"`` (sparse LU).
@@ -588,7 +341,7 @@ def solve(structure: Structure, params: TrussParams = TrussParams(), strict: boo
         StructureError: when ``strict`` and some robots have no load path to
             the environment (named in the message); when a connection's
             nodes coincide; when the solve is singular or its residual is
-            above ``RESIDUAL_TOL``.
+            above ``truss_solver.RESIDUAL_TOL``.
     """
     if method not in ("auto", "direct"):
         raise ValueError(f'method must be "auto" or "direct", got {method!r}')
@@ -628,14 +381,14 @@ def solve(structure: Structure, params: TrussParams = TrussParams(), strict: boo
     np.add.at(diag, fa, diag_a)
     np.add.at(diag, fb[both], diag_b[both])
     off, rows, cols = off[both], fa[both], fb[both]
-    k, dblk = _assemble(_tet_block(params), diag, off, rows, cols)
+    k, dblk = assemble(_tet_block(params), diag, off, rows, cols)
     f = np.zeros((len(free), 4, 3))
     f[free % _TETS_PER_ROBOT != 0] = params.load_vector          # sphere nodes only
     u = np.zeros_like(x)
     n_arms = N_SPHERES * int(grounded.sum())       # arms come first in conn, all between free tets
     x0 = _guess_vector(guess, n, free, bond_a, bond_b, tet_a[3 * n:], tet_b[3 * n:])
-    u_free, iterations = _solve_free(k, dblk, off, rows, cols, n_arms, points[free], f.ravel(),
-                                     params, method, x0)
+    u_free, iterations = solve_free(k, dblk, off, rows, cols, n_arms, points[free],
+                                    params.tet_radius * _TET, f.ravel(), method, x0)
     u[free] = u_free.reshape(-1, 4, 3)
 
     # element tensions; the force of each element on its A node, summed per connection
