@@ -10,7 +10,7 @@ import sys
 import numpy as np
 import pytest
 
-from rb_bullet.core import truss, truss_solver
+from rb_bullet.core import truss_solver
 from rb_bullet.core.kinematics import flat_pose
 from rb_bullet.core.robot import ARM
 from rb_bullet.core.structure import Structure, bond_touching

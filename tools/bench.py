@@ -242,13 +242,15 @@ def bench_sweep(args: argparse.Namespace) -> dict:
 def bench_render(args: argparse.Namespace) -> dict:
     """Frame time (TinyRenderer, one core) with a random pile of frozen robots and a climber.
 
-    ``frame`` is ``render.render_frame`` with a caption and a following camera
+    ``frame`` is ``frames.render_frame`` with a caption and a following camera
     after ``recolor`` of every robot (what a time-lapse frame costs);
     ``frame+shadow`` adds TinyRenderer's shadow pass; ``encode`` is the
     VideoWriter's wall time per frame (x264 runs in its own process).
     """
     from rb_bullet.experiments import piles
-    from rb_bullet.media import render
+    from rb_bullet.media.camera import Camera, CameraSpec
+    from rb_bullet.media.frames import color_climber, recolor, render_frame, scene_points
+    from rb_bullet.media.video import VideoWriter
     from rb_bullet.core.env import Environment, Plane
     from rb_bullet.core.kinematics import flat_pose
     from rb_bullet.sim.world import World
@@ -260,16 +262,16 @@ def bench_render(args: argparse.Namespace) -> dict:
         for pose in piles.random_pile(n, np.random.default_rng(0)):
             world.add_frozen(pose)
         climber = world.load_robot(flat_pose([8.0, 0.0], 0.0))
-        render.color_climber(world, climber)
-        pts = render.scene_points(world, climber)
+        color_climber(world, climber)
+        pts = scene_points(world, climber)
         values = np.arange(n) % 6
         print(f"{'case':>13} {'robots':>7} {'size':>9} {'median ms':>10} {'min ms':>8}")
         for case, shadow in (("frame", False), ("frame+shadow", True)):
-            cam = render.Camera(render.CameraSpec(width=w, height=h, shadow=shadow))
+            cam = Camera(CameraSpec(width=w, height=h, shadow=shadow))
 
             def frame():
-                render.recolor(world, values, 5)
-                return render.render_frame(world, pts, cam, caption=f"n={n}  F=10 B=3 J=5  peak stress 12.3")
+                recolor(world, values, 5)
+                return render_frame(world, pts, cam, caption=f"n={n}  F=10 B=3 J=5  peak stress 12.3")
 
             img = frame()  # warm up
             med, times = _median_time(frame, repeats)
@@ -279,7 +281,7 @@ def bench_render(args: argparse.Namespace) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         frames = 60
         t0 = time.perf_counter()
-        with render.VideoWriter(Path(tmp) / "bench.mp4", size=(w, h)) as video:
+        with VideoWriter(Path(tmp) / "bench.mp4", size=(w, h)) as video:
             for k in range(frames):
                 video.write(np.roll(img, 4 * k, axis=1))
         enc = (time.perf_counter() - t0) / frames

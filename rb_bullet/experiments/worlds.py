@@ -8,14 +8,18 @@ simulator only when called). Lengths in sphere radii.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
 from ..core import robot
+from ..core.config import GaitParams
 from ..core.env import Box, Cylinder, Environment, Plane
 from ..core.kinematics import Pose, flat_pose, rot_axis
 from .piles import random_pile
+
+if TYPE_CHECKING:  # the simulator is imported only when a walk runs
+    from ..sim.climber import ExecParams
 
 WORLDS = ("floor", "wall", "ceiling", "edge", "pile")
 STEP = 2.0 * robot.ARM  # a flat-ground flip moves the center this far
@@ -113,14 +117,13 @@ def make(name: str, seed: int) -> GaitWorld:
     return globals()[name](np.random.default_rng(seed))
 
 
-def walk(world_name: str, seed: int, gait: "GaitParams | None" = None, exe: "ExecParams | None" = None,
+def walk(world_name: str, seed: int, gait: GaitParams | None = None, exe: ExecParams | None = None,
          max_flips: int | None = None, gui: bool = False, on_flip=None, visual: bool = False):
     """Walk one robot in a named test world (``WORLDS``), in Bullet.
 
     Returns ``(climber, gait_world)``; the climber's ``world`` is still open (close it).
     ``on_flip(climber)`` is called after every flip (for snapshots).
     """
-    from ..core.config import GaitParams
     from ..sim.climber import Climber, ExecParams
     from ..sim.world import World
 

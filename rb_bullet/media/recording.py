@@ -1,6 +1,6 @@
 """Recording runs: time-lapse MP4s and stills of builds and of single-robot walks.
 
-A build's video follows ``render.TimeLapse``: while a robot climbs, its pose
+A build's video follows ``video.TimeLapse``: while a robot climbs, its pose
 after every flip is recorded (cheap); when it joins, the kept flips are
 rendered by posing a stand-in multibody there (the physics is not stepped
 meanwhile, so the stand-in touches nothing), then the structure is recolored
@@ -13,14 +13,16 @@ from pathlib import Path
 
 import numpy as np
 
-from . import render
+from .camera import Camera, CameraSpec
+from .frames import color_climber, recolor, render_frame, scene_points, snapshot
+from .video import TimeLapse, VideoWriter
 from ..core.kinematics import matrix_to_quat
 
 
 def view_yaw(sc) -> float:
     """The camera's azimuth for a scenario: a ledge is seen from its open side (+x), so
     what hangs or reaches beyond the edge is not hidden behind the slab."""
-    default = render.CameraSpec().yaw
+    default = CameraSpec().yaw
     if sc is not None and sc.structure in ("chain", "cantilever"):
         return float(np.pi - default)
     return default
@@ -43,12 +45,12 @@ class BuildRecorder:
     """
 
     def __init__(self, video=None, snapshot=None, scenario=None, size=(320, 240),
-                 timelapse: render.TimeLapse | None = None):
+                 timelapse: TimeLapse | None = None):
         self.sc = scenario
-        self.tl = timelapse or render.TimeLapse(max_frames_per_robot=1, hold_frames_on_join=1)
-        self.spec = render.CameraSpec(width=size[0], height=size[1], yaw=view_yaw(scenario))
-        self.camera = render.Camera(self.spec)
-        self.writer = render.VideoWriter(video, fps=self.tl.fps, size=size) if video else None
+        self.tl = timelapse or TimeLapse(max_frames_per_robot=1, hold_frames_on_join=1)
+        self.spec = CameraSpec(width=size[0], height=size[1], yaw=view_yaw(scenario))
+        self.camera = Camera(self.spec)
+        self.writer = VideoWriter(video, fps=self.tl.fps, size=size) if video else None
         self.snapshot_path = Path(snapshot) if snapshot else None
         self._poses: list = []
 
@@ -58,7 +60,7 @@ class BuildRecorder:
 
     def on_robot(self, res, world) -> None:
         values = np.max(res.zones, axis=1) if res.zones is not None else np.zeros(res.structure.n_robots)
-        render.recolor(world, values, max(1, self.sc.params.J))
+        recolor(world, values, max(1, self.sc.params.J))
         if self.writer is None:
             return
         n = res.structure.n_robots
@@ -71,7 +73,7 @@ class BuildRecorder:
             home = bc.getBasePositionAndOrientation(newest)
             bc.resetBasePositionAndOrientation(newest, [0, 0, -1e4], [0, 0, 0, 1])  # out of view
             ghost = world.load_robot(poses[kept[0]])
-            render.color_climber(world, ghost)
+            color_climber(world, ghost)
             try:
                 for i in kept:
                     p = poses[i]
@@ -79,19 +81,19 @@ class BuildRecorder:
                     for j in range(6):
                         bc.resetJointState(ghost, j, float(p.q[j]))
                     pts = np.vstack([world.frozen_spheres()[0][:-3], p.spheres()])
-                    self.writer.write(render.render_frame(world, pts, self.camera, _caption(self.sc, n - 1, peak)))
+                    self.writer.write(render_frame(world, pts, self.camera, _caption(self.sc, n - 1, peak)))
             finally:
                 bc.removeBody(ghost)
                 bc.resetBasePositionAndOrientation(newest, *home)
-        frame = render.render_frame(world, None, self.camera, _caption(self.sc, n, peak))
+        frame = render_frame(world, None, self.camera, _caption(self.sc, n, peak))
         self.writer.write(frame, repeat=self.tl.hold_frames_on_join)
 
     def on_end(self, res, world) -> None:
         """Write the still of the final structure (while the world is open)."""
         if self.snapshot_path is not None:
             peak = float(res.fem.peak_stress) if res.fem is not None else 0.0
-            spec = render.CameraSpec(width=1024, height=768, yaw=view_yaw(self.sc))
-            render.snapshot(world, self.snapshot_path, spec, _caption(self.sc, res.structure.n_robots, peak))
+            spec = CameraSpec(width=1024, height=768, yaw=view_yaw(self.sc))
+            snapshot(world, self.snapshot_path, spec, _caption(self.sc, res.structure.n_robots, peak))
 
     def close(self, res) -> None:
         """Finish the video."""
@@ -116,18 +118,18 @@ class GaitRecorder:
 
     def __init__(self, snap_dir=None, video=None, size=(640, 480), fps: int = 4):
         self.snap_dir = Path(snap_dir) if snap_dir else None
-        self.spec = render.CameraSpec(width=size[0], height=size[1])
-        self.camera = render.Camera(self.spec)
-        self.writer = render.VideoWriter(video, fps=fps, size=size) if video else None
+        self.spec = CameraSpec(width=size[0], height=size[1])
+        self.camera = Camera(self.spec)
+        self.writer = VideoWriter(video, fps=fps, size=size) if video else None
         self.count = 0
 
     def frame(self, climber) -> None:
         w = climber.world
-        render.color_climber(w, climber.body)
-        pts = render.scene_points(w, climber.body)
+        color_climber(w, climber.body)
+        pts = scene_points(w, climber.body)
         tr = climber.trace[-1]
         cap = f"flip {self.count + 1}: pivot {tr.pivot}, lands on {tr.partner}, {tr.sim_steps} steps"
-        img = render.render_frame(w, pts, self.camera, cap)
+        img = render_frame(w, pts, self.camera, cap)
         if self.snap_dir is not None:
             import cv2
 
