@@ -1,4 +1,4 @@
-"""The scenario registry and the command ``python -m rb_bullet.scenario``.
+"""The command ``python -m rb_bullet.scenario``: run a scenario and write its outputs.
 
     python -m rb_bullet.scenario tower [--robots 100] [--F 10] [--B 3] [--J 5] [--seed 0] [--out DIR]
     python -m rb_bullet.scenario bridge --gap 25
@@ -20,28 +20,7 @@ import time
 from pathlib import Path
 
 from .cli import Parser, check_new_file, die, finite_float, nonneg_int, pos_float, pos_int
-from .core import robot
-from .core.config import Scenario, ScenarioError, load
-
-
-def registry() -> dict[str, Path]:
-    """Bundled scenario files by name."""
-    return {p.stem: p for p in sorted(robot.scenarios_dir().glob("*.toml"))}
-
-
-def get(name: str) -> Scenario:
-    """A bundled scenario by name."""
-    reg = registry()
-    if name not in reg:
-        raise ScenarioError(f"unknown scenario {name!r}; choose one of {', '.join(reg)} (or --scenario-file)")
-    return load(reg[name])
-
-
-def _describe(path: Path) -> str:
-    import tomllib
-
-    d = tomllib.loads(path.read_text()).get("scenario", {})
-    return d.get("description", "")
+from .core.config import Scenario, ScenarioError, describe, get, load, registry
 
 
 def _progress(quiet: bool):
@@ -130,7 +109,7 @@ def _main(argv=None) -> int:
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(message)s")
     if args.list:
         for name, path in registry().items():
-            print(f"{name:12s} {_describe(path)}")
+            print(f"{name:12s} {describe(path)}")
         return 0
     try:
         if args.scenario_file and args.name:

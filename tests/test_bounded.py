@@ -12,7 +12,7 @@ import pytest
 from rb_bullet.sim import build
 from rb_bullet.sim.climber import STOP_REASONS, Climber, ExecParams
 from rb_bullet.core.config import GaitParams
-from rb_bullet.scenario import get
+from rb_bullet.core.config import get
 from rb_bullet.sim.world import World
 from rb_bullet.experiments import worlds
 

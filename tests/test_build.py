@@ -2,13 +2,12 @@
 import numpy as np
 import pytest
 
-from rb_bullet import scenario
-from rb_bullet.core import recruitment, truss
+from rb_bullet.core import config, recruitment, truss
 from rb_bullet.sim import build
 
 
 def _tower(robots=30, seed=0, **kw):
-    return build.run(scenario.get("tower").with_overrides(robots=robots, seed=seed, **kw))
+    return build.run(config.get("tower").with_overrides(robots=robots, seed=seed, **kw))
 
 
 @pytest.fixture(scope="module")
@@ -59,7 +58,7 @@ def test_same_seed_same_build_different_seed_differs():
 
 
 def test_bridge_crossing_is_on_the_far_top():
-    res = build.run(scenario.get("bridge").with_overrides(gap=6.0, robots=20, seed=0))
+    res = build.run(config.get("bridge").with_overrides(gap=6.0, robots=20, seed=0))
     s = res.summary()
     assert s["crossed"] and s["robots_to_cross"] == s["robots"] <= 20
     assert res.rows[-1]["stop_reason"] == "crossed"
@@ -67,7 +66,7 @@ def test_bridge_crossing_is_on_the_far_top():
 
 def test_layout_rejects_a_goal_inside_the_ledge():
     from rb_bullet.core.config import ScenarioError
-    sc = scenario.get("cantilever")
+    sc = config.get("cantilever")
     import dataclasses
     with pytest.raises(ScenarioError, match="inside the environment"):
         build.layout(dataclasses.replace(sc, goal=(-5.0, 0.0, -1.0)))

@@ -21,7 +21,7 @@ import pytest
 
 from rb_bullet.core import output
 from rb_bullet.sim import build
-from rb_bullet.scenario import get
+from rb_bullet.core.config import get
 
 REPO = Path(__file__).resolve().parent.parent
 FINAL = ("summary.json", "growth.csv", "structure.json")

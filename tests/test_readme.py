@@ -28,7 +28,7 @@ def test_ci_runs_the_readme_commands():
 
 
 def test_readme_names_every_bundled_scenario():
-    from rb_bullet.scenario import registry
+    from rb_bullet.core.config import registry
     text = (ROOT / "README.md").read_text()
     for name in registry():
         assert f"| {name} |" in text

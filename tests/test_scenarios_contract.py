@@ -1,6 +1,6 @@
 """The output contract, for every bundled scenario file.
 
-Every file in ``scenarios/`` (found through ``scenario.registry()``, so a new
+Every file in ``scenarios/`` (found through ``config.registry()``, so a new
 file is covered without touching this test) loads, runs a few robots through
 the command line, and writes the three files of the contract: parseable, with
 every key and column, finite, every robot accounted for, and the same bytes
@@ -24,7 +24,7 @@ import pytest
 from rb_bullet.core import config
 from rb_bullet.sim.climber import STOP_REASONS
 from rb_bullet.core.output import GROWTH_COLUMNS
-from rb_bullet.scenario import get, registry
+from rb_bullet.core.config import get, registry
 
 REPO = Path(__file__).resolve().parent.parent
 ROBOTS = 3

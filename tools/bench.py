@@ -378,12 +378,12 @@ def bench_tower(args: argparse.Namespace) -> dict:
     run, the mean wall time per joined robot around n = 25, 50, 100, 200
     (robots n-4 .. n+5).
     """
-    from rb_bullet import scenario
+    from rb_bullet.core import config
     from rb_bullet.sim import build
 
     walls, shares = [], []
     for seed in range(args.tower_repeats):
-        res = build.run(scenario.get("tower").with_overrides(robots=100, seed=seed))
+        res = build.run(config.get("tower").with_overrides(robots=100, seed=seed))
         walls.append(res.wall_s)
         shares.append(res.timing)
         print(f"tower 100 robots seed {seed}: {res.wall_s:.2f} s, height {res.metric():.1f}, "
@@ -393,7 +393,7 @@ def bench_tower(args: argparse.Namespace) -> dict:
     tot = {k: sum(s[k] for s in shares) for k in shares[0]}
     whole = sum(tot.values())
     share = {k: v / whole for k, v in tot.items()}
-    res = build.run(scenario.get("tower").with_overrides(robots=args.tower_max, seed=0))
+    res = build.run(config.get("tower").with_overrides(robots=args.tower_max, seed=0))
     per = {}
     for n in (25, 50, 100, 200):
         win = [r["wall_s"] for r in res.rows if n - 4 <= r["n"] <= n + 5]
@@ -411,11 +411,11 @@ def bench_tower(args: argparse.Namespace) -> dict:
 @section("video")
 def bench_video(args: argparse.Namespace) -> dict:
     """The wall time ``--video`` adds to a 30-robot tower (same seed, with and without)."""
-    from rb_bullet import scenario
+    from rb_bullet.core import config
     from rb_bullet.sim import build
     from rb_bullet.media.recording import BuildRecorder
 
-    sc = scenario.get("tower").with_overrides(robots=30, seed=0)
+    sc = config.get("tower").with_overrides(robots=30, seed=0)
     plain, video = [], []
     with tempfile.TemporaryDirectory() as tmp:
         for r in range(args.video_repeats):

@@ -4,6 +4,8 @@ A scenario file has the sections ``[scenario]``, ``[params]``,
 ``[environment]``, ``[goal]`` and ``[spawn]`` (see ``scenarios/*.toml``).
 Unknown sections or keys and wrong types are errors naming the key; command
 line options override the file's values through ``Scenario.with_overrides``.
+The bundled scenario files (``scenarios/``) are found by name: ``registry``,
+``get``.
 ``GaitParams`` holds how a robot chooses its flips (``core.policy``) and
 how they are predicted (``core.flips``). Lengths in sphere radii, angles in
 radians.
@@ -19,6 +21,8 @@ from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
+
+from . import robot
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -254,3 +258,24 @@ def load(path: str | Path) -> Scenario:
     except tomllib.TOMLDecodeError as e:
         raise ScenarioError(f"{p}: not valid TOML: {e}") from None
     return parse(data, str(p))
+
+
+# -- the bundled scenarios ----------------------------------------------------
+
+def registry() -> dict[str, Path]:
+    """Bundled scenario files by name."""
+    return {p.stem: p for p in sorted(robot.scenarios_dir().glob("*.toml"))}
+
+
+def get(name: str) -> Scenario:
+    """A bundled scenario by name."""
+    reg = registry()
+    if name not in reg:
+        raise ScenarioError(f"unknown scenario {name!r}; choose one of {', '.join(reg)} (or --scenario-file)")
+    return load(reg[name])
+
+
+def describe(path: Path) -> str:
+    """The ``description`` of a scenario file (empty if it has none)."""
+    d = tomllib.loads(path.read_text()).get("scenario", {})
+    return d.get("description", "")

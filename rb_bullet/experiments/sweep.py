@@ -103,7 +103,7 @@ def grid(scenario: str, seeds: int | Iterable[int], robots: int | None = None, F
     """The specs of one grid cell family, ordered seed-major (every cell's seed 0 first).
 
     Args:
-        scenario: a bundled scenario name (``rb_bullet.scenario.registry()``).
+        scenario: a bundled scenario name (``config.registry()``).
         seeds: a count (seeds 0 .. seeds-1) or explicit seeds (>= 0).
         robots: robot budget (None: the scenario file's).
         F, B, J, gap: a value, a list of values, or None for the scenario file's value.
@@ -112,10 +112,9 @@ def grid(scenario: str, seeds: int | Iterable[int], robots: int | None = None, F
     Raises:
         ScenarioError (a ValueError) naming a bad scenario or value.
     """
-    from .. import scenario as scn
-    from ..core.config import ScenarioError
+    from ..core.config import ScenarioError, get
 
-    base = scn.get(scenario)
+    base = get(scenario)
     if not (isinstance(scale, (int, float)) and scale > 0 and scale < float("inf")):
         raise ScenarioError(f"scale must be a finite number > 0, got {scale!r}")
     if isinstance(seeds, int):
@@ -201,10 +200,10 @@ def run_one(spec: RunSpec) -> dict:
            **spec.params()}
     t0 = time.perf_counter()
     try:
-        from .. import scenario
+        from ..core.config import get
         from ..sim import build
 
-        sc = scenario.get(spec.scenario).with_overrides(robots=spec.robots, seed=spec.seed, F=spec.F,
+        sc = get(spec.scenario).with_overrides(robots=spec.robots, seed=spec.seed, F=spec.F,
                                                         B=spec.B, J=spec.J, gap=spec.gap)
         res = build.run(sc)
         rec.update(_metrics(res))
