@@ -1,5 +1,8 @@
 """Shared command-line helpers: argument types and the one-line error exit.
 
+The argument types parse the text, then check the value with
+``core.checks``, the checks every parameter dataclass uses.
+
 Bad input never reaches the user as a traceback: each command turns it into
 one line on stderr and exit status 2.
 """
@@ -9,6 +12,8 @@ import argparse
 import math
 import sys
 from pathlib import Path
+
+from .core.checks import integer, number
 
 
 def die(msg: str, code: int = 2):
@@ -42,6 +47,7 @@ class Parser(argparse.ArgumentParser):
 
 
 def finite_float(s: str) -> float:
+    """A finite number."""
     try:
         v = float(s)
     except ValueError:
@@ -51,11 +57,17 @@ def finite_float(s: str) -> float:
     return v
 
 
+def _check(check, value, s: str, **rule):
+    """``check(value, **rule)`` from ``core.checks``, its error as argparse's (quoting ``s``, as typed)."""
+    try:
+        return check(value, shown=s, **rule)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
 def pos_float(s: str) -> float:
-    v = finite_float(s)
-    if v <= 0:
-        raise argparse.ArgumentTypeError(f"must be > 0, got {s}")
-    return v
+    """A number > 0."""
+    return _check(number, finite_float(s), s, lo=0.0, lo_open=True)
 
 
 def _int(s: str) -> int:
@@ -66,14 +78,10 @@ def _int(s: str) -> int:
 
 
 def pos_int(s: str) -> int:
-    v = _int(s)
-    if v <= 0:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {s}")
-    return v
+    """An integer >= 1."""
+    return _check(integer, _int(s), s, lo=1)
 
 
 def nonneg_int(s: str) -> int:
-    v = _int(s)
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"must be a non-negative integer, got {s}")
-    return v
+    """An integer >= 0."""
+    return _check(integer, _int(s), s, lo=0)

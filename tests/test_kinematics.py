@@ -124,9 +124,9 @@ def test_progress_rule_scales_with_distance():
 
 
 @pytest.mark.parametrize("kw,match", [
-    ({"policy": "magic"}, "unknown policy"),
-    ({"joints": "3dof"}, "unknown joints"),
-    ({"measure": "vibes"}, "unknown measure"),
+    ({"policy": "magic"}, "policy must be one of .*, got .magic."),
+    ({"joints": "3dof"}, "joints must be one of 2dof, hinge, got .3dof."),
+    ({"measure": "vibes"}, "measure must be one of"),
     ({"directions": 1}, "directions"),
     ({"margin": -1.0}, "margin"),
     ({"max_flips": 0}, "max_flips"),

@@ -9,8 +9,8 @@ import warnings
 import numpy as np
 import pytest
 
+from rb_bullet.core.config import Params
 from rb_bullet.core.recruitment import (
-    RecruitParams,
     is_recruited,
     propagate,
     recruit_value,
@@ -121,7 +121,7 @@ def test_recruit_value_overflow_guard_no_warnings():
         (dict(F=-1.0), "F .*> 0"),
         (dict(F=math.nan), "F .*finite"),
         (dict(F=math.inf), "F .*finite"),
-        (dict(B=1.0), "B .*> 1.*never grows above 1"),
+        (dict(B=1.0), "B .*> 1.*never grows past 1"),
         (dict(B=0.5), "B .*> 1"),
         (dict(B=math.inf), "B .*finite"),
         (dict(J=0), "J .*integer"),
@@ -134,7 +134,7 @@ def test_bad_params_raise(kwargs, match):
     with pytest.raises(ValueError, match=match):
         recruit_value(20.0, **kwargs)
     with pytest.raises(ValueError, match=match):
-        RecruitParams(**kwargs)
+        Params(**kwargs)
 
 
 def test_nan_force_raises():
@@ -143,11 +143,11 @@ def test_nan_force_raises():
 
 
 def test_recruit_params_defaults_large_J_and_frozen():
-    p = RecruitParams()
+    p = Params()
     assert (p.F, p.B, p.J) == (10.0, 3.0, 5)
-    assert p.recruit_value(20.0) == 3
-    big = RecruitParams(J=1000)
-    assert big.recruit_value(1e6) == 1000
+    assert recruit_value(20.0, p.F, p.B, p.J) == 3
+    big = Params(J=1000)
+    assert recruit_value(1e6, big.F, big.B, big.J) == 1000
     with pytest.raises(dataclasses.FrozenInstanceError):
         p.J = 7
 
@@ -252,7 +252,7 @@ def test_fixed_point_is_unique_from_stale_values(seed):
 # ---------------------------------------------------------------- Fig. 2 (d)-(h)
 
 def test_fig2_recruit_join_and_shrink():
-    params = RecruitParams()  # F=10, B=3, J=5
+    params = Params()  # F=10, B=3, J=5
     # A small structure: robot 0 sits on robots 1 and 2, which sit on 3, 4, 5.
     bonds = [
         ((0, 0), (1, 1)),
@@ -263,7 +263,7 @@ def test_fig2_recruit_join_and_shrink():
     ]
     # (d) robot 0 senses a rise in stress; (e) its recruit value is 3.
     forces_before = np.array([20.0, 5.0, 8.0, 3.0, 2.0, 1.0])
-    recruit = params.recruit_value(forces_before)
+    recruit = recruit_value(forces_before, params.F, params.B, params.J)
     assert recruit.tolist() == [3, 0, 0, 0, 0, 0]
     values = propagate(recruit, bonds)
     assert values.tolist() == [
@@ -289,7 +289,7 @@ def test_fig2_recruit_join_and_shrink():
 
     # (g) the new robot relieves robot 0: 3**(17/10 - 1) = 2.16, value 2.
     forces_after = np.array([17.0, 6.0, 8.0, 3.0, 2.0, 1.0, 4.0])
-    recruit_after = params.recruit_value(forces_after)
+    recruit_after = recruit_value(forces_after, params.F, params.B, params.J)
     assert recruit_after.tolist() == [2, 0, 0, 0, 0, 0, 0]
 
     # (h) the decrease cascades: the recruiting region strictly shrinks.

@@ -292,13 +292,13 @@ def test_singular_or_inaccurate_solves_are_errors(monkeypatch):
 
 
 @pytest.mark.parametrize("kwargs, match", [
-    ({"k_bond": 0.0}, "k_bond must be a positive finite number, got 0.0"),
-    ({"k_sphere": -5e10}, "k_sphere must be a positive"),
-    ({"k_arm": float("inf")}, "k_arm must be a positive"),
-    ({"moment_unit": float("nan")}, "moment_unit must be a positive"),
-    ({"node_load": True}, "node_load must be a positive"),
-    ({"contact_radius": "0.5"}, "contact_radius must be a positive"),
-    ({"tet_radius": 0.6}, "tet_radius must be below 0.5"),
+    ({"k_bond": 0.0}, "TrussParams.k_bond must be > 0, got 0"),
+    ({"k_sphere": -5e10}, "k_sphere must be > 0"),
+    ({"k_arm": float("inf")}, "k_arm must be finite"),
+    ({"moment_unit": float("nan")}, "moment_unit must be finite"),
+    ({"node_load": True}, "node_load must be a number, got True"),
+    ({"contact_radius": "0.5"}, "contact_radius must be a number"),
+    ({"tet_radius": 0.6}, "tet_radius must be < 0.5"),
     ({"gravity": (0, 0, 0)}, "gravity must be a finite nonzero 3-vector"),
     ({"gravity": (0, -1)}, "gravity must be a finite nonzero 3-vector"),
     ({"gravity": ("down", 0, 0)}, r"gravity must be a finite nonzero 3-vector, got \('down', 0, 0\)"),

@@ -24,6 +24,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # run from a ch
 
 from rb_bullet.experiments import sweep  # noqa: E402
 from rb_bullet.cli import Parser, die, nonneg_int, pos_float, pos_int  # noqa: E402
+from rb_bullet.core.checks import number  # noqa: E402
 from rb_bullet.core.config import ScenarioError  # noqa: E402
 
 
@@ -47,10 +48,7 @@ def _f(s):
 
 
 def _b(s):
-    v = pos_float(s)
-    if v <= 1:
-        raise ValueError(f"must be > 1, got {s}")
-    return v
+    return number(pos_float(s), lo=1.0, lo_open=True, shown=s)
 
 
 def parser() -> Parser:

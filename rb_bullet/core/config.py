@@ -13,7 +13,6 @@ radians.
 from __future__ import annotations
 
 import dataclasses
-import math
 import re
 import sys
 from dataclasses import dataclass, field
@@ -23,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from . import robot
+from .checks import choice, integer, number
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -36,34 +36,14 @@ POLICIES = ("search", "lookahead", "greedy", "naive")
 JOINTS = ("2dof", "hinge")
 MEASURES = ("center", "sphere")
 MAX_ROBOTS = 5000
+#: Largest J accepted: recruit values are int64 and J must be exact in float64.
+MAX_J = 2**53
 MAX_GAP = 200.0
 _NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
 
 
 class ScenarioError(ValueError):
     """A scenario file or value that cannot be used."""
-
-
-def _num(v, name: str, lo: float | None = None, lo_open: bool = False, hi: float | None = None) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise ScenarioError(f"{name} must be a number, got {v!r}")
-    v = float(v)
-    if not math.isfinite(v):
-        raise ScenarioError(f"{name} must be finite, got {v!r}")
-    if lo is not None and (v <= lo if lo_open else v < lo):
-        raise ScenarioError(f"{name} must be {'>' if lo_open else '>='} {lo:g}, got {v:g}")
-    if hi is not None and v > hi:
-        raise ScenarioError(f"{name} must be <= {hi:g}, got {v:g}")
-    return v
-
-
-def _int(v, name: str, lo: int, hi: int | None = None) -> int:
-    if isinstance(v, bool) or not (isinstance(v, int) or (isinstance(v, float) and v.is_integer())):
-        raise ScenarioError(f"{name} must be an integer, got {v!r}")
-    v = int(v)
-    if v < lo or (hi is not None and v > hi):
-        raise ScenarioError(f"{name} must be an integer in [{lo}, {hi if hi is not None else 'inf'}], got {v}")
-    return v
 
 
 @dataclass(frozen=True)
@@ -75,12 +55,10 @@ class Params:
     J: int = 5
 
     def __post_init__(self):
-        object.__setattr__(self, "F", _num(self.F, "F", 0.0, lo_open=True))
-        B = _num(self.B, "B")
-        if B <= 1.0:
-            raise ScenarioError(f"B must be > 1 (with B <= 1 the recruit value never grows past 1), got {B:g}")
-        object.__setattr__(self, "B", B)
-        object.__setattr__(self, "J", _int(self.J, "J", 1))
+        object.__setattr__(self, "F", number(self.F, "F", lo=0.0, lo_open=True, error=ScenarioError))
+        object.__setattr__(self, "B", number(self.B, "B", lo=1.0, lo_open=True, error=ScenarioError,
+                                             why="with B <= 1 the recruit value never grows past 1"))
+        object.__setattr__(self, "J", integer(self.J, "J", lo=1, hi=MAX_J, error=ScenarioError))
 
 
 @dataclass(frozen=True)
@@ -92,11 +70,11 @@ class EnvSpec:
     gap: float = 25.0
 
     def __post_init__(self):
-        if self.kind not in ENVIRONMENTS:
-            raise ScenarioError(f"environment.kind must be one of {', '.join(ENVIRONMENTS)}, got {self.kind!r}")
-        object.__setattr__(self, "cylinder_radius", _num(self.cylinder_radius, "environment.cylinder_radius",
-                                                         0.0, lo_open=True, hi=50.0))
-        object.__setattr__(self, "gap", _num(self.gap, "gap", 0.0, lo_open=True, hi=MAX_GAP))
+        choice(self.kind, ENVIRONMENTS, "environment.kind", error=ScenarioError)
+        object.__setattr__(self, "cylinder_radius", number(self.cylinder_radius, "environment.cylinder_radius",
+                                                           lo=0.0, lo_open=True, hi=50.0, error=ScenarioError))
+        object.__setattr__(self, "gap", number(self.gap, "gap", lo=0.0, lo_open=True, hi=MAX_GAP,
+                                               error=ScenarioError))
 
 
 @dataclass(frozen=True)
@@ -107,8 +85,10 @@ class Spawn:
     spread: float = 5.0
 
     def __post_init__(self):
-        object.__setattr__(self, "min_distance", _num(self.min_distance, "spawn.min_distance", 0.0, hi=100.0))
-        object.__setattr__(self, "spread", _num(self.spread, "spawn.spread", 0.0, hi=100.0))
+        object.__setattr__(self, "min_distance", number(self.min_distance, "spawn.min_distance", lo=0.0,
+                                                        hi=100.0, error=ScenarioError))
+        object.__setattr__(self, "spread", number(self.spread, "spawn.spread", lo=0.0, hi=100.0,
+                                                  error=ScenarioError))
 
 
 @dataclass(frozen=True)
@@ -129,14 +109,13 @@ class Scenario:
         if not isinstance(self.name, str) or not _NAME.fullmatch(self.name):
             raise ScenarioError(f"scenario.name must be letters, digits, '_', '-' or '.' (starting with a letter "
                                 f"or digit, at most 64), got {self.name!r}")
-        if self.structure not in STRUCTURES:
-            raise ScenarioError(f"scenario.structure must be one of {', '.join(STRUCTURES)}, got {self.structure!r}")
-        object.__setattr__(self, "robots", _int(self.robots, "robots", 1, MAX_ROBOTS))
-        object.__setattr__(self, "seed", _int(self.seed, "seed", 0, 2**63 - 1))
+        choice(self.structure, STRUCTURES, "scenario.structure", error=ScenarioError)
+        object.__setattr__(self, "robots", integer(self.robots, "robots", lo=1, hi=MAX_ROBOTS, error=ScenarioError))
+        object.__setattr__(self, "seed", integer(self.seed, "seed", lo=0, hi=2**63 - 1, error=ScenarioError))
         g = self.goal
         if not isinstance(g, (list, tuple)) or len(g) != 3:
             raise ScenarioError(f"goal.point must be three numbers, got {g!r}")
-        object.__setattr__(self, "goal", tuple(_num(x, "goal.point") for x in g))
+        object.__setattr__(self, "goal", tuple(number(x, "goal.point", error=ScenarioError) for x in g))
         need = {"tower": "plane", "chain": "ledge", "cantilever": "ledge", "bridge": "gap"}[self.structure]
         if self.environment.kind != need:
             raise ScenarioError(f"a {self.structure} needs environment.kind = {need!r}, got {self.environment.kind!r}")
@@ -161,7 +140,23 @@ class Scenario:
 
 @dataclass(frozen=True)
 class GaitParams:
-    """How a robot chooses its flips. Defaults are the adopted policy."""
+    """How a robot chooses its flips, and how they are predicted. Defaults are the adopted policy.
+
+    Attributes:
+        policy: ``lookahead``, ``greedy``, ``naive`` or ``search`` (``core.policy``).
+        joints: ``2dof`` (roll and hinge) or ``hinge`` (roll locked: the 1-DOF baseline).
+        directions: joint-space directions tried per pivot (2dof), integer >= 2.
+        max_angle: longest flip, radians of joint-space travel.
+        sample_angle: path sampling step, radians (the contact is bisected below it).
+        margin: the progress rule's margin, in sphere radii (``policy.progresses``).
+        contact_tol: gap that counts as touching, in sphere radii.
+        beam: candidates given a second flip by the look-ahead.
+        search_nodes: poses the ``search`` policy expands.
+        hang: whether a path that touches nothing may end where the robot hangs.
+        lazy: look a second flip ahead only when no single flip makes progress.
+        measure: ``sphere`` (the sphere nearest the goal) or ``center``: the robot's distance.
+        max_flips: the flip budget of one robot.
+    """
 
     policy: str = "lookahead"
     joints: str = "2dof"
@@ -178,20 +173,14 @@ class GaitParams:
     max_flips: int = 200
 
     def __post_init__(self):
-        if self.policy not in POLICIES:
-            raise ValueError(f"unknown policy {self.policy!r}; choose one of {', '.join(POLICIES)}")
-        if self.measure not in MEASURES:
-            raise ValueError(f"unknown measure {self.measure!r}; choose one of {', '.join(MEASURES)}")
-        if self.joints not in JOINTS:
-            raise ValueError(f"unknown joints {self.joints!r}; choose one of {', '.join(JOINTS)}")
-        if int(self.directions) != self.directions or self.directions < 2:
-            raise ValueError(f"directions must be an integer >= 2, got {self.directions!r}")
+        choice(self.policy, POLICIES, "policy")
+        choice(self.joints, JOINTS, "joints")
+        choice(self.measure, MEASURES, "measure")
+        integer(self.directions, "directions", lo=2)
         for name in ("max_angle", "sample_angle", "margin", "contact_tol"):
-            v = getattr(self, name)
-            if not (np.isfinite(v) and v > 0):
-                raise ValueError(f"{name} must be positive and finite, got {v!r}")
-        if int(self.max_flips) != self.max_flips or self.max_flips < 1:
-            raise ValueError(f"max_flips must be an integer >= 1, got {self.max_flips!r}")
+            number(getattr(self, name), name, lo=0.0, lo_open=True)
+        for name in ("beam", "search_nodes", "max_flips"):
+            integer(getattr(self, name), name, lo=1)
 
     def joint_dirs(self) -> np.ndarray:
         """Candidate directions (m, 2) in (d roll, d hinge) (a read-only array, shared)."""

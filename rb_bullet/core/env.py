@@ -15,11 +15,11 @@ from typing import Union
 
 import numpy as np
 
+from .checks import choice, number, vector
+
 
 def _as3(v, name: str) -> tuple[float, float, float]:
-    a = np.asarray(v, dtype=float).reshape(-1)
-    if a.shape != (3,) or not np.all(np.isfinite(a)):
-        raise ValueError(f"{name} must be three finite numbers, got {v!r}")
+    a = vector(v, (3,), name)
     return (float(a[0]), float(a[1]), float(a[2]))
 
 
@@ -82,10 +82,9 @@ class Cylinder:
 
     def __post_init__(self):
         object.__setattr__(self, "center", _as3(self.center, "cylinder center"))
-        if self.axis not in ("x", "y"):
-            raise ValueError(f"cylinder axis must be 'x' or 'y', got {self.axis!r}")
-        if not (self.radius > 0 and self.half_length > 0):
-            raise ValueError(f"cylinder radius and half_length must be positive, got {self.radius}, {self.half_length}")
+        choice(self.axis, ("x", "y"), "cylinder axis")
+        number(self.radius, "cylinder radius", lo=0.0, lo_open=True)
+        number(self.half_length, "cylinder half_length", lo=0.0, lo_open=True)
 
     @property
     def _ax(self) -> int:

@@ -16,35 +16,15 @@ package; recruit and zone values are dimensionless hop counts.
 from __future__ import annotations
 
 import math
-import numbers
-from dataclasses import dataclass
 from typing import Iterable, Tuple
 
 import numpy as np
 
+from .config import Params
 from .robot import N_SPHERES
 
 Zone = Tuple[int, int]
 Bond = Tuple[Zone, Zone]
-
-#: Largest J accepted: recruit values are int64 and J must be exact in float64.
-MAX_J = 2**53
-
-
-def _check_params(F, B, J) -> None:
-    """Raise ValueError naming the first bad recruitment parameter."""
-    if isinstance(F, bool) or not isinstance(F, numbers.Real) or not math.isfinite(F) or F <= 0:
-        raise ValueError(f"F (threshold force, in sphere weights) must be finite and > 0, got {F!r}")
-    if isinstance(B, bool) or not isinstance(B, numbers.Real) or not math.isfinite(B) or B <= 1:
-        raise ValueError(
-            f"B (exponent base) must be finite and > 1, got {B!r}: with B <= 1, "
-            "B**(sensed_force/F - 1) never grows above 1 as the force rises, so "
-            "no robot could ever recruit from farther than one hop"
-        )
-    if isinstance(J, bool) or not isinstance(J, numbers.Integral) or not 1 <= J <= MAX_J:
-        raise ValueError(
-            f"J (maximum recruit value) must be an integer in [1, 2**53], got {J!r}"
-        )
 
 
 def recruit_value(sensed_force, F: float = 10.0, B: float = 3.0, J: int = 5):
@@ -60,7 +40,8 @@ def recruit_value(sensed_force, F: float = 10.0, B: float = 3.0, J: int = 5):
             senses (in sphere weights). NaN is rejected.
         F: threshold force (in sphere weights), > 0.
         B: exponent base, > 1.
-        J: maximum recruit value, integer >= 1.
+        J: maximum recruit value, integer in [1, 2**53] (validated as
+            ``config.Params``, the one home of F, B and J).
 
     Returns:
         int64 array of the input's shape; a Python int for a scalar input.
@@ -68,7 +49,8 @@ def recruit_value(sensed_force, F: float = 10.0, B: float = 3.0, J: int = 5):
     Raises:
         ValueError: a bad ``F``, ``B`` or ``J``, or a NaN force.
     """
-    _check_params(F, B, J)
+    p = Params(F, B, J)
+    F, B, J = p.F, p.B, p.J
     force = np.asarray(sensed_force, dtype=float)
     if np.isnan(force).any():
         raise ValueError(f"sensed_force must not be NaN, got {sensed_force!r}")
@@ -86,29 +68,6 @@ def recruit_value(sensed_force, F: float = 10.0, B: float = 3.0, J: int = 5):
     if out.ndim == 0:
         return int(out)
     return out
-
-
-@dataclass(frozen=True)
-class RecruitParams:
-    """Recruitment parameters; defaults are the paper's (F=10, B=3, J=5).
-
-    Attributes:
-        F: threshold force (in sphere weights), > 0: above it a robot recruits.
-        B: exponent base, > 1: how fast the recruit value grows past F.
-        J: maximum recruit value (integer >= 1; the paper also runs 1000):
-            how many hops away from a stressed robot reinforcement is recruited.
-    """
-
-    F: float = 10.0
-    B: float = 3.0
-    J: int = 5
-
-    def __post_init__(self) -> None:
-        _check_params(self.F, self.B, self.J)
-
-    def recruit_value(self, sensed_force):
-        """``recruit_value(sensed_force, F, B, J)`` with these parameters."""
-        return recruit_value(sensed_force, self.F, self.B, self.J)
 
 
 def _as_recruit(recruit) -> np.ndarray:

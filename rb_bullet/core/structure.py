@@ -18,6 +18,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
+from .checks import vector
 from .robot import ARM, N_SPHERES
 
 #: How far (sphere radii) a sphere center may lie from ``ARM`` off its robot's
@@ -51,18 +52,6 @@ class Bond:
         return self.b is None
 
 
-def _vector(value: Any, shape: tuple[int, ...], name: str) -> np.ndarray:
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be numbers of shape {shape}, got {value!r}") from None
-    if arr.shape != shape:
-        raise ValueError(f"{name} must have shape {shape}, got shape {arr.shape}: {value!r}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be finite, got {value!r}")
-    return arr
-
-
 class Structure:
     """Robots (a center and three sphere centers each) and the bonds between them.
 
@@ -93,8 +82,8 @@ class Structure:
             ValueError: on a wrong shape, a non-finite value or a sphere that
                 does not sit at arm's length from the center.
         """
-        c = _vector(center, (3,), "center")
-        s = _vector(spheres, (N_SPHERES, 3), "spheres")
+        c = vector(center, (3,), "center")
+        s = vector(spheres, (N_SPHERES, 3), "spheres")
         dist = np.linalg.norm(s - c, axis=1)
         bad = np.flatnonzero(np.abs(dist - ARM) > ARM_TOLERANCE)
         if bad.size:
@@ -142,7 +131,7 @@ class Structure:
             b = self._check_sphere(b, "b")
             if b[0] == a[0]:
                 raise ValueError(f"robot {a[0]} cannot bond to itself (a={a}, b={b})")
-        p = tuple(float(x) for x in _vector(point, (3,), "point"))
+        p = tuple(float(x) for x in vector(point, (3,), "point"))
         key: Any = (a, None, p) if b is None else frozenset((a, b))
         if key in self._bond_index:
             return self._bond_index[key]

@@ -52,6 +52,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .robot import N_SPHERES
+from .checks import number, vector
 from .structure import Structure
 from .truss_solver import StructureError, assemble, solve_free
 
@@ -103,20 +104,14 @@ class TrussParams:
     gravity: tuple[float, float, float] = (0.0, 0.0, -1.0)
 
     def __post_init__(self) -> None:
-        for name in ("tet_radius", "k_sphere", "k_bond", "k_arm", "node_load",
-                     "contact_radius", "moment_unit"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)) \
-                    or not math.isfinite(v) or v <= 0:
-                raise ValueError(f"TrussParams.{name} must be a positive finite number, got {v!r}")
-        if self.tet_radius >= 0.5:
-            raise ValueError("TrussParams.tet_radius must be below 0.5 (sphere radii), "
-                             f"got {self.tet_radius!r}")
+        for name in ("k_sphere", "k_bond", "k_arm", "node_load", "contact_radius", "moment_unit"):
+            number(getattr(self, name), f"TrussParams.{name}", lo=0.0, lo_open=True)
+        number(self.tet_radius, "TrussParams.tet_radius", lo=0.0, lo_open=True, hi=0.5, hi_open=True)
         try:
-            g = np.asarray(self.gravity, dtype=float)
-        except (TypeError, ValueError):
-            g = np.zeros(0)
-        if g.shape != (3,) or not np.all(np.isfinite(g)) or not np.any(g):
+            g = vector(self.gravity, (3,), "TrussParams.gravity")
+        except ValueError:
+            g = np.zeros(3)
+        if not np.any(g):
             raise ValueError(f"TrussParams.gravity must be a finite nonzero 3-vector, got {self.gravity!r}")
         object.__setattr__(self, "gravity", tuple(float(x) for x in g))
 

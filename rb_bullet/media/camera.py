@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core import robot
+from ..core.checks import integer, number, vector
 
 
 @dataclass(frozen=True)
@@ -60,32 +61,19 @@ class CameraSpec:
         for name in ("distance", "target"):  # "auto" is None
             if isinstance(getattr(self, name), str) and getattr(self, name) == "auto":
                 object.__setattr__(self, name, None)
-        for name in ("width", "height"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not 1 <= v <= 8192:
-                raise ValueError(f"camera {name} must be an integer in 1..8192 pixels, got {v!r}")
-            object.__setattr__(self, name, int(v))
-        if not (0 < self.fov < math.pi):
-            raise ValueError(f"camera fov must be in (0, pi) radians, got {self.fov!r}")
-        if not (-math.pi / 2 < self.pitch < math.pi / 2) or not math.isfinite(self.yaw):
-            raise ValueError(f"camera pitch must be in (-pi/2, pi/2) and yaw finite, got {self.pitch!r}, {self.yaw!r}")
-        if self.distance is not None and not (isinstance(self.distance, (int, float, np.floating))
-                                              and self.distance > 0 and math.isfinite(self.distance)):
-            raise ValueError(f"camera distance must be positive or None, got {self.distance!r}")
+        for name in ("width", "height"):  # pixels
+            object.__setattr__(self, name, integer(getattr(self, name), f"camera {name}", lo=1, hi=8192))
+        number(self.fov, "camera fov", lo=0.0, hi=math.pi, lo_open=True, hi_open=True)
+        number(self.pitch, "camera pitch", lo=-math.pi / 2, hi=math.pi / 2, lo_open=True, hi_open=True)
+        number(self.yaw, "camera yaw")
+        if self.distance is not None:
+            number(self.distance, "camera distance", lo=0.0, lo_open=True)
         if self.target is not None:
-            try:
-                t = np.asarray(self.target, dtype=float).reshape(-1)
-            except (TypeError, ValueError):
-                t = np.zeros(0)
-            if t.shape != (3,) or not np.all(np.isfinite(t)):
-                raise ValueError(f"camera target must be three finite numbers or None, got {self.target!r}")
+            t = vector(self.target, (3,), "camera target")
             object.__setattr__(self, "target", tuple(float(x) for x in t))
-        if not (self.margin >= 1 and math.isfinite(self.margin)):
-            raise ValueError(f"camera margin must be >= 1, got {self.margin!r}")
-        if not (0 <= self.reserve_bottom < 0.5):
-            raise ValueError(f"camera reserve_bottom must be in [0, 0.5), got {self.reserve_bottom!r}")
-        if not (0 <= self.smoothing < 1):
-            raise ValueError(f"camera smoothing must be in [0, 1), got {self.smoothing!r}")
+        number(self.margin, "camera margin", lo=1.0)
+        number(self.reserve_bottom, "camera reserve_bottom", lo=0.0, hi=0.5, hi_open=True)
+        number(self.smoothing, "camera smoothing", lo=0.0, hi=1.0, hi_open=True)
 
     @property
     def aspect(self) -> float:

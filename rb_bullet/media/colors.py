@@ -4,10 +4,11 @@ Units: forces in sphere weights; colors RGBA in 0..1.
 """
 from __future__ import annotations
 
-import math
 
 import cv2
 import numpy as np
+
+from ..core.checks import number
 
 #: Color of a robot with value 0 (not recruited, no force): a neutral grey.
 NEUTRAL = (0.60, 0.62, 0.68, 1.0)
@@ -41,8 +42,7 @@ def color_for(value: float, vmax: float, cmap: str = "heat") -> tuple[float, flo
     grey) to its last (warmest); above vmax clips. vmax = 0 maps every
     positive value to the last color.
     """
-    if not (vmax >= 0 and math.isfinite(vmax)):
-        raise ValueError(f"vmax must be finite and >= 0, got {vmax!r}")
+    number(vmax, "vmax", lo=0.0)
     lut = _lut(cmap)
     if not value > 0:
         return NEUTRAL

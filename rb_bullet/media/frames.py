@@ -21,6 +21,7 @@ import cv2
 import numpy as np
 
 from ..core import robot
+from ..core.checks import integer, number
 from ..sim.world import pb  # world imports pybullet with its C banner silenced
 from .camera import Camera, CameraSpec
 from .colors import CLIMBER_COLOR, _lut, color_for
@@ -158,8 +159,8 @@ class Legend:
 
     def __post_init__(self):
         _lut(self.cmap)
-        if not (self.steps >= 1 and self.vmax >= 0):
-            raise ValueError(f"legend needs steps >= 1 and vmax >= 0, got {self.steps!r}, {self.vmax!r}")
+        integer(self.steps, "Legend.steps", lo=1)
+        number(self.vmax, "Legend.vmax", lo=0.0)
 
     def draw(self, img: np.ndarray) -> np.ndarray:
         h, w = img.shape[:2]

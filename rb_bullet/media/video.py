@@ -7,7 +7,6 @@ length is known in advance. Frames come from ``media.frames``.
 """
 from __future__ import annotations
 
-import math
 import os
 import subprocess
 import tempfile
@@ -16,6 +15,8 @@ from pathlib import Path
 
 import imageio_ffmpeg
 import numpy as np
+
+from ..core.checks import integer, number
 
 
 def _atomic_target(path: Path, suffix: str) -> Path:
@@ -45,10 +46,8 @@ class VideoWriter:
         if (len(size) != 2 or not all(isinstance(v, (int, np.integer)) and not isinstance(v, bool) for v in size)
                 or min(size) < 2 or size[0] % 2 or size[1] % 2):
             raise ValueError(f"video size must be (width, height), even integers >= 2 (H.264 yuv420p), got {size!r}")
-        if not (fps > 0 and math.isfinite(fps)):
-            raise ValueError(f"fps must be positive, got {fps!r}")
-        if not 0 <= crf <= 51:
-            raise ValueError(f"crf must be in 0..51, got {crf!r}")
+        number(fps, "fps", lo=0.0, lo_open=True)
+        crf = integer(crf, "crf", lo=0, hi=51)
         self.path, self.fps, self.size = Path(path), fps, (int(size[0]), int(size[1]))
         self.frames = 0
         self._tmp = _atomic_target(self.path, ".part.mp4")
@@ -140,9 +139,7 @@ class TimeLapse:
 
     def __post_init__(self):
         for name, lo in (("frames_per_flip", 1), ("max_frames_per_robot", 1), ("hold_frames_on_join", 0), ("fps", 1)):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
-                raise ValueError(f"TimeLapse.{name} must be an integer >= {lo}, got {v!r}")
+            object.__setattr__(self, name, integer(getattr(self, name), f"TimeLapse.{name}", lo=lo))
         if self.max_frames_per_robot < self.frames_per_flip:
             raise ValueError(f"max_frames_per_robot ({self.max_frames_per_robot}) must be at least "
                              f"frames_per_flip ({self.frames_per_flip})")
@@ -157,8 +154,7 @@ class TimeLapse:
 
         The first and the last are kept (just the last when only one is allowed).
         """
-        if isinstance(n_flips, bool) or not isinstance(n_flips, (int, np.integer)) or n_flips < 0:
-            raise ValueError(f"n_flips must be an integer >= 0, got {n_flips!r}")
+        n_flips = integer(n_flips, "n_flips", lo=0)
         cap = self.max_flips
         if n_flips <= cap:
             return np.arange(n_flips)

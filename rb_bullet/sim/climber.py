@@ -24,6 +24,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from ..core import robot
+from ..core.checks import integer, number
 from ..core.config import GaitParams
 from ..core.flips import distance
 from ..core.kinematics import Pose
@@ -59,14 +60,9 @@ class ExecParams:
 
     def __post_init__(self):
         for name in ("rad_per_step", "torque_limit", "touch_tol", "max_accel", "position_gain"):
-            v = getattr(self, name)
-            if not (np.isfinite(v) and v > 0):
-                raise ValueError(f"{name} must be positive and finite, got {v!r}")
-        if int(self.step_budget) != self.step_budget or self.step_budget < 10:
-            raise ValueError(f"step_budget must be an integer >= 10, got {self.step_budget!r}")
-        if int(self.settle_steps) != self.settle_steps or not 0 <= self.settle_steps < self.step_budget:
-            raise ValueError(f"settle_steps must be an integer in [0, step_budget), "
-                             f"got {self.settle_steps!r} with step_budget {self.step_budget!r}")
+            number(getattr(self, name), name, lo=0.0, lo_open=True)
+        budget = integer(self.step_budget, "step_budget", lo=10)
+        integer(self.settle_steps, "settle_steps", lo=0, hi=budget - 1)
 
 
 @dataclass

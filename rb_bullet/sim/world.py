@@ -56,6 +56,7 @@ with _quiet_stdio():
     from pybullet_utils import bullet_client
 
 from ..core import robot
+from ..core.checks import number
 from ..core.env import Box, Cylinder, Environment, Plane
 from ..core.kinematics import Pose, matrix_to_quat, quat_to_matrix
 from ..core.flips import Obstacles
@@ -81,8 +82,7 @@ class World:
 
     def __init__(self, env: Environment, gui: bool = False, dt: float = DT, gravity: float = 1.0,
                  visual: bool = True):
-        if not (dt > 0 and np.isfinite(dt)):
-            raise ValueError(f"dt must be positive, got {dt!r}")
+        number(dt, "dt", lo=0.0, lo_open=True)
         self.env = env
         with _quiet_stdio():
             self.bc = bullet_client.BulletClient(connection_mode=pb.GUI if gui else pb.DIRECT)
