@@ -106,7 +106,7 @@ def test_a_write_cut_short_leaves_no_stale_summary(tmp_path, monkeypatch):
             raise KeyboardInterrupt
         return real(src, dst)
 
-    monkeypatch.setattr(output.os, "replace", killed_at_structure)
+    monkeypatch.setattr(os, "replace", killed_at_structure)
     res.rows = res.rows[:1]  # a different run's growth
     with pytest.raises(KeyboardInterrupt):
         output.write(res, tmp_path)

@@ -490,7 +490,7 @@ def main(argv=None) -> int:
     ap.add_argument("--note", help="a paragraph to include (e.g. the code version the runs used)")
     ap.add_argument("--note-file", metavar="PATH", help="include this Markdown file's text (after --note)")
     args = ap.parse_args(argv)
-    from rb_bullet.core.output import atomic_write
+    from rb_bullet.core.atomic import atomic_write
     from rb_bullet.experiments.sweep import collect
 
     for d in args.records:

@@ -35,7 +35,7 @@ sys.path.insert(0, str(REPO))
 
 from rb_bullet.cli import Parser, die, nonneg_int, pos_int  # noqa: E402
 from rb_bullet.sim.climber import STOP_REASONS  # noqa: E402
-from rb_bullet.core.output import atomic_write  # noqa: E402
+from rb_bullet.core.atomic import atomic_write  # noqa: E402
 from rb_bullet.core.config import registry  # noqa: E402
 
 PROBLEMS = ("crash", "nan", "lost", "unknown")

@@ -106,7 +106,7 @@ def _git_rev() -> str | None:
 
 def _note(path: Path, entry: dict) -> None:
     """Append this command to the folder's history (``{"history": [...]}``, written atomically)."""
-    from rb_bullet.core.output import atomic_write
+    from rb_bullet.core.atomic import atomic_write
 
     history = []
     try:

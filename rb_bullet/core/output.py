@@ -1,48 +1,22 @@
-"""Writing a run's outputs atomically: ``summary.json``, ``growth.csv``, ``structure.json``.
+"""Writing a run's outputs: ``summary.json``, ``growth.csv``, ``structure.json``.
 
-Each file is written to a temporary name in the same folder and renamed into
-place, so an interrupted run never leaves a half-written file. The layout is
-the output contract described in the README.
+Each file is written atomically (``core.atomic``), the summary last, so an
+interrupted run never leaves a half-written file and a summary marks a
+complete run. The layout is the output contract described in the README.
 """
 from __future__ import annotations
 
 import csv
 import io
 import json
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from .atomic import atomic_write
+
 GROWTH_COLUMNS = ("n", "{metric}", "peak_stress", "max_sensed_force", "max_recruit", "stop_reason",
                   "flips", "sim_steps", "wall_s")
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
-def atomic_write(path: Path, data: bytes | str) -> None:
-    """Write ``data`` to ``path`` via a temporary file and a rename."""
-    path = Path(path)
-    mode = "wb" if isinstance(data, bytes) else "w"
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=str(path.parent))
-    try:
-        with os.fdopen(fd, mode) as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; give the usual permissions
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
 
 
 def growth_csv(result) -> str:

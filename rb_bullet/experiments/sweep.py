@@ -27,12 +27,13 @@ import hashlib
 import json
 import os
 import sys
-import tempfile
 import time
 from dataclasses import asdict, dataclass
 from itertools import product
 from pathlib import Path
 from typing import Callable, Iterable
+
+from ..core.atomic import atomic_write
 
 THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "VECLIB_MAXIMUM_THREADS",
                "NUMEXPR_NUM_THREADS")
@@ -281,32 +282,15 @@ class RecordStore:
         return {r["run_id"] for r in self.collect() if r.get("error")}
 
     def write(self, rec: dict, replace_error: bool = False) -> bool:
-        """Write ``rec`` atomically (temp file, then link into place); False if one was already there.
+        """Write ``rec`` atomically (``core.atomic``: linked into place); False if one was already there.
 
         ``os.link`` fails when the target exists, so even two sweeps racing on
         one folder cannot rewrite a finished record. With ``replace_error`` a
         stored record whose ``error`` is set may be replaced (a retry).
         """
         final = self.path(rec["run_id"])
-        fd, tmp = tempfile.mkstemp(prefix=f".{final.stem}.", suffix=".tmp", dir=str(self.dir))
-        try:
-            os.fchmod(fd, 0o644)
-            with os.fdopen(fd, "w") as f:
-                json.dump(rec, f, separators=(",", ":"))
-                f.write("\n")
-                f.flush()
-                os.fsync(f.fileno())
-            if replace_error and final.exists() and _read(final).get("error"):
-                os.replace(tmp, final)
-                return True
-            try:
-                os.link(tmp, final)
-                return True
-            except FileExistsError:
-                return False
-        finally:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
+        replace = replace_error and final.exists() and bool(_read(final).get("error"))
+        return atomic_write(final, json.dumps(rec, separators=(",", ":")) + "\n", replace=replace)
 
     def collect(self) -> list[dict]:
         return collect(self.dir.parent)

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import importlib.util
 import logging
-import os
 import weakref
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,11 +20,11 @@ import cv2
 import numpy as np
 
 from ..core import robot
+from ..core.atomic import AtomicFile
 from ..core.checks import integer, number
 from ..sim.world import pb  # world imports pybullet with its C banner silenced
 from .camera import Camera, CameraSpec
 from .colors import CLIMBER_COLOR, _lut, color_for
-from .video import _atomic_target
 
 log = logging.getLogger(__name__)
 
@@ -183,13 +182,7 @@ def snapshot(world, path, camera, caption: str | None = None, points=None, legen
     """Render one frame and write it as a PNG at ``path``, atomically; returns the path."""
     path = Path(path)
     img = render_frame(world, points, camera, caption, legend)
-    tmp = _atomic_target(path, ".png")
-    try:
-        if not cv2.imwrite(str(tmp), img[..., ::-1]):
+    with AtomicFile(path, ".png", parents=True) as target:
+        if not cv2.imwrite(str(target.tmp), img[..., ::-1]):
             raise OSError(f"could not write PNG {path}")
-        from ..core.output import _umask
-        os.chmod(tmp, 0o666 & ~_umask())
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
     return path

@@ -133,7 +133,7 @@ class GaitRecorder:
         if self.snap_dir is not None:
             import cv2
 
-            from ..core.output import atomic_write
+            from ..core.atomic import atomic_write
             ok, buf = cv2.imencode(".png", img[..., ::-1])
             if ok:
                 atomic_write(self.snap_dir / f"flip_{self.count + 1:03d}.png", buf.tobytes())

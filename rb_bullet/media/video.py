@@ -7,23 +7,15 @@ length is known in advance. Frames come from ``media.frames``.
 """
 from __future__ import annotations
 
-import os
 import subprocess
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import imageio_ffmpeg
 import numpy as np
 
+from ..core.atomic import AtomicFile
 from ..core.checks import integer, number
-
-
-def _atomic_target(path: Path, suffix: str) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=suffix)
-    os.close(fd)
-    return Path(tmp)
 
 
 class VideoWriter:
@@ -50,9 +42,9 @@ class VideoWriter:
         crf = integer(crf, "crf", lo=0, hi=51)
         self.path, self.fps, self.size = Path(path), fps, (int(size[0]), int(size[1]))
         self.frames = 0
-        self._tmp = _atomic_target(self.path, ".part.mp4")
+        self._file = AtomicFile(self.path, ".part.mp4", parents=True)
         self._gen = imageio_ffmpeg.write_frames(
-            str(self._tmp), self.size, fps=fps, codec="libx264", pix_fmt_out="yuv420p", quality=None,
+            str(self._file.tmp), self.size, fps=fps, codec="libx264", pix_fmt_out="yuv420p", quality=None,
             macro_block_size=2, ffmpeg_log_level="error",
             output_params=["-movflags", "+faststart", "-crf", str(int(crf)), "-preset", preset, "-f", "mp4"])
         self._gen.send(None)
@@ -78,9 +70,7 @@ class VideoWriter:
             raise ValueError(f"no frames were written to {self.path}")
         self._gen.close()
         self._gen = None
-        from ..core.output import _umask
-        os.chmod(self._tmp, 0o666 & ~_umask())
-        os.replace(self._tmp, self.path)
+        self._file.commit()
         return self.path
 
     def abort(self) -> None:
@@ -88,7 +78,7 @@ class VideoWriter:
         if self._gen is not None:
             self._gen.close()
             self._gen = None
-        self._tmp.unlink(missing_ok=True)
+        self._file.discard()
 
     def __enter__(self):
         return self
