@@ -11,7 +11,7 @@ import sys
 
 import numpy as np
 
-from .core.config import GaitParams
+from .core.config import JOINTS, POLICIES, GaitParams
 from .sim.climber import ExecParams
 
 
@@ -24,8 +24,8 @@ def main(argv=None) -> int:
     ap.add_argument("--world", default="floor", choices=worlds.WORLDS)
     ap.add_argument("--flips", type=pos_int, default=40, help="flip budget (default 40)")
     ap.add_argument("--seed", type=nonneg_int, default=0)
-    ap.add_argument("--policy", default="lookahead", choices=("lookahead", "greedy", "naive", "search"))
-    ap.add_argument("--joints", default="2dof", choices=("2dof", "hinge"))
+    ap.add_argument("--policy", default=POLICIES[0], choices=POLICIES)
+    ap.add_argument("--joints", default=JOINTS[0], choices=JOINTS)
     ap.add_argument("--monitor", action="store_true", help="check penetration and drift at every step")
     ap.add_argument("--snapshots", metavar="DIR", help="write a PNG per flip into DIR")
     ap.add_argument("--video", metavar="MP4", help="record an H.264 MP4 of the walk")

@@ -20,7 +20,7 @@ import time
 from pathlib import Path
 
 from .cli import Parser, check_new_file, die, finite_float, nonneg_int, pos_float, pos_int
-from .core.config import Scenario, ScenarioError, describe, get, load, registry
+from .core.config import JOINTS, POLICIES, Scenario, ScenarioError, describe, get, load, registry
 
 
 def _progress(quiet: bool):
@@ -87,9 +87,8 @@ def parser() -> Parser:
     ap.add_argument("--video-size", type=_size, default=(320, 240), metavar="WxH",
                     help="video frame size, even numbers (default 320x240; larger costs more time)")
     ap.add_argument("--snapshot", metavar="PNG", help="write a still of the final structure")
-    ap.add_argument("--policy", default="lookahead", choices=("lookahead", "greedy", "naive", "search"),
-                    help="flip choice (default lookahead)")
-    ap.add_argument("--joints", default="2dof", choices=("2dof", "hinge"), help="pivot joints (default 2dof)")
+    ap.add_argument("--policy", default=POLICIES[0], choices=POLICIES, help=f"flip choice (default {POLICIES[0]})")
+    ap.add_argument("--joints", default=JOINTS[0], choices=JOINTS, help=f"pivot joints (default {JOINTS[0]})")
     ap.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     return ap
 

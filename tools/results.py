@@ -24,9 +24,9 @@ import numpy as np  # noqa: E402
 
 from rb_bullet.experiments import analysis as an  # noqa: E402
 from rb_bullet.experiments import table1 as t1  # noqa: E402
+from rb_bullet.experiments.sweep import PAPER_F  # noqa: E402
 from rb_bullet.cli import Parser, die, pos_float  # noqa: E402
 
-PAPER_F = (1.0, 2.5, 5.0, 10.0, 25.0)
 REPO = Path(__file__).resolve().parent.parent
 RULES = """Verdicts. An exponent p (log-log least squares over cell means) **reproduces** when
 |p - p_paper| <= 0.1 max(1, p_paper) and R^2 >= 0.9, is **partly** reproduced when

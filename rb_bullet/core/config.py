@@ -32,7 +32,9 @@ else:  # pragma: no cover
 STRUCTURES = ("tower", "chain", "cantilever", "bridge")
 ENVIRONMENTS = ("plane", "ledge", "gap")
 METRICS = {"tower": "height", "chain": "depth", "cantilever": "reach", "bridge": "reach"}
-POLICIES = ("search", "lookahead", "greedy", "naive")
+#: Flip-choice policies (``core.policy``), the default first.
+POLICIES = ("lookahead", "greedy", "naive", "search")
+#: Pivot joints: both, or the hinge alone (roll locked).
 JOINTS = ("2dof", "hinge")
 MEASURES = ("center", "sphere")
 MAX_ROBOTS = 5000

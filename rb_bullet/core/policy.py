@@ -22,13 +22,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import robot
 from .config import GaitParams
 from .flips import Flip, Obstacles, Sweep, distance, find_flips, find_flips_many
 from .kinematics import OFFSETS, Pose
-
-#: How far a flat-ground flip moves the center.
-STEP = 2.0 * robot.ARM
+from .robot import STEP
 
 
 def _bonded_after(f: Flip) -> tuple:

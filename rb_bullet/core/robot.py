@@ -31,6 +31,8 @@ SPHERE_RADIUS = 1.0
 #: Distance from the robot's center to each sphere's center, in sphere radii.
 #: Neighbouring sphere centers are ARM * sqrt(3) = 2.078 apart: a gap of 0.078.
 ARM = 1.2
+#: How far a flat-ground flip moves the center, in sphere radii (one step of the gait).
+STEP = 2.0 * ARM
 #: Mass of one sphere (the mass unit; one sphere weighs 1 in the FEM).
 SPHERE_MASS = 1.0
 #: Mass of the center body, in sphere masses (it carries electronics only).

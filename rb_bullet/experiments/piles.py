@@ -10,19 +10,14 @@ from __future__ import annotations
 import numpy as np
 
 from ..core import robot
-from ..core.kinematics import Pose, rot_axis
+from ..core.kinematics import Pose, quat_to_matrix, rot_axis
 
 
 def random_rotation(rng: np.random.Generator) -> np.ndarray:
-    """A uniformly random rotation matrix (3, 3)."""
+    """A uniformly random rotation matrix (3, 3): a normalized Gaussian quaternion."""
     q = rng.normal(size=4)
     q /= np.linalg.norm(q)
-    x, y, z, w = q
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
+    return quat_to_matrix(q)
 
 
 def drop_height(rel: np.ndarray, xy: np.ndarray, spheres: np.ndarray, floor: float = 0.0) -> float:
@@ -139,5 +134,3 @@ def _settle(pose: Pose, spheres: np.ndarray) -> Pose:
     nxt = _tip(pose, c[k], axis, spheres, [k, int(j)])
     return pose if nxt is None else nxt
 
-
-__all__ = ["random_pile", "random_rotation", "drop_height", "rot_axis"]

@@ -22,7 +22,6 @@ if TYPE_CHECKING:  # the simulator is imported only when a walk runs
     from ..sim.climber import ExecParams
 
 WORLDS = ("floor", "wall", "ceiling", "edge", "pile")
-STEP = 2.0 * robot.ARM  # a flat-ground flip moves the center this far
 
 
 @dataclass
@@ -57,7 +56,7 @@ def floor(rng: np.random.Generator) -> GaitWorld:
     start = flat_pose(rng.uniform(-3, 3, 2), rng.uniform(0, 2 * np.pi))
     a, r = rng.uniform(0, 2 * np.pi), rng.uniform(10, 16)
     goal = np.array([r * np.cos(a), r * np.sin(a), robot.SPHERE_RADIUS])
-    ok = lambda p: float(np.linalg.norm(p.p[:2] - goal[:2])) <= STEP
+    ok = lambda p: float(np.linalg.norm(p.p[:2] - goal[:2])) <= robot.STEP
     return GaitWorld("floor", Environment((Plane(0.0),)), start, goal, ok)
 
 
@@ -66,7 +65,7 @@ def wall(rng: np.random.Generator) -> GaitWorld:
     env = Environment((Plane(0.0), Box((16.0, 0.0, 20.0), (10.0, 20.0, 20.0))))
     start = flat_pose([rng.uniform(-4, 0), rng.uniform(-4, 4)], rng.uniform(0, 2 * np.pi))
     goal = np.array([6.0 - robot.SPHERE_RADIUS, rng.uniform(-3, 3), 12.0])
-    ok = lambda p: float(np.linalg.norm(p.p - goal)) <= STEP
+    ok = lambda p: float(np.linalg.norm(p.p - goal)) <= robot.STEP
     return GaitWorld("wall", env, start, goal, ok)
 
 
@@ -75,7 +74,7 @@ def ceiling(rng: np.random.Generator) -> GaitWorld:
     env = Environment((Box((16.0, 0.0, -2.0), (10.0, 20.0, 10.0)), Box((-4.0, 0.0, 10.0), (20.0, 20.0, 2.0))))
     start = _on_face([6.0, rng.uniform(-3, 3), rng.uniform(-6, -2)], [-1, 0, 0], rng.uniform(0, 2 * np.pi))
     goal = np.array([rng.uniform(-4, -1), rng.uniform(-3, 3), 8.0 - robot.SPHERE_RADIUS])
-    ok = lambda p: float(np.linalg.norm(p.p - goal)) <= STEP
+    ok = lambda p: float(np.linalg.norm(p.p - goal)) <= robot.STEP
     return GaitWorld("ceiling", env, start, goal, ok)
 
 
@@ -91,7 +90,7 @@ def edge(rng: np.random.Generator) -> GaitWorld:
     env = Environment(rounded_block())
     start = flat_pose([rng.uniform(-10, -6), rng.uniform(-3, 3)], rng.uniform(0, 2 * np.pi), z=robot.SPHERE_RADIUS)
     goal = np.array([robot.SPHERE_RADIUS, rng.uniform(-3, 3), -10.0])
-    ok = lambda p: float(np.linalg.norm(p.p - goal)) <= STEP
+    ok = lambda p: float(np.linalg.norm(p.p - goal)) <= robot.STEP
     return GaitWorld("edge", env, start, goal, ok)
 
 
