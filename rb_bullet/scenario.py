@@ -120,7 +120,7 @@ def _main(argv=None) -> int:
         else:
             raise ScenarioError("name a scenario (tower, chain, cantilever, bridge) or use --scenario-file or --list")
         sc = sc.with_overrides(robots=args.robots, F=args.F, B=args.B, J=args.J, gap=args.gap, seed=args.seed)
-        from .sim.build import layout
+        from .core.layout import layout
         layout(sc)  # validates the geometry (a goal inside the environment) before anything is written
         # every check before anything is created: bad input leaves no folder behind
         check_new_file(args.video, "--video", ".mp4")

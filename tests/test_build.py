@@ -3,6 +3,7 @@ import numpy as np
 import pytest
 
 from rb_bullet.core import config, recruitment, truss
+from rb_bullet.core.layout import layout
 from rb_bullet.sim import build
 
 
@@ -69,4 +70,4 @@ def test_layout_rejects_a_goal_inside_the_ledge():
     sc = config.get("cantilever")
     import dataclasses
     with pytest.raises(ScenarioError, match="inside the environment"):
-        build.layout(dataclasses.replace(sc, goal=(-5.0, 0.0, -1.0)))
+        layout(dataclasses.replace(sc, goal=(-5.0, 0.0, -1.0)))

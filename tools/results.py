@@ -344,7 +344,7 @@ def scorecard(recs, scale, paper_rows):
 
 KNOWN = {  # error text -> what is known of its cause (from reading the build loop and probing runs)
     "could not find a free start position": (
-        "`build._spawn` gave up after 100 tries to place a new robot on the ledge top behind the structure: "
+        "`layout.spawn_pose` gave up after 100 tries to place a new robot on the ledge top behind the structure: "
         "robots that stop on the ledge top short of the edge fill the spawn area (at code 9048da2 every chain "
         "run ended so, its robots stopping by reversal on the ledge top)"),
 }

@@ -1,0 +1,154 @@
+"""The join, engine-free: a robot that stopped climbing becomes part of the structure.
+
+``join`` is what happens after a robot stops, all of it without a physics
+engine: the robot is added to the ``Structure`` and bonded to everything it
+touches, the truss is solved (warm-started from the last solve), recruitment
+is recomputed (Algorithm 2) and the robot's metrics row is recorded in the
+run's ``BuildResult``. The simulator hands it a ``StoppedRobot``: where the
+robot came to rest and what it touches there. Lengths in sphere radii,
+forces in sphere weights.
+"""
+from __future__ import annotations
+
+import time
+from collections import Counter
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .. import __version__
+from . import recruitment, truss
+from .config import Scenario
+from .layout import Layout, metric_value
+from .structure import Structure
+
+
+@dataclass(frozen=True)
+class StoppedRobot:
+    """A robot that has stopped climbing, as the simulator hands it to ``join``.
+
+    Attributes:
+        center: (3,) its center, in sphere radii.
+        spheres: (3, 3) its sphere centers, in sphere radii.
+        contacts: everything each sphere touches: ``(sphere, partner, point)``
+            with ``partner`` ``"env"`` or ``(robot id, sphere index)`` and
+            ``point`` (3,) the contact point (``Structure.add_bond``).
+        stop_reason: why it stopped (``sim.climber.STOP_REASONS``).
+        side: the side it was spawned on (0; 0 or 1 for a bridge).
+        flips: flips it made.
+        sim_steps: simulation steps its climb took.
+        crossed: whether it touched the far ledge (a bridge).
+    """
+
+    center: np.ndarray
+    spheres: np.ndarray
+    contacts: list
+    stop_reason: str
+    side: int = 0
+    flips: int = 0
+    sim_steps: int = 0
+    crossed: bool = False
+
+
+@dataclass
+class BuildResult:
+    """Everything a run produced (``output.write`` turns it into files).
+
+    Attributes:
+        scenario: the scenario run.
+        structure: the joined robots and their bonds.
+        rows: one metrics row per robot joined (the ``growth.csv`` rows).
+        robot_info: per robot joined: ``stop_reason``, ``side``, ``flips``, ``crossed``.
+        fem: the last truss solve (None before the first join).
+        zones: (n, 3) the zone values after the last join (Algorithm 2).
+        crossed, robots_to_cross: a bridge's crossing, and at which robot.
+        sim_steps: Bullet steps of every robot's climb.
+        wall_s: the run's wall time, in seconds.
+        timing: seconds spent climbing (``gait_s``), in the truss (``fem_s``)
+            and in recruitment (``recruit_s``).
+        interrupted: stopped early (Ctrl-C); ``rows`` holds the robots finished.
+        end: why the run ended: ``robots`` (the budget), ``crossed`` or ``no_start``.
+    """
+
+    scenario: Scenario
+    structure: Structure
+    rows: list = field(default_factory=list)
+    robot_info: list = field(default_factory=list)
+    fem: truss.TrussResult | None = None
+    zones: np.ndarray | None = None
+    crossed: bool = False
+    robots_to_cross: int | None = None
+    sim_steps: int = 0
+    wall_s: float = 0.0
+    timing: dict = field(default_factory=lambda: {"gait_s": 0.0, "fem_s": 0.0, "recruit_s": 0.0})
+    interrupted: bool = False
+    end: str = "robots"
+
+    def metric(self) -> float:
+        """The scenario's metric after the last robot (0 before any)."""
+        return float(self.rows[-1][self.scenario.metric]) if self.rows else 0.0
+
+    def summary(self) -> dict:
+        """The ``summary.json`` contents (see the README's outputs)."""
+        sc = self.scenario
+        params = {"F": sc.params.F, "B": sc.params.B, "J": sc.params.J}
+        if sc.structure == "bridge":
+            params["gap"] = sc.environment.gap
+        reasons = Counter(r["stop_reason"] for r in self.rows)
+        out = {"scenario": sc.name, "structure": sc.structure, "seed": sc.seed, "params": params,
+               "robots": len(self.rows), "joined": self.structure.n_robots,
+               "stop_reasons": dict(sorted(reasons.items())),
+               "peak_stress": float(self.fem.peak_stress) if self.fem is not None else 0.0,
+               "max_sensed_force": float(np.max(self.fem.sensed_force)) if self.fem is not None
+               and len(self.fem.sensed_force) else 0.0}
+        out[sc.metric] = self.metric()
+        if sc.structure == "bridge":
+            out["crossed"] = self.crossed
+            out["robots_to_cross"] = self.robots_to_cross
+        out.update({"end": self.end, "interrupted": self.interrupted, "sim_steps": self.sim_steps,
+                    "wall_s": round(self.wall_s, 3), "version": __version__})
+        return out
+
+
+def join(res: BuildResult, lay: Layout, robot: StoppedRobot, fem: truss.TrussParams | None = None,
+         started: float | None = None) -> dict:
+    """Join ``robot`` to the run ``res``: bonds, truss, recruitment, metrics row.
+
+    Args:
+        res: the run so far (changed in place: structure, fem, zones, rows,
+            robot_info, sim_steps, timing).
+        lay: the scenario's layout (for the metric).
+        robot: the robot that stopped.
+        fem: truss parameters (default: the paper's).
+        started: ``time.perf_counter()`` when the robot was spawned, for the
+            row's ``wall_s`` (default: now, the join's own time).
+
+    Returns:
+        The robot's metrics row (also appended to ``res.rows``).
+    """
+    t0 = time.perf_counter()
+    sc, st = res.scenario, res.structure
+    rid = st.add_robot(robot.center, robot.spheres)
+    for k, partner, point in robot.contacts:
+        st.add_bond((rid, k), None if partner == "env" else tuple(partner), point)
+    res.fem = truss.solve(st, fem or truss.TrussParams(), guess=res.fem)  # the last solution starts the solver
+    t1 = time.perf_counter()
+    p = sc.params
+    rv = recruitment.recruit_value(res.fem.sensed_force, p.F, p.B, p.J)
+    res.zones = zones = recruitment.propagate(np.atleast_1d(rv), [(b.a, b.b) for b in st.robot_bonds()])
+    t2 = time.perf_counter()
+    res.timing["fem_s"] += t1 - t0
+    res.timing["recruit_s"] += t2 - t1
+    res.sim_steps += robot.sim_steps
+    res.robot_info.append({"stop_reason": robot.stop_reason, "side": robot.side, "flips": robot.flips,
+                           "crossed": robot.crossed})
+    row = {
+        "n": len(res.rows) + 1,
+        sc.metric: round(metric_value(sc, lay, st.spheres, [r["side"] for r in res.robot_info]), 6),
+        "peak_stress": round(float(res.fem.peak_stress), 6),
+        "max_sensed_force": round(float(np.max(res.fem.sensed_force)), 6),
+        "max_recruit": int(np.max(zones)) if zones.size else 0,
+        "stop_reason": robot.stop_reason, "flips": robot.flips, "sim_steps": robot.sim_steps,
+        "wall_s": round(time.perf_counter() - (t0 if started is None else started), 4)}
+    res.rows.append(row)
+    return row

@@ -1,0 +1,153 @@
+"""A scenario's geometry, engine-free: the environment, goals, where robots start, the metric.
+
+``layout`` builds a scenario's environment and goals (and rejects a goal
+inside the environment); ``spawn_pose`` draws a new robot's start outside
+the structure; ``metric_value`` is the scenario's metric over the structure;
+``touches_far`` is the bridge's crossing test. Lengths in sphere radii.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import robot
+from .config import Scenario, ScenarioError
+from .env import Environment, Plane, ledge
+from .flips import Obstacles
+from .kinematics import Pose, flat_pose
+from .structure import Structure
+
+
+class NoStart(RuntimeError):
+    """No free start position for the next robot: the run ends there, cleanly."""
+
+
+@dataclass
+class Layout:
+    """The scenario's geometry: environment, goals per side, edges and the far side's test."""
+
+    env: Environment
+    goals: list          # goal per spawn side, (3,) each
+    edges: list          # x of each side's edge (cylinder axis); [] for the plane
+    sides: int = 1
+    radius: float = 1.0  # the edge cylinders' radius
+
+
+def layout(sc: Scenario) -> Layout:
+    """Build the environment and goals of a scenario (lengths in sphere radii).
+
+    * tower: the plane z = 0; goal as given.
+    * chain, cantilever: a ledge whose top is z = 0, ending at x = 0 in a cylinder
+      (axis at x = 0, z = -r); the goal is given relative to the edge's top (0, 0, 0).
+    * bridge: two such ledges facing each other, their cylinders' outer faces
+      ``gap`` apart (edges at x = -/+(gap/2 + r)); robots from each side target the
+      far ledge's top, the goal's x measured beyond the far edge.
+    """
+    r = sc.environment.cylinder_radius
+    g = np.asarray(sc.goal, dtype=float)
+    if sc.structure == "tower":
+        lay = Layout(Environment((Plane(0.0),)), [g], [])
+    elif sc.structure in ("chain", "cantilever"):
+        lay = Layout(Environment(ledge(0.0, +1, r)), [g], [0.0], radius=r)
+    else:
+        half = sc.environment.gap / 2.0 + r
+        env = Environment(ledge(-half, +1, r) + ledge(+half, -1, r))
+        goal_l = np.array([half + g[0], g[1], g[2]])
+        goal_r = np.array([-half - g[0], g[1], g[2]])
+        lay = Layout(env, [goal_l, goal_r], [-half, +half], sides=2, radius=r)
+    for goal in lay.goals:
+        if float(lay.env.sdf(goal)) < robot.SPHERE_RADIUS - 1e-9:
+            raise ScenarioError(f"the goal {np.round(goal, 3).tolist()} lies inside the environment "
+                                f"(a robot's center cannot be there)")
+    return lay
+
+
+def metric_value(sc: Scenario, lay: Layout, spheres: np.ndarray, sides=None) -> float:
+    """The scenario's metric over the structure's sphere centers (n, 3, 3).
+
+    height: highest sphere center above the plane; depth: how far the lowest
+    sphere center lies below the edge's top (z = 0); reach: how far the
+    furthest sphere center lies beyond the edge (the cylinder's axis),
+    horizontally; for a bridge, the larger of the two sides' reaches, each
+    side's over the robots that came from it (``sides``: (n,) 0 or 1).
+    """
+    spheres = np.asarray(spheres, dtype=float).reshape(-1, 3, 3)
+    if len(spheres) == 0:
+        return 0.0
+    flat = spheres.reshape(-1, 3)
+    if sc.metric == "height":
+        return float(flat[:, 2].max())
+    if sc.metric == "depth":
+        return float(max(0.0, -flat[:, 2].min()))
+    if sc.structure == "cantilever":
+        return float(max(0.0, flat[:, 0].max() - lay.edges[0]))
+    sides = np.zeros(len(spheres), dtype=int) if sides is None else np.asarray(sides)
+    left, right = spheres[sides == 0].reshape(-1, 3), spheres[sides == 1].reshape(-1, 3)
+    reach_l = left[:, 0].max() - lay.edges[0] if len(left) else 0.0
+    reach_r = lay.edges[1] - right[:, 0].min() if len(right) else 0.0
+    return float(max(0.0, reach_l, reach_r))
+
+
+def spawn_pose(sc: Scenario, lay: Layout, side: int, st: Structure, obs: Obstacles,
+               rng: np.random.Generator) -> Pose:
+    """A start pose on the plane or ledge top, outside the structure, touching nothing but the ground.
+
+    Args:
+        sc: the scenario (its ``spawn`` distances).
+        lay: its layout.
+        side: the spawn side (0; 0 or 1 for a bridge).
+        st: the structure so far.
+        obs: what a robot can touch now (the environment and the joined spheres).
+        rng: the run's random generator (draws the position and yaw).
+
+    Raises:
+        NoStart: no free position after 100 tries.
+    """
+    sp = sc.spawn
+    for attempt in range(100):
+        yaw = rng.uniform(0, 2 * np.pi)
+        extra = sp.min_distance + rng.uniform(0, sp.spread)
+        # after 20 misses, step back further each time (and, on a ledge, behind every sphere of the
+        # structure, at any height), so a start is always found behind a pile at the back
+        wider = attempt >= 20
+        if wider:
+            extra += 0.5 * (attempt - 19)
+        if sc.structure == "tower":
+            rad = 0.0 if st.n_robots == 0 else float(np.max(np.linalg.norm(st.spheres.reshape(-1, 3)[:, :2], axis=1)))
+            a = rng.uniform(0, 2 * np.pi)
+            xy = (rad + robot.ARM + extra) * np.array([np.cos(a), np.sin(a)])
+        else:
+            sign = 1.0 if side == 0 else -1.0  # side 0's ledge extends toward -x
+            edge = lay.edges[side]
+            on_top = [c for c in st.spheres.reshape(-1, 3) if (wider or abs(c[2] - 1.0) < 0.5)
+                      and sign * (c[0] - edge) < 0] if st.n_robots else []
+            back = min([sign * (c[0] - edge) for c in on_top], default=-robot.ARM)
+            x = edge + sign * (min(back, -robot.ARM) - robot.ARM - extra)
+            xy = np.array([x, rng.uniform(-2.0, 2.0)])
+        pose = flat_pose(xy, yaw)
+        if obs.clearance(pose.spheres(), obs.near(pose.p, 5.0)).min() >= -1e-9 and \
+                float(lay.env.sdf(pose.spheres()).max()) <= robot.SPHERE_RADIUS + 1e-6:
+            near = obs.near(pose.p, robot.ARM + 2 * robot.SPHERE_RADIUS + 0.05)
+            if len(near) == 0:
+                return pose
+    raise NoStart("could not find a free start position for a new robot")
+
+
+def touches_far(contacts, lay: Layout, side: int) -> bool:
+    """Whether a climber with these ``contacts`` touches the far side's ledge (the bridge's crossing test).
+
+    A robot from side s has crossed when one of its spheres touches the far
+    ledge (the environment beyond the gap's middle: x > 0 for the left side,
+    x < 0 for the right) on its top: at a contact point no lower than half
+    the cylinder's radius below the top face. Touching the far ledge's
+    nose from below, or its underside, is not crossing (a robot that went
+    under the cylinder has not reached the other side).
+
+    ``contacts`` are the climber's ``(sphere, partner, point)`` (``Climber.contacts``).
+    """
+    sign = 1.0 if side == 0 else -1.0
+    for _, partner, point in contacts:
+        if partner == "env" and sign * point[0] > 0 and point[2] >= -0.5 * lay.radius:
+            return True
+    return False
