@@ -23,21 +23,13 @@ from .cli import Parser, check_new_file, die, finite_float, nonneg_int, pos_floa
 from .core.config import JOINTS, POLICIES, Scenario, ScenarioError, describe, get, load, registry
 
 
-def _progress(quiet: bool):
+def _progress_bar(quiet: bool, total: int):
+    """A progress bar over the robots (tqdm, on stderr), or None when quiet or stderr is not a terminal."""
     if quiet or not sys.stderr.isatty():
         return None
-    t0 = time.perf_counter()
+    from tqdm import tqdm
 
-    def show(done: int, total: int) -> None:
-        w = 30
-        fill = int(w * done / total)
-        el = time.perf_counter() - t0
-        eta = el / done * (total - done)
-        sys.stderr.write(f"\r[{'#' * fill}{'.' * (w - fill)}] robot {done}/{total}  {el:5.1f}s  eta {eta:5.1f}s ")
-        if done == total:
-            sys.stderr.write("\n")
-        sys.stderr.flush()
-    return show
+    return tqdm(total=total, unit="robot", file=sys.stderr, dynamic_ncols=True)
 
 
 def check_out_dir(out: str | None) -> Path | None:
@@ -194,6 +186,8 @@ def _run(sc: Scenario, gait, out: Path, args) -> int:
         rec = BuildRecorder(video=args.video, snapshot=args.snapshot, scenario=sc, size=args.video_size)
     seen = {}
     t0 = time.perf_counter()
+    bar = _progress_bar(args.quiet, sc.robots)
+    progress = None if bar is None else (lambda done, total: bar.update(done - bar.n))
     with _Stop() as stop:
         def on_flip(c, res, world):
             seen["res"] = res
@@ -211,9 +205,11 @@ def _run(sc: Scenario, gait, out: Path, args) -> int:
         if rec is not None:
             hooks["on_end"] = rec.on_end
         try:
-            res = build.run(sc, gait=gait, progress=_progress(args.quiet), visual=rec is not None, **hooks)
+            res = build.run(sc, gait=gait, progress=progress, visual=rec is not None, **hooks)
         except KeyboardInterrupt:
             stop.ignore()
+            if bar is not None:
+                bar.close()
             code = 128 + (stop.signum or signal.SIGINT)
             if rec is not None:
                 rec.abort()
@@ -226,6 +222,8 @@ def _run(sc: Scenario, gait, out: Path, args) -> int:
             output.write(res, out)
             print(f"interrupted: wrote the {len(res.rows)} robots finished to {out}/", file=sys.stderr)
             return code
+        if bar is not None:
+            bar.close()
         if rec is not None:
             rec.close(res)
         stop.ignore()  # the run is complete: write it all

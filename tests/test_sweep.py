@@ -291,3 +291,19 @@ def test_sweep_command_runs_and_resumes(tmp_path):
     assert "1 already done" in r.stdout and r.stderr == ""
     history = json.loads((tmp_path / "sw" / "sweep.json").read_text())["history"]
     assert len(history) == 2 and history[-1]["runs"] == 1 and history[-1]["argv"][:2] == ["--scenario", "tower"]
+
+
+def test_progress_bar_only_on_a_terminal():
+    import io
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    assert sweep.progress_bar(stream=io.StringIO()) is None
+    assert sweep.progress_bar(quiet=True, stream=Terminal()) is None
+    term = Terminal()
+    show = sweep.progress_bar(stream=term)
+    for ran in (1, 2):
+        show(sweep.SweepReport(total=3, skipped=1, ran=ran))
+    assert "2/2" in term.getvalue()

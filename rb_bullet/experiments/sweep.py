@@ -403,18 +403,24 @@ def _window(executor: cf.Executor) -> int:
 
 
 def progress_bar(quiet: bool = False, stream=None) -> Callable[[SweepReport], None] | None:
-    """A one-line progress display on stderr, or None when quiet or not a terminal."""
+    """A progress bar over the runs to do (tqdm, on stderr), or None when quiet or not a terminal.
+
+    The bar appears with the first finished run (``execute`` reports then)
+    and closes with the last.
+    """
     stream = stream or sys.stderr
     if quiet or not stream.isatty():
         return None
+    from tqdm import tqdm
+
+    bar = None
 
     def show(rep: SweepReport) -> None:
-        todo = rep.total - rep.skipped
-        done = rep.ran + rep.lost
-        eta = rep.wall_s / done * (todo - done) if done else 0.0
-        stream.write(f"\rrun {done}/{todo} ({rep.skipped} already done, {rep.errors} errors)  "
-                     f"{rep.wall_s:6.0f}s  eta {eta:6.0f}s ")
-        if done == todo:
-            stream.write("\n")
-        stream.flush()
+        nonlocal bar
+        if bar is None:
+            bar = tqdm(total=rep.total - rep.skipped, unit="run", file=stream, dynamic_ncols=True)
+        bar.set_postfix({"already done": rep.skipped, "errors": rep.errors}, refresh=False)
+        bar.update(rep.ran + rep.lost - bar.n)
+        if bar.n >= bar.total:
+            bar.close()
     return show
