@@ -14,12 +14,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
+from rb_bullet.core.config import ScenarioError
+from rb_bullet.experiments import analysis as an
+from rb_bullet.experiments import sweep, table1
 
-from rb_bullet.experiments import analysis as an  # noqa: E402
-from rb_bullet.experiments import sweep, table1  # noqa: E402
-from rb_bullet.core.config import ScenarioError  # noqa: E402
+ROOT = Path(__file__).resolve().parent.parent
+# the tools import the package, installed with pip; from a checkout that is not, they find it here
+TOOLS_ENV = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
 
 TINY = dict(scenario="tower", seeds=2, robots=3, F=[1.0, 5.0])
 
@@ -215,7 +216,7 @@ def test_figures_from_synthetic_records(tmp_path):
             store.write(_synthetic(F, seed))
     out = tmp_path / "fig"
     r = subprocess.run([sys.executable, "tools/figures.py", "--records", str(tmp_path / "sw"), "--out", str(out)],
-                       cwd=ROOT, capture_output=True, text=True, timeout=120)
+                       cwd=ROOT, env=TOOLS_ENV, capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
     names = sorted(p.name for p in out.glob("*.png"))
     assert names == ["final_vs_F_tower.png", "growth_tower.png", "tower_profile.png"]
@@ -231,7 +232,7 @@ def test_results_from_synthetic_records(tmp_path):
                  "gap": None, "structure": None, "error": "RuntimeError: boom"})
     out = tmp_path / "results.md"
     r = subprocess.run([sys.executable, "tools/results.py", "--records", str(tmp_path / "sw"), "--out", str(out),
-                        "--figures", ""], cwd=ROOT, capture_output=True, text=True, timeout=120)
+                        "--figures", ""], cwd=ROOT, env=TOOLS_ENV, capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
     text = out.read_text()
     # synthetic heights ~ sqrt(F) and stress ~ F: both laws reproduce; the chain's runs all raised
@@ -255,7 +256,7 @@ def test_results_score_chain_B_and_J_trends(tmp_path):
                              "spheres": [[0.0, 0.0, -v]]})
     out = tmp_path / "results.md"
     r = subprocess.run([sys.executable, "tools/results.py", "--records", str(tmp_path / "sw"), "--out", str(out),
-                        "--figures", ""], cwd=ROOT, capture_output=True, text=True, timeout=120)
+                        "--figures", ""], cwd=ROOT, env=TOOLS_ENV, capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
     rows = {line.split(" | ")[1]: line for line in out.read_text().splitlines() if line.startswith("| chain |")}
     assert "**reproduces**" in rows["length falls with B (as the tower, ~1/B)"]
@@ -275,7 +276,7 @@ def test_results_score_chain_B_and_J_trends(tmp_path):
 ])
 def test_bad_input_one_line_exit_2(args, match, tmp_path):
     args = [a.replace("OUT", str(tmp_path / "o")) for a in args]
-    r = subprocess.run([sys.executable, *args], cwd=ROOT, capture_output=True, text=True, timeout=60)
+    r = subprocess.run([sys.executable, *args], cwd=ROOT, env=TOOLS_ENV, capture_output=True, text=True, timeout=60)
     assert r.returncode == 2, r.stderr
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and match in lines[0] and "Traceback" not in r.stderr
@@ -285,9 +286,9 @@ def test_bad_input_one_line_exit_2(args, match, tmp_path):
 def test_sweep_command_runs_and_resumes(tmp_path):
     cmd = [sys.executable, "tools/sweep.py", "--scenario", "tower", "--F", "1", "--seeds", "1", "--robots", "2",
            "--out", str(tmp_path / "sw")]
-    r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=60)
+    r = subprocess.run(cmd, cwd=ROOT, env=TOOLS_ENV, capture_output=True, text=True, timeout=60)
     assert r.returncode == 0 and "1 ran" in r.stdout, r.stderr
-    r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=60)
+    r = subprocess.run(cmd, cwd=ROOT, env=TOOLS_ENV, capture_output=True, text=True, timeout=60)
     assert "1 already done" in r.stdout and r.stderr == ""
     history = json.loads((tmp_path / "sw" / "sweep.json").read_text())["history"]
     assert len(history) == 2 and history[-1]["runs"] == 1 and history[-1]["argv"][:2] == ["--scenario", "tower"]

@@ -28,9 +28,7 @@ from typing import Callable
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
-import numpy as np  # noqa: E402
-
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # run from a checkout
+import numpy as np  # noqa: E402  (after the thread settings above)
 
 from rb_bullet.core.robot import ARM  # noqa: E402
 from rb_bullet.core.kinematics import flat_pose  # noqa: E402

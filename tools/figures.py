@@ -14,14 +14,12 @@ Bad input: one line on stderr, exit status 2.
 from __future__ import annotations
 
 import os
-import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # run from a checkout
-os.environ.setdefault("MPLBACKEND", "Agg")
+from rb_bullet.experiments import analysis as an
+from rb_bullet.cli import Parser, die
 
-from rb_bullet.experiments import analysis as an  # noqa: E402
-from rb_bullet.cli import Parser, die  # noqa: E402
+os.environ.setdefault("MPLBACKEND", "Agg")  # before matplotlib is imported (in the figure functions)
 
 LABEL = {"height": "height (sphere radii)", "depth": "depth below the edge (sphere radii)",
          "reach": "reach beyond the edge (sphere radii)"}

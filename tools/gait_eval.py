@@ -9,16 +9,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time
 from collections import Counter
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-
-from rb_bullet.experiments.worlds import walk  # noqa: E402
-from rb_bullet.sim.climber import ExecParams  # noqa: E402
-from rb_bullet.core.config import GaitParams  # noqa: E402
+from rb_bullet.experiments.worlds import walk
+from rb_bullet.sim.climber import ExecParams
+from rb_bullet.core.config import GaitParams
 
 
 def evaluate(world: str, seeds, policy: str = "lookahead", joints: str = "2dof", monitor: bool = False,

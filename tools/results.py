@@ -18,14 +18,12 @@ import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # run from a checkout
+import numpy as np
 
-import numpy as np  # noqa: E402
-
-from rb_bullet.experiments import analysis as an  # noqa: E402
-from rb_bullet.experiments import table1 as t1  # noqa: E402
-from rb_bullet.experiments.sweep import PAPER_F  # noqa: E402
-from rb_bullet.cli import Parser, die, pos_float  # noqa: E402
+from rb_bullet.experiments import analysis as an
+from rb_bullet.experiments import table1 as t1
+from rb_bullet.experiments.sweep import PAPER_F
+from rb_bullet.cli import Parser, die, pos_float
 
 REPO = Path(__file__).resolve().parent.parent
 RULES = """Verdicts. An exponent p (log-log least squares over cell means) **reproduces** when

@@ -11,7 +11,7 @@ or unreadable file, or the per-run timeout), ``nan`` (a NaN or inf in
 summary.json, growth.csv or structure.json), ``lost`` (robots unaccounted for:
 the stop reasons, growth rows, joined robots and structure robots disagree
 with the robots added), ``unknown`` (a stop reason outside
-``gait.STOP_REASONS``). Prints a table per scenario (problems, stop reasons,
+``sim.climber.STOP_REASONS``). Prints a table per scenario (problems, stop reasons,
 wall time) and exits 1 on any problem, 0 otherwise.
 """
 from __future__ import annotations
@@ -20,7 +20,6 @@ import csv
 import io
 import json
 import math
-import os
 import statistics
 import subprocess
 import sys
@@ -30,13 +29,11 @@ from collections import Counter
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(REPO))
 
-from rb_bullet.cli import Parser, die, nonneg_int, pos_int  # noqa: E402
-from rb_bullet.sim.climber import STOP_REASONS  # noqa: E402
-from rb_bullet.core.atomic import atomic_write  # noqa: E402
-from rb_bullet.core.config import registry  # noqa: E402
+from rb_bullet.cli import Parser, die, nonneg_int, pos_int
+from rb_bullet.sim.climber import STOP_REASONS
+from rb_bullet.core.atomic import atomic_write
+from rb_bullet.core.config import registry
 
 PROBLEMS = ("crash", "nan", "lost", "unknown")
 
@@ -82,7 +79,6 @@ def check(out: Path) -> tuple[dict, list[str]]:
 
 def run_one(name: str, seed: int, robots: int | None, timeout: float) -> dict:
     """One run in a subprocess; a record of what it did and what went wrong."""
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]))
     with tempfile.TemporaryDirectory(prefix=f"soak-{name}-{seed}-") as tmp:
         out = Path(tmp) / "run"
         cmd = [sys.executable, "-m", "rb_bullet.scenario", name, "--seed", str(seed), "--out", str(out), "--quiet"]
@@ -90,7 +86,7 @@ def run_one(name: str, seed: int, robots: int | None, timeout: float) -> dict:
             cmd += ["--robots", str(robots)]
         t0 = time.perf_counter()
         try:
-            p = subprocess.run(cmd, cwd=tmp, env=env, capture_output=True, text=True, timeout=timeout)
+            p = subprocess.run(cmd, cwd=tmp, capture_output=True, text=True, timeout=timeout)
         except subprocess.TimeoutExpired:
             return {"scenario": name, "seed": seed, "problems": [f"crash: timeout after {timeout:g} s"],
                     "wall_s": time.perf_counter() - t0, "robots": 0, "stop_reasons": {}}

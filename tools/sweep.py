@@ -20,12 +20,10 @@ import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # run from a checkout
-
-from rb_bullet.experiments import sweep  # noqa: E402
-from rb_bullet.cli import Parser, die, nonneg_int, pos_float, pos_int  # noqa: E402
-from rb_bullet.core.checks import number  # noqa: E402
-from rb_bullet.core.config import ScenarioError  # noqa: E402
+from rb_bullet.experiments import sweep
+from rb_bullet.cli import Parser, die, nonneg_int, pos_float, pos_int
+from rb_bullet.core.checks import number
+from rb_bullet.core.config import ScenarioError
 
 
 def _list(kind, name):

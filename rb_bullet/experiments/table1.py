@@ -5,19 +5,22 @@ paper); runs that did not cross are right-censored at the budget. The median
 and variance come from a two-parameter Weibull fit (location fixed at 0) to
 the censored sample, ``scipy.stats.weibull_min.fit(CensoredData(...), floc=0)``;
 the success rate is the share of runs that crossed with fewer than 100
-robots. The paper's values are read from ``docs/paper_table1.csv``.
+robots. The paper's values are read from ``paper_table1.csv``, which ships in
+this package (``PAPER_CSV``).
 
-    python -m rb_bullet.table1 --records runs/sweeps/table1 [--scale S]
+    python -m rb_bullet.experiments.table1 --records runs/sweeps/table1 [--scale S]
 """
 from __future__ import annotations
 
 import csv
 import math
+from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
-PAPER_CSV = Path(__file__).resolve().parents[2] / "docs" / "paper_table1.csv"
+#: The paper's Table 1 (F, B, J, gap, median, variance, success_rate), a file of this package.
+PAPER_CSV = Path(str(resources.files(__package__).joinpath("paper_table1.csv")))
 SUCCESS_BELOW = 100
 
 
@@ -132,7 +135,7 @@ def main(argv=None) -> int:
     from ..cli import Parser, die, pos_float
     from .sweep import collect
 
-    ap = Parser(prog="python -m rb_bullet.table1", description="Table 1 from bridge sweep records.")
+    ap = Parser(prog="python -m rb_bullet.experiments.table1", description="Table 1 from bridge sweep records.")
     ap.add_argument("--records", nargs="+", required=True, help="sweep folders")
     ap.add_argument("--scale", type=pos_float, default=1.0, help="our F = scale x the paper's F")
     ap.add_argument("--paper", default=str(PAPER_CSV), help="the paper's table (CSV)")
