@@ -43,6 +43,7 @@ class Parser(argparse.ArgumentParser):
     """An ArgumentParser whose errors are one line (no usage block) and exit status 2."""
 
     def error(self, message: str):
+        """One line on stderr, exit status 2 (argparse calls this on bad arguments)."""
         die(f"{self.prog}: {message}")
 
 

@@ -63,6 +63,7 @@ def _size(text: str) -> tuple[int, int]:
 
 
 def parser() -> Parser:
+    """The command's argument parser."""
     ap = Parser(prog="python -m rb_bullet.scenario",
                                  description="Run a ReactiveBuild scenario with FireAnt3D robots in PyBullet.")
     ap.add_argument("name", nargs="?", help="bundled scenario: tower, chain, cantilever, bridge")
@@ -86,6 +87,7 @@ def parser() -> Parser:
 
 
 def main(argv=None) -> int:
+    """Run the command; returns the exit status (0; 2 for bad input; 130 or 143 when interrupted)."""
     try:
         return _main(argv)
     except KeyboardInterrupt:  # before the build started (or a second Ctrl-C while writing nothing)

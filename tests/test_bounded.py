@@ -9,12 +9,11 @@ import dataclasses
 
 import pytest
 
+from rb_bullet.core.config import GaitParams, get
+from rb_bullet.experiments import worlds
 from rb_bullet.sim import build
 from rb_bullet.sim.climber import STOP_REASONS, Climber, ExecParams
-from rb_bullet.core.config import GaitParams
-from rb_bullet.core.config import get
 from rb_bullet.sim.world import World
-from rb_bullet.experiments import worlds
 
 
 def test_tiny_flip_budget_ends_with_budget():

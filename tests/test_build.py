@@ -52,7 +52,10 @@ def test_jurisdiction_changes_the_tower():
 
 def test_same_seed_same_build_different_seed_differs():
     a, b, c = _tower(8, seed=4), _tower(8, seed=4), _tower(8, seed=5)
-    strip = lambda s: {k: v for k, v in s.items() if k != "wall_s"}
+
+    def strip(s):
+        return {k: v for k, v in s.items() if k != "wall_s"}
+
     assert strip(a.summary()) == strip(b.summary())
     assert [r["height"] for r in a.rows] == [r["height"] for r in b.rows]
     assert strip(a.summary()) != strip(c.summary())

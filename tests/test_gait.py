@@ -5,10 +5,10 @@ import sys
 import numpy as np
 import pytest
 
+from rb_bullet.core.config import GaitParams
 from rb_bullet.experiments import worlds
 from rb_bullet.experiments.worlds import walk
 from rb_bullet.sim.climber import STOP_REASONS, ExecParams
-from rb_bullet.core.config import GaitParams
 
 SEEDS = range(20)
 #: least success over 20 random starts: the summit of a pile (the issue's 80%), the goal elsewhere
@@ -20,7 +20,7 @@ def _walk_all(name):
     for seed in SEEDS:
         bonds_ok = []
         c, gw = walk(name, seed, GaitParams(), ExecParams(monitor=True),
-                     on_flip=lambda cl: bonds_ok.append(cl.trace[-1].pivot in cl.bonds and len(cl.bonds) >= 1))
+                     on_flip=lambda cl, ok=bonds_ok: ok.append(cl.trace[-1].pivot in cl.bonds and len(cl.bonds) >= 1))
         out.append({"success": gw.success(c.pose), "reason": c.stop_reason, "trace": list(c.trace),
                     "bonds_ok": all(bonds_ok)})
         c.world.close()

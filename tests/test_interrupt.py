@@ -20,8 +20,8 @@ from pathlib import Path
 import pytest
 
 from rb_bullet.core import output
-from rb_bullet.sim import build
 from rb_bullet.core.config import get
+from rb_bullet.sim import build
 
 REPO = Path(__file__).resolve().parent.parent
 FINAL = ("summary.json", "growth.csv", "structure.json")

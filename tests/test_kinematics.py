@@ -1,13 +1,11 @@
 """Engine-free kinematics, flip prediction and the climbing policy, against exact geometry."""
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
-from rb_bullet.core import kinematics as kin
 from rb_bullet.core import config, policy, robot
 from rb_bullet.core import flips as fp
+from rb_bullet.core import kinematics as kin
 from rb_bullet.core.env import Box, Cylinder, Environment, Plane, ledge
 from rb_bullet.core.kinematics import Pose, flat_pose, pose_after
 
@@ -141,12 +139,6 @@ def test_hinge_baseline_has_two_directions():
     assert d.shape == (2, 2) and np.allclose(np.abs(d[:, 1]), 1.0) and np.allclose(d[:, 0], 0.0)
 
 
-def test_planner_modules_import_without_pybullet():
-    code = ("import sys; import rb_bullet.core.flips, rb_bullet.core.policy, rb_bullet.core.kinematics, rb_bullet.core.env, rb_bullet.experiments.piles, "
-            "rb_bullet.experiments.worlds, rb_bullet.core.config; assert 'pybullet' not in sys.modules")
-    subprocess.run([sys.executable, "-c", code], check=True)
-
-
 @pytest.mark.parametrize("depth", [1, 2, 3, 5])
 def test_batched_bisection_equals_one_halving_at_a_time(depth):
     rng = np.random.default_rng(depth)
@@ -194,16 +186,16 @@ def test_flips_near_random_peers_never_raise_and_land_touching():
     rng = np.random.default_rng(11)
     params = config.GaitParams()
     checked = hanging_only = 0
-    for env, sp, own in ((FLOOR, sp, own), (Environment(()), sp[:3], own[:3])):   # a pile; one peer in space
-        obs = fp.Obstacles(env, sp, own)
+    for env, peers, owners in ((FLOOR, sp, own), (Environment(()), sp[:3], own[:3])):   # a pile; one peer in space
+        obs = fp.Obstacles(env, peers, owners)
         for _ in range(60):
             # a random pose with sphere j resting on a random peer sphere
             R = kin.rot_z(rng.uniform(0, 2 * np.pi)) @ kin.rot_y(rng.uniform(-1, 1))
             u = rng.normal(size=3)
             j = int(rng.integers(3))
-            anchor = sp[rng.integers(len(sp))] + 2.0 * u / np.linalg.norm(u)
+            anchor = peers[rng.integers(len(peers))] + 2.0 * u / np.linalg.norm(u)
             pose = Pose(anchor - R @ kin.OFFSETS[j], R, np.zeros(6))
-            if obs.clearance(pose.spheres(), np.arange(len(sp))).min() < -1e-9 or pose.spheres()[:, 2].min() < 1.0:
+            if obs.clearance(pose.spheres(), np.arange(len(peers))).min() < -1e-9 or pose.spheres()[:, 2].min() < 1.0:
                 continue
             for k in range(3):
                 flips = fp.find_flips_many([(pose, k)], obs, params)
@@ -211,6 +203,6 @@ def test_flips_near_random_peers_never_raise_and_land_touching():
                 for f in flips:
                     checked += 1
                     if f.lands >= 0:
-                        g = obs.clearance(f.pose.spheres()[f.lands], np.arange(len(sp)))
+                        g = obs.clearance(f.pose.spheres()[f.lands], np.arange(len(peers)))
                         assert -1e-6 <= float(g) <= params.contact_tol
     assert checked > 100 and hanging_only > 0

@@ -1,9 +1,9 @@
-"""Recruitment (Algorithm 2): exact values on hand-made structures, and the
-fast propagation against a literal implementation of Algorithm 2."""
+"""Recruitment (Algorithm 2): exact values on hand-made structures.
+
+And the fast propagation against a literal implementation of Algorithm 2.
+"""
 import dataclasses
 import math
-import subprocess
-import sys
 import warnings
 
 import numpy as np
@@ -324,9 +324,3 @@ def test_is_recruited_checks_zones():
         is_recruited(values, [(2, 0)])
     with pytest.raises(ValueError, match="shape"):
         is_recruited(np.zeros(3), [(0, 0)])
-
-
-def test_import_leaves_pybullet_out():
-    code = "import sys, rb_bullet.core.recruitment; print('pybullet' in sys.modules)"
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "False"

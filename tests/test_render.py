@@ -1,6 +1,8 @@
-"""Rendering: cameras that frame the scene, colors that explain, browser-playable
-MP4 (H.264, yuv420p, faststart) written atomically, the time-lapse frame count,
-and PNG snapshots. Small images keep the file fast; sizes in pixels, positions
+"""Rendering: cameras, colors, frames, browser-playable MP4, the time-lapse, snapshots.
+
+Cameras that frame the scene, colors that explain, MP4 (H.264, yuv420p,
+faststart) written atomically, the time-lapse frame count, and PNG
+snapshots. Small images keep the file fast; sizes in pixels, positions
 in sphere radii.
 """
 from __future__ import annotations
@@ -12,13 +14,13 @@ import imageio_ffmpeg
 import numpy as np
 import pytest
 
+from rb_bullet.core.env import Environment, Plane
+from rb_bullet.core.kinematics import flat_pose
 from rb_bullet.experiments import piles
 from rb_bullet.media.camera import Camera, CameraSpec, fit_distance, fit_view
 from rb_bullet.media.colors import CLIMBER_COLOR, COLORMAPS, NEUTRAL, color_for
 from rb_bullet.media.frames import Legend, color_climber, load_egl, recolor, render_frame, scene_points, snapshot
 from rb_bullet.media.video import TimeLapse, VideoWriter, expected_frames, ffmpeg_info, probe_video
-from rb_bullet.core.env import Environment, Plane
-from rb_bullet.core.kinematics import flat_pose
 from rb_bullet.sim.world import World
 
 W, H = 160, 120

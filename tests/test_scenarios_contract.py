@@ -22,9 +22,9 @@ from pathlib import Path
 import pytest
 
 from rb_bullet.core import config
-from rb_bullet.sim.climber import STOP_REASONS
-from rb_bullet.core.output import GROWTH_COLUMNS
 from rb_bullet.core.config import get, registry
+from rb_bullet.core.output import GROWTH_COLUMNS
+from rb_bullet.sim.climber import STOP_REASONS
 
 REPO = Path(__file__).resolve().parent.parent
 ROBOTS = 3

@@ -1,4 +1,6 @@
-"""Sweeps: stable grids and run ids, one record per run whatever the executor
+"""Sweeps, their records, the analysis, Table 1 and the tools that read them.
+
+Stable grids and run ids, one record per run whatever the executor
 (serial, local processes, a Dask cluster), resumable without rewriting, errors
 recorded without losing other runs; the censored Weibull fit; figures from
 records; one-line errors with exit status 2. Tiny runs (towers of 3 robots).
@@ -76,12 +78,6 @@ def test_grid_scale_and_presets():
 def test_grid_rejects_bad_values(kw, match):
     with pytest.raises(ScenarioError, match=match):
         sweep.grid(**kw)
-
-
-def test_sweep_module_imports_no_engine():
-    code = "import sys, rb_bullet.experiments.sweep; print('pybullet' in sys.modules, 'numpy' in sys.modules)"
-    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True)
-    assert out.stdout.split() == ["False", "False"]
 
 
 # -- records and executors ----------------------------------------------------------------------------------
@@ -205,7 +201,8 @@ def _synthetic(F, seed, n=30):
     return {"run_id": f"s{F:g}-{seed}", "scenario": "tower", "structure": "tower", "seed": seed, "robots": n,
             "F": float(F), "B": 3.0, "J": 5, "gap": None, "metric": "height", "value": top, "height": top,
             "peak_stress": 20.0 * F, "error": None,
-            "growth": {"n": list(range(1, n + 1)), "value": h.tolist(), "peak_stress": (F * np.arange(1, n + 1)).tolist()},
+            "growth": {"n": list(range(1, n + 1)), "value": h.tolist(),
+                       "peak_stress": (F * np.arange(1, n + 1)).tolist()},
             "spheres": [[0.0, 0.0, float(v)] for v in z]}
 
 

@@ -1,5 +1,7 @@
-"""The FireAnt3D URDF: generated file in step with ``robot.py``, valid XML
-inertials and geometry, and the same model in PyBullet, yourdfpy and MuJoCo.
+"""The FireAnt3D URDF: in step with ``robot.py``, valid, the same model in three engines.
+
+The generated file equals ``robot.urdf_text()``; its XML inertials and
+geometry are valid; PyBullet, yourdfpy and MuJoCo read the same model.
 
 Also measures the joint sign convention the gait relies on: with sphere k
 held fixed in the world, a positive ``roll_k`` or ``hinge_k`` angle q turns
@@ -271,8 +273,10 @@ COMMAND = 0.6  # rad; positive, so the sign of the body's motion is unambiguous
 @pytest.mark.parametrize("kind", ["roll", "hinge"])
 @pytest.mark.parametrize("k", range(robot.N_SPHERES))
 def test_joint_axis_and_sign_with_sphere_held(client, kind, k):
-    """Hold sphere k, drive one of its joints to +COMMAND: the other spheres
-    turn by -COMMAND about that joint's axis through sphere k's center."""
+    """Hold sphere k, drive one of its joints to +COMMAND: the rest turns by -COMMAND.
+
+    The other spheres turn about that joint's axis through sphere k's center.
+    """
     client.setGravity(0, 0, 0)
     client.setTimeStep(1.0 / 240.0)
     body = _load(client, pos=(0.3, -0.2, 2.0), rpy=(0.3, 0.2, 0.1))

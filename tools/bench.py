@@ -30,8 +30,8 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import numpy as np  # noqa: E402  (after the thread settings above)
 
-from rb_bullet.core.robot import ARM  # noqa: E402
 from rb_bullet.core.kinematics import flat_pose  # noqa: E402
+from rb_bullet.core.robot import ARM  # noqa: E402
 from rb_bullet.core.structure import Structure, bond_touching  # noqa: E402
 
 SECTIONS: dict[str, Callable[[argparse.Namespace], dict]] = {}
@@ -94,8 +94,10 @@ def _maxrss() -> int | None:
 
 
 def grown_towers(n_robots: int, steps: int, slope: float = 0.5) -> list[Structure]:
-    """The pile of ``tower_structure(n_robots)`` as it grows: its first
-    ``n_robots - steps`` .. ``n_robots`` robots, bonded where they touch."""
+    """The pile of ``tower_structure(n_robots)`` as it grows, bonded where its robots touch.
+
+    Its first ``n_robots - steps`` .. ``n_robots`` robots.
+    """
     full = tower_structure(n_robots, slope=slope)
     out = []
     for m in range(max(n_robots - steps, 1), n_robots + 1):
@@ -131,7 +133,7 @@ def bench_fem(args: argparse.Namespace) -> dict:
     for n in args.fem_sizes:
         s = tower_structure(n, slope=args.fem_slope)
         res = truss.solve(s)  # warm up (imports, caches)
-        med, times = _median_time(lambda: truss.solve(s), args.repeats)
+        med, times = _median_time(lambda s=s: truss.solve(s), args.repeats)
         tracemalloc.start()
         truss.solve(s)
         peak = tracemalloc.get_traced_memory()[1]
@@ -141,7 +143,7 @@ def bench_fem(args: argparse.Namespace) -> dict:
                "peak_bytes": peak, "maxrss_bytes": _maxrss(), "height": float(s.spheres[..., 2].max() + 1.0)}
         direct = ""
         if args.fem_direct:
-            row["direct_median_s"], _ = _median_time(lambda: truss.solve(s, method="direct"), args.repeats)
+            row["direct_median_s"], _ = _median_time(lambda s=s: truss.solve(s, method="direct"), args.repeats)
             direct = f" {1e3 * row['direct_median_s']:>10.1f}"
         rows.append(row)
         rss = f"{row['maxrss_bytes'] / 2**20:.0f}" if row["maxrss_bytes"] else "-"
@@ -245,12 +247,12 @@ def bench_render(args: argparse.Namespace) -> dict:
     ``frame+shadow`` adds TinyRenderer's shadow pass; ``encode`` is the
     VideoWriter's wall time per frame (x264 runs in its own process).
     """
+    from rb_bullet.core.env import Environment, Plane
+    from rb_bullet.core.kinematics import flat_pose
     from rb_bullet.experiments import piles
     from rb_bullet.media.camera import Camera, CameraSpec
     from rb_bullet.media.frames import color_climber, recolor, render_frame, scene_points
     from rb_bullet.media.video import VideoWriter
-    from rb_bullet.core.env import Environment, Plane
-    from rb_bullet.core.kinematics import flat_pose
     from rb_bullet.sim.world import World
 
     n, (w, h) = args.render_robots, args.render_size
@@ -267,7 +269,7 @@ def bench_render(args: argparse.Namespace) -> dict:
         for case, shadow in (("frame", False), ("frame+shadow", True)):
             cam = Camera(CameraSpec(width=w, height=h, shadow=shadow))
 
-            def frame():
+            def frame(cam=cam):
                 recolor(world, values, 5)
                 return render_frame(world, pts, cam, caption=f"n={n}  F=10 B=3 J=5  peak stress 12.3")
 
@@ -298,10 +300,10 @@ def bench_gait(args: argparse.Namespace) -> dict:
     figure is the median of those runs' medians (the spread is printed: the
     walks are the same each time, so it is the host's).
     """
-    from rb_bullet.experiments import piles
     from rb_bullet.core.env import Environment, Plane
-    from rb_bullet.sim.climber import Climber
     from rb_bullet.core.kinematics import flat_pose
+    from rb_bullet.experiments import piles
+    from rb_bullet.sim.climber import Climber
     from rb_bullet.sim.world import World
 
     rows = []
@@ -410,8 +412,8 @@ def bench_tower(args: argparse.Namespace) -> dict:
 def bench_video(args: argparse.Namespace) -> dict:
     """The wall time ``--video`` adds to a 30-robot tower (same seed, with and without)."""
     from rb_bullet.core import config
-    from rb_bullet.sim import build
     from rb_bullet.media.recording import BuildRecorder
+    from rb_bullet.sim import build
 
     sc = config.get("tower").with_overrides(robots=30, seed=0)
     plain, video = [], []

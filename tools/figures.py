@@ -16,8 +16,8 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from rb_bullet.experiments import analysis as an
 from rb_bullet.cli import Parser, die
+from rb_bullet.experiments import analysis as an
 
 os.environ.setdefault("MPLBACKEND", "Agg")  # before matplotlib is imported (in the figure functions)
 

@@ -13,9 +13,9 @@ import time
 from collections import Counter
 from pathlib import Path
 
+from rb_bullet.core.config import GaitParams
 from rb_bullet.experiments.worlds import walk
 from rb_bullet.sim.climber import ExecParams
-from rb_bullet.core.config import GaitParams
 
 
 def evaluate(world: str, seeds, policy: str = "lookahead", joints: str = "2dof", monitor: bool = False,
@@ -25,7 +25,8 @@ def evaluate(world: str, seeds, policy: str = "lookahead", joints: str = "2dof",
     summit_reversal = 0
     for seed in seeds:
         t = time.perf_counter()
-        c, gw = walk(world, seed, GaitParams(policy=policy, joints=joints, measure=measure), ExecParams(monitor=monitor))
+        c, gw = walk(world, seed, GaitParams(policy=policy, joints=joints, measure=measure),
+                     ExecParams(monitor=monitor))
         wall += time.perf_counter() - t
         s = gw.success(c.pose)
         ok += s

@@ -20,10 +20,10 @@ from pathlib import Path
 
 import numpy as np
 
+from rb_bullet.cli import Parser, die, pos_float
 from rb_bullet.experiments import analysis as an
 from rb_bullet.experiments import table1 as t1
 from rb_bullet.experiments.sweep import PAPER_F
-from rb_bullet.cli import Parser, die, pos_float
 
 REPO = Path(__file__).resolve().parent.parent
 RULES = """Verdicts. An exponent p (log-log least squares over cell means) **reproduces** when
@@ -38,7 +38,7 @@ cells (J=1000 to J=5, which the paper calls close, also holds when within 10%), 
 less than 2 sphere radii (one sphere diameter) over the rest of the run (`analysis.stall_n`);
 the cell's median over runs; a stall N within max(5, 50%) of the paper's reproduces. A run that
 is "still lengthening" has its stall N in the last 20% of its robots. Table 1 cells: SR within
-15 points and median within 30% (or both '-') reproduces; SR within 30 points is partly."""
+15 points and median within 30% (or both '-') reproduces; SR within 30 points is partly."""  # noqa: E501 (Markdown text: one paragraph per line)
 
 
 def exp_verdict(p, r2, target) -> str:
@@ -257,7 +257,8 @@ def bridge_claims(recs, scale, paper_rows):
         holds = sum(b >= a for a, b in steps)
         flat = all(a == b == 0 for a, b in steps)
         out.append(claim("bridge", "higher F more reliable over wider gaps (SR at gaps 25, 30)",
-                         "SR rises with F", ", ".join(f"F={k[0]:g} gap {k[1]:g}: {100 * v:.0f}%" for k, v in sr.items()),
+                         "SR rises with F",
+                         ", ".join(f"F={k[0]:g} gap {k[1]:g}: {100 * v:.0f}%" for k, v in sr.items()),
                          f"{len(sr)} cells", "does not" if flat else "reproduces" if holds == len(steps) else "partly",
                          "no bridge crossed at all" if flat else ""))
     # lower B and lower J more reliable over wider gaps (F=10 rows of Table 1)
@@ -303,7 +304,8 @@ def measure_scale(recs, paper_rows) -> tuple[float | None, str]:
             F_star = math.exp(math.log(f0) + t * (math.log(f1) - math.log(f0)))
             return F_star / 10.0, f"our gap-25 medians {txt}; median {target} at F = {F_star:.1f}"
     if fin and fin[0][1] <= target:
-        return None, f"our gap-25 medians {txt}: already at or below {target} at our smallest F (scale < {fin[0][0] / 10:g})"
+        return None, (f"our gap-25 medians {txt}: already at or below {target} at our smallest F "
+                      f"(scale < {fin[0][0] / 10:g})")
     top = max((F for F, _ in pts), default=None)
     return None, (f"our gap-25 medians {txt}: no F run reaches the paper's {target}"
                   + (f" (scale > {top / 10:g})" if top else ""))
@@ -440,11 +442,12 @@ def render(records, scale, figures: Path | None, out: Path, note: str | None, ro
     L += [""] + (["Runs that raised:", ""] + errors_note(records) + [""] if errors_note(records) else [])
     prov = provenance(list(roots))
     if prov:
-        L += ["The sweeps behind it (rerun a command to resume or extend it; finished runs are skipped):", ""] + prov + [""]
+        L += ["The sweeps behind it (rerun a command to resume or extend it; finished runs are skipped):",
+              ""] + prov + [""]
     L += ["## Scorecard (at the paper's F)", "", RULES, "",
           "| structure | claim | paper | ours | runs | verdict |" + (f" at F x {scale:g} |" if scaled else ""),
           "|---|---|---|---|---|---|" + ("---|" if scaled else "")]
-    for i, c in enumerate(cards):
+    for c in cards:
         why = f" ({c['why']})" if c["why"] else ""
         extra = ""
         if scaled:

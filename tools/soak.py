@@ -29,11 +29,10 @@ from collections import Counter
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-
 from rb_bullet.cli import Parser, die, nonneg_int, pos_int
-from rb_bullet.sim.climber import STOP_REASONS
 from rb_bullet.core.atomic import atomic_write
 from rb_bullet.core.config import registry
+from rb_bullet.sim.climber import STOP_REASONS
 
 PROBLEMS = ("crash", "nan", "lost", "unknown")
 

@@ -1,6 +1,6 @@
-"""Run a sweep: a grid of scenario runs (or a preset of the paper's matrix), resumable.
+r"""Run a sweep: a grid of scenario runs (or a preset of the paper's matrix), resumable.
 
-    python tools/sweep.py --scenario tower --F 1,2.5,5,10,25 --B 3 --J 5 --seeds 10 --robots 100 \\
+    python tools/sweep.py --scenario tower --F 1,2.5,5,10,25 --B 3 --J 5 --seeds 10 --robots 100 \
         --out runs/sweeps/tower-F [--workers 2 | --scheduler tcp://host:8786] [--quiet]
     python tools/sweep.py --preset table1 --seeds 10 --out runs/sweeps/table1
     python tools/sweep.py --preset tower-F --scale 2.5 --seeds 10 --out runs/sweeps/tower-F-x2.5
@@ -20,10 +20,10 @@ import sys
 import time
 from pathlib import Path
 
-from rb_bullet.experiments import sweep
 from rb_bullet.cli import Parser, die, nonneg_int, pos_float, pos_int
 from rb_bullet.core.checks import number
 from rb_bullet.core.config import ScenarioError
+from rb_bullet.experiments import sweep
 
 
 def _list(kind, name):

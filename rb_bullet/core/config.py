@@ -126,6 +126,7 @@ class Scenario:
 
     @property
     def metric(self) -> str:
+        """The scenario's metric: ``height``, ``depth`` or ``reach``."""
         return METRICS[self.structure]
 
     def with_overrides(self, **kw) -> "Scenario":

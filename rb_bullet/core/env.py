@@ -34,6 +34,7 @@ class Plane:
         return p[..., 2] - self.height
 
     def closest(self, p: np.ndarray) -> np.ndarray:
+        """Closest surface points (..., 3) to points ``p`` (..., 3)."""
         q = np.array(p, dtype=float)
         q[..., 2] = self.height
         return q
@@ -53,12 +54,14 @@ class Box:
             raise ValueError(f"box half extents must be positive, got {self.half}")
 
     def sdf(self, p: np.ndarray) -> np.ndarray:
+        """Signed distance of points ``p`` (..., 3) to the surface, (...)."""
         d = np.abs(p - np.asarray(self.center)) - np.asarray(self.half)
         outside = np.linalg.norm(np.maximum(d, 0.0), axis=-1)
         inside = np.minimum(np.max(d, axis=-1), 0.0)
         return outside + inside
 
     def closest(self, p: np.ndarray) -> np.ndarray:
+        """Closest surface points (..., 3) to points ``p`` (..., 3); interior points go to the nearest face."""
         c, h = np.asarray(self.center), np.asarray(self.half)
         p = np.asarray(p, dtype=float)
         flat = p.reshape(-1, 3)
@@ -91,6 +94,7 @@ class Cylinder:
         return 0 if self.axis == "x" else 1
 
     def sdf(self, p: np.ndarray) -> np.ndarray:
+        """Signed distance of points ``p`` (..., 3) to the surface, (...)."""
         r = p - np.asarray(self.center)
         a = self._ax
         along = np.abs(r[..., a]) - self.half_length
@@ -99,6 +103,7 @@ class Cylinder:
         return np.linalg.norm(np.maximum(d, 0.0), axis=-1) + np.minimum(np.max(d, axis=-1), 0.0)
 
     def closest(self, p: np.ndarray) -> np.ndarray:
+        """Closest surface points (..., 3) to points ``p`` (..., 3)."""
         c = np.asarray(self.center)
         r = p - c
         a = self._ax

@@ -38,9 +38,9 @@ REACH = float(np.max(np.linalg.norm(robot.sphere_offsets()[1:] - robot.sphere_of
 
 
 def _nearest_gap(flat: np.ndarray, s2: np.ndarray, sT: np.ndarray) -> np.ndarray:
-    """Gap between spheres at ``flat`` (..., n, 3) and the nearest of spheres ``s`` (..., k, 3),
-    given as ``s2`` = |s|^2 (..., k) and ``sT`` = s transposed (..., 3, k): (..., n).
+    """Gap (..., n) between spheres at ``flat`` (..., n, 3) and the nearest of spheres ``s`` (..., k, 3).
 
+    ``s`` is given as ``s2`` = |s|^2 (..., k) and ``sT`` = s transposed (..., 3, k).
     |a - b|^2 = |a|^2 + |b|^2 - 2 a.b, the cross term as one matrix product.
     """
     d2 = (flat * flat).sum(-1)[..., None] + s2[..., None, :] - 2.0 * (flat @ sT)
@@ -178,8 +178,10 @@ class Sweep:
         self.lands = self.lifts & ~touch[:, :, 0] & touch.any(-1) & (self.g_lo - self.g_hi >= MIN_RATE * h)
 
     def clearance(self, c: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
-        """Gap (E, ...) between spheres at ``c`` (E, ..., 3) and the nearest obstacle, where
-        entry e belongs to pair ``rows[e]`` (default: entry b is pair b)."""
+        """Gap (E, ...) between spheres at ``c`` (E, ..., 3) and the nearest obstacle.
+
+        Entry e belongs to pair ``rows[e]`` (default: entry b is pair b).
+        """
         g = self.obs.env.sdf(c) - robot.SPHERE_RADIUS
         if self._nbr2 is None or c.size == 0:
             return g
@@ -232,8 +234,10 @@ class _Entries:
         self.a0, self.b0, self.dq = sw.a0[rows], sw.b0[rows], dq
 
     def points(self, angle: np.ndarray, rel: np.ndarray | None = None) -> np.ndarray:
-        """Body points flipped by ``angle`` (E, ...): the free spheres (E, ..., 2, 3) by default,
-        or ``rel`` (E, p, 3) relative to the pivot."""
+        """Body points flipped by ``angle`` (E, ...).
+
+        The free spheres (E, ..., 2, 3) by default, or ``rel`` (E, p, 3) relative to the pivot.
+        """
         extra = (slice(None),) + (None,) * (angle.ndim - 1)
         return path_points(self.RS, self.P, self.a0[extra] + self.dq[:, 0][extra] * angle,
                            self.b0[extra] + self.dq[:, 1][extra] * angle, self.th,
@@ -274,8 +278,10 @@ def _bisect(lo: np.ndarray, hi: np.ndarray, depth: int, hit):
 
 
 def find_flips_many(pairs, obs: "Obstacles", params: GaitParams) -> list["Flip"]:
-    """Every feasible flip of each ``(pose, pivot)`` pair: one per direction that ends in a
-    new contact, or, with ``params.hang``, where the robot would hang from its pivot.
+    """Every feasible flip of each ``(pose, pivot)`` pair.
+
+    One per direction that ends in a new contact, or, with ``params.hang``,
+    where the robot would hang from its pivot.
 
     A direction is infeasible when a free sphere that touches something at the
     start does not move clear within the first sample (it would push into or

@@ -101,6 +101,7 @@ class Pose:
     q: np.ndarray = field(default_factory=lambda: np.zeros(6))
 
     def copy(self) -> "Pose":
+        """An independent copy."""
         return Pose(self.p.copy(), self.R.copy(), self.q.copy())
 
     def spheres(self) -> np.ndarray:

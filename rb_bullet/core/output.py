@@ -20,6 +20,7 @@ GROWTH_COLUMNS = ("n", "{metric}", "peak_stress", "max_sensed_force", "max_recru
 
 
 def growth_csv(result) -> str:
+    """The ``growth.csv`` text: one row per robot, the columns of ``GROWTH_COLUMNS``."""
     cols = [c.format(metric=result.scenario.metric) for c in GROWTH_COLUMNS]
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=cols, lineterminator="\n", extrasaction="ignore")
@@ -30,6 +31,7 @@ def growth_csv(result) -> str:
 
 
 def structure_json(result) -> dict:
+    """The ``structure.json`` data: the structure with each robot's and bond's results."""
     st = result.structure
     n = st.n_robots
     extra_r = {"stop_reason": [r["stop_reason"] for r in result.robot_info]}

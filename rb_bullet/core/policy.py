@@ -29,9 +29,12 @@ from .robot import STEP
 
 
 def _bonded_after(f: Flip) -> tuple:
-    """The spheres bonded after flip ``f``: the pivot, the sphere that landed (if any), and
-    the third sphere too when it touches something at the landing (a flat landing sets
-    both free spheres down at once)."""
+    """The spheres bonded after flip ``f``.
+
+    The pivot, the sphere that landed (if any), and the third sphere too when
+    it touches something at the landing (a flat landing sets both free
+    spheres down at once).
+    """
     out = [f.pivot] if f.lands < 0 else [f.pivot, f.lands]
     return tuple(out + [j for j in f.also if j not in out])
 

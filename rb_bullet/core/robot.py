@@ -1,5 +1,7 @@
-"""FireAnt3D: geometry constants (the one place they live), the URDF text
-generated from them, and where the checked-in URDF file is found.
+"""FireAnt3D: geometry constants (their one home), the URDF text made from them, the asset paths.
+
+The checked-in URDF is generated from the constants here, and found (with
+the bundled scenarios) from a checkout or an installed package.
 
 This module imports no physics engine: the URDF is plain XML.
 
@@ -128,7 +130,7 @@ def urdf_text() -> str:
     out.append('    <visual>\n      <origin xyz="0 0 0" rpy="0 0 0"/>\n'
                f'      <geometry><sphere radius="{_fmt(CENTER_RADIUS)}"/></geometry>\n'
                '      <material name="center_color"/>\n    </visual>\n')
-    for k, ang in enumerate(SPHERE_ANGLES):
+    for ang in SPHERE_ANGLES:
         mid = 0.5 * ARM * np.array([math.cos(ang), math.sin(ang), 0.0])
         # a cylinder lies along its local z; pitch it into the plane, then yaw to the arm
         out.append(f'    <visual>\n      <origin xyz="{_vec(mid)}" rpy="0 {_fmt(math.pi / 2)} {_fmt(ang)}"/>\n'

@@ -51,8 +51,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .robot import N_SPHERES
 from .checks import number, vector
+from .robot import N_SPHERES
 from .structure import Structure
 from .truss_solver import StructureError, assemble, solve_free
 

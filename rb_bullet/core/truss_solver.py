@@ -54,8 +54,11 @@ PAIRS_FROM = 2000
 
 
 class StructureError(ValueError):
-    """The structure cannot be solved: floating robots (strict mode), degenerate
-    geometry or a singular or inaccurate solve. The message names the cause."""
+    """The structure cannot be solved; the message names the cause.
+
+    Floating robots (strict mode), degenerate geometry, or a singular or
+    inaccurate solve.
+    """
 
 
 def assemble(tet_block, diag, off, off_rows, off_cols):
@@ -123,8 +126,11 @@ def _check_backward_error(k, f: np.ndarray, u: np.ndarray) -> None:
 
 
 def _aggregates(n_free: int, rows, cols, n_arms: int, pairs: bool) -> np.ndarray:
-    """Coarse aggregate of each free tetrahedron: itself, or with ``pairs`` the
-    tetrahedra of a greedy matching over the sphere-sphere bonds two by two."""
+    """Coarse aggregate (F,) of each free tetrahedron.
+
+    Each tetrahedron alone, or with ``pairs`` the tetrahedra of a greedy
+    matching over the sphere-sphere bonds, two by two.
+    """
     if not pairs:
         return np.arange(n_free)
     agg = np.full(n_free, -1, dtype=np.int64)
@@ -243,9 +249,9 @@ def _pcg(k, f, precond, x0, rtol: float, maxiter: int):
 
 
 def solve_free(k, dblk, off, rows, cols, n_arms, centers, nodes, f, method, x0):
-    """Displacements of the free dofs (iterative with direct fallback, or direct), and
-    the CG iterations (None for a direct solve).
+    """Displacements of the free dofs, and the CG iterations (None for a direct solve).
 
+    Iterative with the direct solve as the fallback, or direct.
     ``k``, ``dblk``: the free stiffness and its diagonal blocks (``assemble``);
     ``off``, ``rows``, ``cols``: its off-diagonal blocks, the first ``n_arms``
     of them arms; ``centers`` (F, 3) the free tetrahedra's centers; ``nodes``

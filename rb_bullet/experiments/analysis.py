@@ -69,13 +69,14 @@ def mean_sd(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def r_squared(y: np.ndarray, fit: np.ndarray) -> float:
+    """Coefficient of determination of ``fit`` to ``y`` (NaN when ``y`` is constant)."""
     ss_res = float(np.sum((y - fit) ** 2))
     ss_tot = float(np.sum((y - np.mean(y)) ** 2))
     return 1.0 - ss_res / ss_tot if ss_tot > 0 else float("nan")
 
 
 def power_fit(x, y) -> dict:
-    """y = a x^p by least squares on (log x, log y); R^2 in log space. Needs x, y > 0.
+    """Y = a x^p by least squares on (log x, log y); R^2 in log space. Needs x, y > 0.
 
     Returns {"a", "p", "r2", "n"}; NaN where fewer than 2 usable points.
     """
@@ -100,7 +101,7 @@ def fixed_power_r2(x, y, p: float) -> float:
 
 
 def linear_fit(x, y) -> dict:
-    """y = m x + c by least squares; {"m", "c", "r2", "n"}."""
+    """Y = m x + c by least squares; {"m", "c", "r2", "n"}."""
     x, y = np.asarray(x, float), np.asarray(y, float)
     keep = np.isfinite(x) & np.isfinite(y)
     x, y = x[keep], y[keep]

@@ -82,10 +82,12 @@ class RunSpec:
         return run_id(asdict(self))
 
     def params(self) -> dict:
+        """The parameters ``F``, ``B``, ``J`` and ``gap`` (None unless a bridge)."""
         return {k: getattr(self, k) for k in PARAM_KEYS}
 
 
 def run_id(fields: dict) -> str:
+    """The run id of a spec's fields (a ``RunSpec`` as a dict, or a record): see ``RunSpec.run_id``."""
     canon = {"scenario": fields["scenario"], "robots": int(fields["robots"]), "seed": int(fields["seed"]),
              "F": float(fields["F"]), "B": float(fields["B"]), "J": int(fields["J"]),
              "gap": None if fields.get("gap") is None else float(fields["gap"])}
@@ -239,6 +241,7 @@ class SerialExecutor(cf.Executor):
     """Runs each task in this process when it is submitted (the executor for one core, and for tests)."""
 
     def submit(self, fn, /, *args, **kwargs):
+        """Run ``fn(*args, **kwargs)`` now; its result or exception in a finished future."""
         fut = cf.Future()
         try:
             fut.set_result(fn(*args, **kwargs))
@@ -273,12 +276,15 @@ class RecordStore:
         self.dir.mkdir(parents=True, exist_ok=True)
 
     def path(self, rid: str) -> Path:
+        """Where the record of run ``rid`` is (or goes)."""
         return self.dir / f"{rid}.json"
 
     def done(self) -> set[str]:
+        """Run ids with a record."""
         return {p.stem for p in self.dir.glob("*.json")}
 
     def failed(self) -> set[str]:
+        """Run ids whose record holds an error."""
         return {r["run_id"] for r in self.collect() if r.get("error")}
 
     def write(self, rec: dict, replace_error: bool = False) -> bool:
@@ -293,6 +299,7 @@ class RecordStore:
         return atomic_write(final, json.dumps(rec, separators=(",", ":")) + "\n", replace=replace)
 
     def collect(self) -> list[dict]:
+        """Every record in this store (``collect``)."""
         return collect(self.dir.parent)
 
 
@@ -320,6 +327,8 @@ def collect(*roots: str | Path) -> list[dict]:
 
 @dataclass
 class SweepReport:
+    """How a sweep went: runs asked for, skipped (recorded before), ran, raised, lost; seconds."""
+
     total: int = 0
     skipped: int = 0
     ran: int = 0

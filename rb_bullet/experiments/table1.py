@@ -132,6 +132,7 @@ def markdown(rows: list[dict]) -> str:
 
 
 def main(argv=None) -> int:
+    """``python -m rb_bullet.experiments.table1``: Table 1, ours beside the paper's, as markdown."""
     from ..cli import Parser, die, pos_float
     from .sweep import collect
 

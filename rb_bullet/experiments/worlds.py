@@ -56,7 +56,10 @@ def floor(rng: np.random.Generator) -> GaitWorld:
     start = flat_pose(rng.uniform(-3, 3, 2), rng.uniform(0, 2 * np.pi))
     a, r = rng.uniform(0, 2 * np.pi), rng.uniform(10, 16)
     goal = np.array([r * np.cos(a), r * np.sin(a), robot.SPHERE_RADIUS])
-    ok = lambda p: float(np.linalg.norm(p.p[:2] - goal[:2])) <= robot.STEP
+
+    def ok(p: Pose) -> bool:
+        return float(np.linalg.norm(p.p[:2] - goal[:2])) <= robot.STEP
+
     return GaitWorld("floor", Environment((Plane(0.0),)), start, goal, ok)
 
 
@@ -65,7 +68,10 @@ def wall(rng: np.random.Generator) -> GaitWorld:
     env = Environment((Plane(0.0), Box((16.0, 0.0, 20.0), (10.0, 20.0, 20.0))))
     start = flat_pose([rng.uniform(-4, 0), rng.uniform(-4, 4)], rng.uniform(0, 2 * np.pi))
     goal = np.array([6.0 - robot.SPHERE_RADIUS, rng.uniform(-3, 3), 12.0])
-    ok = lambda p: float(np.linalg.norm(p.p - goal)) <= robot.STEP
+
+    def ok(p: Pose) -> bool:
+        return float(np.linalg.norm(p.p - goal)) <= robot.STEP
+
     return GaitWorld("wall", env, start, goal, ok)
 
 
@@ -74,7 +80,10 @@ def ceiling(rng: np.random.Generator) -> GaitWorld:
     env = Environment((Box((16.0, 0.0, -2.0), (10.0, 20.0, 10.0)), Box((-4.0, 0.0, 10.0), (20.0, 20.0, 2.0))))
     start = _on_face([6.0, rng.uniform(-3, 3), rng.uniform(-6, -2)], [-1, 0, 0], rng.uniform(0, 2 * np.pi))
     goal = np.array([rng.uniform(-4, -1), rng.uniform(-3, 3), 8.0 - robot.SPHERE_RADIUS])
-    ok = lambda p: float(np.linalg.norm(p.p - goal)) <= robot.STEP
+
+    def ok(p: Pose) -> bool:
+        return float(np.linalg.norm(p.p - goal)) <= robot.STEP
+
     return GaitWorld("ceiling", env, start, goal, ok)
 
 
@@ -90,7 +99,10 @@ def edge(rng: np.random.Generator) -> GaitWorld:
     env = Environment(rounded_block())
     start = flat_pose([rng.uniform(-10, -6), rng.uniform(-3, 3)], rng.uniform(0, 2 * np.pi), z=robot.SPHERE_RADIUS)
     goal = np.array([robot.SPHERE_RADIUS, rng.uniform(-3, 3), -10.0])
-    ok = lambda p: float(np.linalg.norm(p.p - goal)) <= robot.STEP
+
+    def ok(p: Pose) -> bool:
+        return float(np.linalg.norm(p.p - goal)) <= robot.STEP
+
     return GaitWorld("edge", env, start, goal, ok)
 
 
@@ -105,7 +117,10 @@ def pile(rng: np.random.Generator, n_min: int = 30, n_max: int = 60) -> GaitWorl
     a = rng.uniform(0, 2 * np.pi)
     start = flat_pose([12 * np.cos(a), 12 * np.sin(a)], rng.uniform(0, 2 * np.pi))
     goal = np.array([0.0, 0.0, top + 65.0])
-    ok = lambda p: float(p.p[2]) >= top - 3.0
+
+    def ok(p: Pose) -> bool:
+        return float(p.p[2]) >= top - 3.0
+
     return GaitWorld("pile", Environment((Plane(0.0),)), start, goal, ok, frozen, {"robots": n, "top": top})
 
 

@@ -77,6 +77,7 @@ class CameraSpec:
 
     @property
     def aspect(self) -> float:
+        """Width over height."""
         return self.width / self.height
 
     def basis(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -155,6 +156,7 @@ class Camera:
         self.distance: float | None = None
 
     def reset(self) -> None:
+        """Forget the view: the next ``update`` fits afresh."""
         self.target, self.distance = None, None
 
     def fix(self, points: np.ndarray) -> None:

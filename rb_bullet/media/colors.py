@@ -4,7 +4,6 @@ Units: forces in sphere weights; colors RGBA in 0..1.
 """
 from __future__ import annotations
 
-
 import cv2
 import numpy as np
 

@@ -162,6 +162,7 @@ class Legend:
         number(self.vmax, "Legend.vmax", lo=0.0)
 
     def draw(self, img: np.ndarray) -> np.ndarray:
+        """Draw the key into ``img`` (H, W, 3) uint8, in place; returns it."""
         h, w = img.shape[:2]
         s = max(10, h // 32)
         n = self.steps + 1

@@ -13,15 +13,18 @@ from pathlib import Path
 
 import numpy as np
 
+from ..core.kinematics import matrix_to_quat
 from .camera import Camera, CameraSpec
 from .frames import color_climber, recolor, render_frame, scene_points, snapshot
 from .video import TimeLapse, VideoWriter
-from ..core.kinematics import matrix_to_quat
 
 
 def view_yaw(sc) -> float:
-    """The camera's azimuth for a scenario: a ledge is seen from its open side (+x), so
-    what hangs or reaches beyond the edge is not hidden behind the slab."""
+    """The camera's azimuth for a scenario.
+
+    A ledge is seen from its open side (+x), so what hangs or reaches beyond
+    the edge is not hidden behind the slab.
+    """
     default = CameraSpec().yaw
     if sc is not None and sc.structure in ("chain", "cantilever"):
         return float(np.pi - default)
@@ -55,10 +58,12 @@ class BuildRecorder:
         self._poses: list = []
 
     def on_flip(self, climber, res, world) -> None:
+        """Record the climber's pose after a flip (rendered when it joins)."""
         if self.writer is not None:
             self._poses.append(climber.pose.copy())
 
     def on_robot(self, res, world) -> None:
+        """Recolor by recruit value and write the joined robot's frames."""
         values = np.max(res.zones, axis=1) if res.zones is not None else np.zeros(res.structure.n_robots)
         recolor(world, values, max(1, self.sc.params.J))
         if self.writer is None:
@@ -100,6 +105,7 @@ class BuildRecorder:
         _finish(self.writer)
 
     def abort(self) -> None:
+        """Drop the partial video (an interrupted run)."""
         if self.writer is not None:
             self.writer.abort()
 
@@ -124,6 +130,7 @@ class GaitRecorder:
         self.count = 0
 
     def frame(self, climber) -> None:
+        """Render the walk after a flip: a PNG and/or a video frame."""
         w = climber.world
         color_climber(w, climber.body)
         pts = scene_points(w, climber.body)
@@ -142,4 +149,5 @@ class GaitRecorder:
         self.count += 1
 
     def close(self, climber) -> None:
+        """Finish the video."""
         _finish(self.writer)

@@ -1,5 +1,7 @@
-"""The Bullet side: the world (one client, the environment, frozen robots),
-the gait executor (a robot climbing under joint control) and the build loop.
+"""The Bullet side: the world, the gait executor and the build loop.
+
+The world is one Bullet client with the environment and the frozen robots;
+the gait executor (``climber``) moves a robot under joint control.
 
 Everything the loop decides without the engine lives in ``rb_bullet.core``.
 """

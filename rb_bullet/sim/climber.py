@@ -82,9 +82,11 @@ class FlipTrace:
     wall_s: float
 
     def as_dict(self) -> dict:
+        """The trace as plain data."""
         return asdict(self)
 
     def line(self) -> str:
+        """The trace as one printable line."""
         return (f"pivot {self.pivot}  dir ({self.direction[0]:+.2f},{self.direction[1]:+.2f})  "
                 f"turn {np.degrees(self.angle):6.1f} deg  lands {self.lands} on {self.partner:<9s} "
                 f"steps {self.sim_steps:4d}  torque {self.peak_torque:6.2f}  drift {self.drift:.1e}  "
@@ -258,7 +260,8 @@ class Climber:
         """Every contact of every sphere now (a sphere may touch several things): the bonds it joins with."""
         obs = self.world.obstacles()
         c = self.pose.spheres()
-        return [(k, partner, np.asarray(pt)) for k in range(3) for partner, pt in obs.partners(c[k], self.exe.touch_tol)]
+        return [(k, partner, np.asarray(pt)) for k in range(3)
+                for partner, pt in obs.partners(c[k], self.exe.touch_tol)]
 
     def remove(self) -> None:
         """Take the multibody out of Bullet (after it has been frozen in its place)."""

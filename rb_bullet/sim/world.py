@@ -1,5 +1,6 @@
-"""The Bullet side of a simulation: one client, the static environment, the
-joined (frozen) robots, and bonds as fixed constraints.
+"""The Bullet world: one client, the static environment, the frozen robots, bonds as constraints.
+
+Bonds are fixed constraints; the joined robots are frozen in place.
 
 Units in Bullet are the project's own: lengths in sphere radii, one sphere has
 mass 1, gravity is 1 (so a sphere weighs 1, as in the FEM), and time is in
@@ -18,6 +19,12 @@ import contextlib
 import os
 
 import numpy as np
+
+from ..core import robot
+from ..core.checks import number
+from ..core.env import Box, Cylinder, Environment, Plane
+from ..core.flips import Obstacles
+from ..core.kinematics import Pose, matrix_to_quat, quat_to_matrix
 
 
 def _c_fflush() -> None:
@@ -54,12 +61,6 @@ def _quiet_stdio():
 with _quiet_stdio():
     import pybullet as pb
     from pybullet_utils import bullet_client
-
-from ..core import robot
-from ..core.checks import number
-from ..core.env import Box, Cylinder, Environment, Plane
-from ..core.kinematics import Pose, matrix_to_quat, quat_to_matrix
-from ..core.flips import Obstacles
 
 ENV_COLOR = (0.72, 0.72, 0.70, 1.0)
 FROZEN_COLOR = (0.55, 0.55, 0.60, 1.0)
@@ -143,7 +144,8 @@ class World:
         if chunk[0] is not None:
             self.bc.removeBody(chunk[0])
         centers = np.vstack([self.frozen_poses[i].spheres() for i in chunk[1]])
-        col = self.bc.createCollisionShapeArray([pb.GEOM_SPHERE] * len(centers), radii=[robot.SPHERE_RADIUS] * len(centers),
+        col = self.bc.createCollisionShapeArray([pb.GEOM_SPHERE] * len(centers),
+                                                radii=[robot.SPHERE_RADIUS] * len(centers),
                                                 collisionFramePositions=[list(c) for c in centers])
         # a speck of invisible visual: the hardware (EGL) renderer draws nothing at all while a body
         # without any visual shape exists
@@ -217,6 +219,7 @@ class World:
         return cid
 
     def release(self, cid: int) -> None:
+        """Remove the bond (constraint) ``cid``."""
         self.bc.removeConstraint(cid)
 
     def penetration(self, body: int) -> float:
@@ -225,6 +228,7 @@ class World:
         return max([0.0] + [-c[8] for c in pts])
 
     def close(self) -> None:
+        """Disconnect the Bullet client (a second call does nothing)."""
         if self.bc is not None:
             try:
                 self.bc.disconnect()
