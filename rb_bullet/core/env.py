@@ -1,7 +1,7 @@
 """Environment geometry as engine-free primitives.
 
 The same primitives describe the world to flip prediction (signed distances,
-closest points) and to Bullet (``world.py`` turns each into a static
+closest points) and to Bullet (``sim.world`` turns each into a static
 collision shape), so what is predicted is what Bullet collides with.
 
 Units: sphere radii. The solid is on the negative side of each signed

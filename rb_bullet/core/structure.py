@@ -1,12 +1,12 @@
 """The structure graph as plain data: robots, their spheres, and bonds.
 
-This is what the truss FEM (``rb_bullet.truss``) and recruitment read. It
+This is what the truss FEM (``core.truss``) and recruitment read. It
 holds geometry and connectivity only; it knows nothing of forces, of gait,
 or of any physics engine (it imports no PyBullet).
 
 Units: positions in sphere radii. A sphere is named by ``(robot id, sphere
 index)``; robot ids are 0, 1, 2, ... in the order robots were added, sphere
-indices 0..2 as in ``rb_bullet.robot``.
+indices 0..2 as in ``core.robot``.
 """
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
 """Analysis of sweep records: cells, growth statistics, power-law fits, profiles, stalls.
 
-Pure numpy on the records that ``rb_bullet.sweep`` writes (no simulation, no
+Pure numpy on the records that ``experiments.sweep`` writes (no simulation, no
 plotting): the figures (``tools/figures.py``) and the scorecard
 (``tools/results.py``) share these definitions so that a plotted fit and a
 scored fit are the same number. Lengths in sphere radii, forces and stresses

@@ -18,7 +18,7 @@ written), so a rerun skips what is done and ``collect`` reads them all.
 
 This module imports neither PyBullet nor numpy at import time; ``run_one``
 imports the build loop inside the worker. It holds no analysis (see
-``rb_bullet.analysis``).
+``experiments.analysis``).
 """
 from __future__ import annotations
 

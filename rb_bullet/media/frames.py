@@ -95,7 +95,7 @@ def render_frame(world, points, camera, caption: str | None = None, legend: "Leg
     """Render the world to an RGB image (H, W, 3) uint8.
 
     Args:
-        world: a ``world.World``.
+        world: a ``sim.world.World``.
         points: (m, 3) sphere centers to frame (``scene_points``), in sphere radii;
             None frames the frozen robots.
         camera: a ``Camera`` (keeps its follow state between frames) or a

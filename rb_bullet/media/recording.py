@@ -37,7 +37,7 @@ def _caption(sc, n: int, peak: float) -> str:
 
 
 class BuildRecorder:
-    """Hooks for ``build.run`` that write a time-lapse MP4 and/or a final PNG.
+    """Hooks for ``sim.build.run`` that write a time-lapse MP4 and/or a final PNG.
 
     Args:
         video: path of the MP4 (None: no video).

@@ -215,7 +215,7 @@ class Climber:
         """Algorithm 1 for this robot: flip until a stop reason, which it returns.
 
         Args:
-            max_flips: the flip budget (default ``gait.max_flips``).
+            max_flips: the flip budget (default ``GaitParams.max_flips``).
             recruited: ``recruited(climber) -> bool``, checked before every flip
                 and at the budget: the robot stops with ``recruited``.
             after_flip: ``after_flip(climber) -> str | None``, called after every

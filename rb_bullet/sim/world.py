@@ -5,7 +5,7 @@ Bonds are fixed constraints; the joined robots are frozen in place.
 Units in Bullet are the project's own: lengths in sphere radii, one sphere has
 mass 1, gravity is 1 (so a sphere weighs 1, as in the FEM), and time is in
 ``tau = sqrt(radius / g)``. A flip is quasi-static at the default speeds
-(see ``gait.ExecParams``).
+(see ``climber.ExecParams``).
 
 Joined robots are frozen: static (mass 0) compound bodies of sphere collision
 shapes, up to ``CHUNK`` robots each, so a hundred of them cost little per
