@@ -20,7 +20,18 @@ import time
 from pathlib import Path
 
 from .cli import Parser, check_new_file, die, finite_float, nonneg_int, pos_float, pos_int
-from .core.config import JOINTS, POLICIES, Scenario, ScenarioError, describe, get, load, registry
+from .core.config import (
+    JOINTS,
+    POLICIES,
+    READINGS,
+    Scenario,
+    ScenarioError,
+    describe,
+    get,
+    load,
+    parse_readings,
+    registry,
+)
 
 
 def _progress_bar(quiet: bool, total: int):
@@ -80,7 +91,11 @@ def parser() -> Parser:
     ap.add_argument("--video-size", type=_size, default=(320, 240), metavar="WxH",
                     help="video frame size, even numbers (default 320x240; larger costs more time)")
     ap.add_argument("--snapshot", metavar="PNG", help="write a still of the final structure")
-    ap.add_argument("--policy", default=POLICIES[0], choices=POLICIES, help=f"flip choice (default {POLICIES[0]})")
+    ap.add_argument("--policy", choices=POLICIES,
+                    help=f"flip choice (default: the scenario's model.policy, {POLICIES[0]})")
+    ap.add_argument("--model", action="append", metavar="KEY=VALUE",
+                    help="a reading of the paper (repeatable): " + "; ".join(
+                        f"{k} = {' | '.join(v)}" for k, v in READINGS.items()) + " (docs/fidelity.md)")
     ap.add_argument("--joints", default=JOINTS[0], choices=JOINTS, help=f"pivot joints (default {JOINTS[0]})")
     ap.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     return ap
@@ -113,14 +128,17 @@ def _main(argv=None) -> int:
             sc = get(args.name)
         else:
             raise ScenarioError("name a scenario (tower, chain, cantilever, bridge) or use --scenario-file or --list")
-        sc = sc.with_overrides(robots=args.robots, F=args.F, B=args.B, J=args.J, gap=args.gap, seed=args.seed)
+        readings = parse_readings(args.model)
+        if args.policy is not None:
+            readings["policy"] = args.policy
+        sc = sc.with_overrides(robots=args.robots, F=args.F, B=args.B, J=args.J, gap=args.gap, seed=args.seed,
+                               model=readings)
         from .core.layout import layout
         layout(sc)  # validates the geometry (a goal inside the environment) before anything is written
         # every check before anything is created: bad input leaves no folder behind
         check_new_file(args.video, "--video", ".mp4")
         check_new_file(args.snapshot, "--snapshot")
-        from .core.config import GaitParams
-        gait = GaitParams(policy=args.policy, joints=args.joints)
+        gait = sc.model.gait(joints=args.joints)
         if args.out is None:
             Path("runs").mkdir(exist_ok=True)
         out = check_out_dir(args.out or f"runs/{sc.name}-s{sc.seed}")

@@ -22,7 +22,7 @@ from pathlib import Path
 
 from rb_bullet.cli import Parser, die, nonneg_int, pos_float, pos_int
 from rb_bullet.core.checks import number
-from rb_bullet.core.config import ScenarioError
+from rb_bullet.core.config import ScenarioError, parse_readings
 from rb_bullet.experiments import sweep
 
 
@@ -62,6 +62,8 @@ def parser() -> Parser:
     g.add_argument("--seed-start", type=nonneg_int, default=0, help="first seed (default 0)")
     g.add_argument("--robots", type=pos_int, help="robot budget per run (default: the scenario file's)")
     g.add_argument("--scale", type=pos_float, default=1.0, help="multiply every F by this (default 1)")
+    g.add_argument("--model", action="append", metavar="KEY=VALUE",
+                   help="a reading of the paper for every run (repeatable; see docs/fidelity.md)")
     ap.add_argument("--out", metavar="DIR", help="sweep folder (records/ is created inside)")
     ex = ap.add_mutually_exclusive_group()
     ex.add_argument("--workers", type=pos_int, default=1, help="local worker processes (default 1: serial)")
@@ -77,6 +79,7 @@ def specs_from_args(args) -> list[sweep.RunSpec]:
     seeds = range(args.seed_start, args.seed_start + args.seeds)
     if args.preset and args.scenario:
         raise ScenarioError("give --scenario or --preset, not both")
+    readings = parse_readings(args.model)
     lists = {}
     for name, kind in (("F", _f), ("B", _b), ("J", pos_int), ("gap", _f)):
         text = getattr(args, name)
@@ -85,10 +88,10 @@ def specs_from_args(args) -> list[sweep.RunSpec]:
     if args.preset:
         if lists:
             raise ScenarioError(f"--preset fixes the parameters; drop --{', --'.join(lists)}")
-        return sweep.preset(args.preset, seeds, scale=args.scale, robots=args.robots)
+        return sweep.preset(args.preset, seeds, scale=args.scale, robots=args.robots, model=readings)
     if not args.scenario:
         raise ScenarioError("name a --scenario or a --preset (or --list-presets)")
-    return sweep.grid(args.scenario, seeds, robots=args.robots, scale=args.scale, **lists)
+    return sweep.grid(args.scenario, seeds, robots=args.robots, scale=args.scale, model=readings, **lists)
 
 
 def _git_rev() -> str | None:

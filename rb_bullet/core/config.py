@@ -1,7 +1,8 @@
 """Configuration: frozen, validated dataclasses for a scenario (loaded from TOML) and the gait.
 
 A scenario file has the sections ``[scenario]``, ``[params]``,
-``[environment]``, ``[goal]`` and ``[spawn]`` (see ``scenarios/*.toml``).
+``[environment]``, ``[goal]``, ``[spawn]`` and ``[model]`` (the readings of
+the paper, ``Model``; see ``scenarios/*.toml``).
 Unknown sections or keys and wrong types are errors naming the key; command
 line options override the file's values through ``Scenario.with_overrides``.
 The bundled scenario files (``scenarios/``) are found by name: ``registry``,
@@ -37,6 +38,21 @@ POLICIES = ("lookahead", "greedy", "naive", "search")
 #: Pivot joints: both, or the hinge alone (roll locked).
 JOINTS = ("2dof", "hinge")
 MEASURES = ("center", "sphere")
+#: Where the paper is silent, the readings the model can take (``Model``; docs/fidelity.md):
+#: each choice's name and its values, today's default first.
+READINGS = {
+    "force_unit": ("sphere", "robot"),
+    "moment_unit": ("radius", "diameter"),
+    "moment_about": ("center", "sphere"),
+    "axial": ("magnitude", "signed"),
+    "reversal": ("progress", "undo"),
+    "recruit_contacts": ("nearest", "all"),
+    "policy": POLICIES,
+    "measure": ("sphere", "center"),
+}
+#: Sphere weights in one unit of ``force_unit``, and sphere radii in one unit of ``moment_unit``.
+WEIGHT_UNITS = {"sphere": 1.0, "robot": float(robot.N_SPHERES)}
+LENGTH_UNITS = {"radius": 1.0, "diameter": 2.0}
 MAX_ROBOTS = 5000
 #: Largest J accepted: recruit values are int64 and J must be exact in float64.
 MAX_J = 2**53
@@ -94,6 +110,87 @@ class Spawn:
 
 
 @dataclass(frozen=True)
+class Model:
+    """The model's reading of the paper where the paper is silent; the defaults are today's adopted ones.
+
+    Each field is one choice, its values listed in ``READINGS``; a scenario
+    file sets them in ``[model]``, the scenario command with ``--model
+    KEY=VALUE``. ``docs/fidelity.md`` scores each reading against the
+    paper's section 4, and the README's "How the model maps to the paper"
+    gives the evidence for the defaults.
+
+    Attributes:
+        force_unit: the weight in which ``sensed_force`` is compared with
+            F: ``sphere`` (one sphere's weight, the paper's FEM unit) or
+            ``robot`` (a robot's: 3 sphere weights). ``sensed_force`` in the
+            outputs stays in sphere weights.
+        moment_unit: the length by which bending moments enter
+            ``sensed_force``: ``radius`` (weight x sphere radius) or
+            ``diameter``.
+        moment_about: where an arm's bending moment is taken: at the
+            robot's ``center`` or at the ``sphere``'s center.
+        axial: ``magnitude`` (|axial| of each arm) or ``signed`` (tension
+            positive, compression negative; the mean over the arms, floored
+            at 0) in ``sensed_force``.
+        reversal: Algorithm 1's "the next step would reverse the last":
+            ``progress`` (no flip gets closer to the goal than the robot's
+            best by the margin, or the best returns to a pose it has been
+            in) or ``undo`` (only the latter: the best next flip, closer or
+            not, returns it to a pose it has been in).
+        recruit_contacts: which structure zones a climber asks for
+            recruitment: the one each sphere touches most closely
+            (``nearest``) or ``all`` it touches.
+        policy: the flip choice (``core.policy``).
+        measure: the robot's distance to the goal: its ``sphere`` nearest
+            the goal, or its ``center``.
+    """
+
+    force_unit: str = "sphere"
+    moment_unit: str = "radius"
+    moment_about: str = "center"
+    axial: str = "magnitude"
+    reversal: str = "progress"
+    recruit_contacts: str = "nearest"
+    policy: str = "lookahead"
+    measure: str = "sphere"
+
+    def __post_init__(self):
+        for name, allowed in READINGS.items():
+            choice(getattr(self, name), allowed, f"model.{name}", error=ScenarioError)
+
+    @property
+    def weight_unit(self) -> float:
+        """Sphere weights per unit of ``force_unit`` (what ``sensed_force`` is divided by before F)."""
+        return WEIGHT_UNITS[self.force_unit]
+
+    @property
+    def length_unit(self) -> float:
+        """Sphere radii per unit of ``moment_unit``."""
+        return LENGTH_UNITS[self.moment_unit]
+
+    def changed(self) -> dict[str, str]:
+        """The readings that differ from the defaults, by name (empty for the defaults)."""
+        return {k: getattr(self, k) for k in READINGS if getattr(self, k) != READINGS[k][0]}
+
+    def gait(self, **kw) -> "GaitParams":
+        """``GaitParams`` with this model's policy, measure and reversal rule (``kw`` sets the rest)."""
+        return GaitParams(**{"policy": self.policy, "measure": self.measure, "reversal": self.reversal, **kw})
+
+
+def parse_readings(items) -> dict[str, str]:
+    """``["KEY=VALUE", ...]`` (the command line's ``--model``) as a dict, checked against ``READINGS``."""
+    out = {}
+    for item in items or ():
+        key, sep, value = str(item).partition("=")
+        key, value = key.strip(), value.strip()
+        if not sep or key not in READINGS:
+            raise ScenarioError(f"--model takes KEY=VALUE with KEY one of {', '.join(READINGS)}, got {item!r}")
+        choice(value, READINGS[key], f"model.{key}", error=ScenarioError)
+        out[key] = value
+    return out
+
+
+@dataclass(frozen=True)
 class Scenario:
     """One scenario, validated on construction."""
 
@@ -105,6 +202,7 @@ class Scenario:
     environment: EnvSpec = field(default_factory=EnvSpec)
     goal: tuple = (0.0, 0.0, 65.0)
     spawn: Spawn = field(default_factory=Spawn)
+    model: Model = field(default_factory=Model)
 
     def __post_init__(self):
         # the name becomes part of the default output folder: no paths, no odd characters
@@ -130,8 +228,13 @@ class Scenario:
         return METRICS[self.structure]
 
     def with_overrides(self, **kw) -> "Scenario":
-        """A copy with command-line values applied (None means keep the file's value)."""
+        """A copy with command-line values applied (None means keep the file's value).
+
+        ``model`` is a dict of readings (``Model`` fields) that replace the file's.
+        """
         kw = {k: v for k, v in kw.items() if v is not None}
+        if "model" in kw:
+            kw["model"] = dataclasses.replace(self.model, **kw["model"])
         params = dataclasses.replace(self.params, **{k: kw.pop(k) for k in ("F", "B", "J") if k in kw})
         env = self.environment
         if "gap" in kw:
@@ -159,6 +262,8 @@ class GaitParams:
         lazy: look a second flip ahead only when no single flip makes progress.
         measure: ``sphere`` (the sphere nearest the goal) or ``center``: the robot's distance.
         max_flips: the flip budget of one robot.
+        reversal: when a robot stops by reversal (``Model.reversal``): ``progress``
+            or ``undo`` (``policy.choose``).
     """
 
     policy: str = "lookahead"
@@ -174,9 +279,11 @@ class GaitParams:
     lazy: bool = True
     measure: str = "sphere"
     max_flips: int = 200
+    reversal: str = "progress"
 
     def __post_init__(self):
         choice(self.policy, POLICIES, "policy")
+        choice(self.reversal, READINGS["reversal"], "reversal")
         choice(self.joints, JOINTS, "joints")
         choice(self.measure, MEASURES, "measure")
         integer(self.directions, "directions", lo=2)
@@ -207,6 +314,7 @@ _SECTIONS = {
     "environment": {"kind", "cylinder_radius", "gap"},
     "goal": {"point"},
     "spawn": {"min_distance", "spread"},
+    "model": set(READINGS),
 }
 
 
@@ -231,7 +339,7 @@ def parse(data: dict, source: str = "<scenario>") -> Scenario:
     try:
         return Scenario(params=Params(**data.get("params", {})), environment=EnvSpec(**data.get("environment", {})),
                         goal=tuple(point),
-                        spawn=Spawn(**data.get("spawn", {})), **sc)
+                        spawn=Spawn(**data.get("spawn", {})), model=Model(**data.get("model", {})), **sc)
     except ScenarioError as e:
         raise ScenarioError(f"{source}: {e}") from None
 

@@ -10,6 +10,7 @@ forces in sphere weights.
 """
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections import Counter
 from dataclasses import dataclass, field
@@ -18,7 +19,7 @@ import numpy as np
 
 from .. import __version__
 from . import recruitment, truss
-from .config import Scenario
+from .config import Model, Scenario
 from .layout import Layout, metric_value
 from .structure import Structure
 
@@ -96,6 +97,7 @@ class BuildResult:
             params["gap"] = sc.environment.gap
         reasons = Counter(r["stop_reason"] for r in self.rows)
         out = {"scenario": sc.name, "structure": sc.structure, "seed": sc.seed, "params": params,
+               "model": dataclasses.asdict(sc.model),
                "robots": len(self.rows), "joined": self.structure.n_robots,
                "stop_reasons": dict(sorted(reasons.items())),
                "peak_stress": float(self.fem.peak_stress) if self.fem is not None else 0.0,
@@ -110,6 +112,12 @@ class BuildResult:
         return out
 
 
+def truss_params(model: Model, **kw) -> truss.TrussParams:
+    """The paper's ``TrussParams`` read as ``model`` says (its moment unit, reference point and axial sign)."""
+    return truss.TrussParams(**{"moment_unit": model.length_unit, "moment_about": model.moment_about,
+                                "axial": model.axial, **kw})
+
+
 def join(res: BuildResult, lay: Layout, robot: StoppedRobot, fem: truss.TrussParams | None = None,
          started: float | None = None) -> dict:
     """Join ``robot`` to the run ``res``: bonds, truss, recruitment, metrics row.
@@ -119,7 +127,7 @@ def join(res: BuildResult, lay: Layout, robot: StoppedRobot, fem: truss.TrussPar
             robot_info, sim_steps, timing).
         lay: the scenario's layout (for the metric).
         robot: the robot that stopped.
-        fem: truss parameters (default: the paper's).
+        fem: truss parameters (default: the paper's, read as the scenario's model says).
         started: ``time.perf_counter()`` when the robot was spawned, for the
             row's ``wall_s`` (default: now, the join's own time).
 
@@ -131,10 +139,11 @@ def join(res: BuildResult, lay: Layout, robot: StoppedRobot, fem: truss.TrussPar
     rid = st.add_robot(robot.center, robot.spheres)
     for k, partner, point in robot.contacts:
         st.add_bond((rid, k), None if partner == "env" else tuple(partner), point)
-    res.fem = truss.solve(st, fem or truss.TrussParams(), guess=res.fem)  # the last solution starts the solver
+    res.fem = truss.solve(st, fem or truss_params(sc.model), guess=res.fem)  # the last solution starts the solver
     t1 = time.perf_counter()
     p = sc.params
-    rv = recruitment.recruit_value(res.fem.sensed_force, p.F, p.B, p.J)
+    # sensed_force is in sphere weights; F in the model's force unit
+    rv = recruitment.recruit_value(res.fem.sensed_force / sc.model.weight_unit, p.F, p.B, p.J)
     res.zones = zones = recruitment.propagate(np.atleast_1d(rv), [(b.a, b.b) for b in st.robot_bonds()])
     t2 = time.perf_counter()
     res.timing["fem_s"] += t1 - t0

@@ -90,8 +90,9 @@ def choose(pose: Pose, bonded, obs: Obstacles, goal: np.ndarray, params: GaitPar
 
     Reasons: ``reversal`` and ``stuck``. ``reversal`` means the best next step
     would take the robot back: no candidate gets closer to the goal than
-    ``best_so_far`` by ``margin``, or the best candidate lands on a pose the
-    robot has already been in (``visited``, a set of ``pose_key``); for the
+    ``best_so_far`` by ``margin`` (``params.reversal == "progress"``, the
+    default; not asked with ``"undo"``), or the best candidate lands on a pose
+    the robot has already been in (``visited``, a set of ``pose_key``); for the
     naive policy, the same sphere comes up as pivot twice in a row. ``stuck``
     means no feasible candidate at all.
     """
@@ -111,7 +112,9 @@ def choose(pose: Pose, bonded, obs: Obstacles, goal: np.ndarray, params: GaitPar
     if not flips:
         return None, "stuck"
     best = min(flips, key=lambda f: (f.value, f.score))
-    if not progresses(best.value, best_so_far, params.margin):
+    # "progress": the best step must get closer than the best so far; "undo" asks only that it
+    # not return to a pose the robot has been in (the literal reversal of Algorithm 1)
+    if params.reversal == "progress" and not progresses(best.value, best_so_far, params.margin):
         return None, "reversal"
     if visited is not None and pose_key(best.pose) in visited:
         return None, "reversal"

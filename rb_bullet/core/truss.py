@@ -51,7 +51,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .checks import number, vector
+from .checks import choice, number, vector
 from .robot import N_SPHERES
 from .structure import Structure
 from .truss_solver import StructureError, assemble, solve_free
@@ -91,6 +91,12 @@ class TrussParams:
             divided before they enter ``sensed_force``. The paper does not
             say in which unit moments enter; 1 (weight x sphere radius) is
             our choice, and it scales every threshold F.
+        moment_about: where an arm's moment (``arm_bending``) is taken:
+            ``center`` (the robot's center) or ``sphere`` (the sphere's
+            center); the paper does not say.
+        axial: how arms' axial forces enter ``sensed_force``: ``magnitude``
+            (the mean of |axial| + bending) or ``signed`` (the mean of
+            axial + bending, tension positive, floored at 0).
         gravity: direction of the load (3,); only its direction is used.
     """
 
@@ -101,12 +107,16 @@ class TrussParams:
     node_load: float = 0.25
     contact_radius: float = 0.5
     moment_unit: float = 1.0
+    moment_about: str = "center"
+    axial: str = "magnitude"
     gravity: tuple[float, float, float] = (0.0, 0.0, -1.0)
 
     def __post_init__(self) -> None:
         for name in ("k_sphere", "k_bond", "k_arm", "node_load", "contact_radius", "moment_unit"):
             number(getattr(self, name), f"TrussParams.{name}", lo=0.0, lo_open=True)
         number(self.tet_radius, "TrussParams.tet_radius", lo=0.0, lo_open=True, hi=0.5, hi_open=True)
+        choice(self.moment_about, ("center", "sphere"), "TrussParams.moment_about")
+        choice(self.axial, ("magnitude", "signed"), "TrussParams.axial")
         try:
             g = vector(self.gravity, (3,), "TrussParams.gravity")
         except ValueError:
@@ -131,7 +141,8 @@ class TrussResult:
 
     Attributes:
         sensed_force: (n,) per robot, the mean over its three arms of
-            |axial| + |bending| / moment_unit.
+            |axial| + |bending| / moment_unit (``axial="signed"``: of axial +
+            |bending| / moment_unit, floored at 0).
         arm_axial: (n, 3) signed axial force per arm [robot, sphere], in
             weights (positive = tension).
         arm_shear: (n, 3) shear force magnitude.
@@ -180,14 +191,24 @@ class TrussResult:
     iterations: int | None = None
 
 
-def _connections(structure: Structure):
+def _sensed(arm_axial: np.ndarray, arm_bending: np.ndarray, params: TrussParams) -> np.ndarray:
+    """Each robot's ``sensed_force`` (n,) from its arms' axial forces and bending moments (n, 3)."""
+    bending = arm_bending / params.moment_unit
+    if params.axial == "signed":
+        return np.maximum(0.0, (arm_axial + bending).mean(axis=1))
+    return (np.abs(arm_axial) + bending).mean(axis=1)
+
+
+def _connections(structure: Structure, moment_about: str = "center"):
     """Tetrahedron points and the A/B tetrahedra of every connection.
 
     Returns:
         ``(points, tet_a, tet_b, ref)``: ``points`` (T, 3) tetrahedron centers
         (4 per robot, then one per environment bond); per connection (3n arms
         in [robot, sphere] order, then m bonds): A and B tetrahedron indices
-        and the (3,) point the connection's moment is taken about.
+        and the (3,) point the connection's moment is taken about (an arm's:
+        its robot's center, or with ``moment_about="sphere"`` its sphere's;
+        a bond's: its contact point).
     """
     n = structure.n_robots
     a, b, bpts = structure.bond_table()
@@ -204,7 +225,7 @@ def _connections(structure: Structure):
     bond_b[env] = _TETS_PER_ROBOT * n + np.arange(int(env.sum()))
     tet_a = np.concatenate([arm_a, bond_a])
     tet_b = np.concatenate([arm_b, bond_b])
-    ref = np.concatenate([points[arm_a], bpts])
+    ref = np.concatenate([points[arm_a if moment_about == "center" else arm_b], bpts])
     return points, tet_a, tet_b, ref
 
 
@@ -348,7 +369,7 @@ def solve(structure: Structure, params: TrussParams = TrussParams(), strict: boo
     if not grounded.any():
         return _empty_result(n, m, floating)
 
-    points, tet_a, tet_b, ref = _connections(structure)
+    points, tet_a, tet_b, ref = _connections(structure, params.moment_about)
     x = points[:, None, :] + params.tet_radius * _TET[None]          # (T, 4, 3) nodes
     n_tet = _TETS_PER_ROBOT * n
     # free tetrahedra: those of grounded robots, numbered in order; the rest fixed
@@ -403,7 +424,7 @@ def solve(structure: Structure, params: TrussParams = TrussParams(), strict: boo
     arm_axial, arm_bending = axial[arm].reshape(n, 3), bending[arm].reshape(n, 3)
     env_bond = bond_b[:, 0] < 0
     return TrussResult(
-        sensed_force=(np.abs(arm_axial) + arm_bending / params.moment_unit).mean(axis=1),
+        sensed_force=_sensed(arm_axial, arm_bending, params),
         arm_axial=arm_axial, arm_shear=shear[arm].reshape(n, 3),
         arm_bending=arm_bending, arm_torsion=torsion[arm].reshape(n, 3),
         bond_axial=axial[bond], bond_shear=shear[bond], bond_bending=bending[bond],

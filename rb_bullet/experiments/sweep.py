@@ -75,6 +75,7 @@ class RunSpec:
     B: float
     J: int
     gap: float | None = None
+    model: tuple = ()   # the readings that differ from the defaults, ((name, value), ...) sorted
 
     @property
     def run_id(self) -> str:
@@ -91,6 +92,9 @@ def run_id(fields: dict) -> str:
     canon = {"scenario": fields["scenario"], "robots": int(fields["robots"]), "seed": int(fields["seed"]),
              "F": float(fields["F"]), "B": float(fields["B"]), "J": int(fields["J"]),
              "gap": None if fields.get("gap") is None else float(fields["gap"])}
+    model = dict(fields.get("model") or ())
+    if model:  # the default model's runs keep the ids they always had
+        canon["model"] = model
     text = json.dumps(canon, sort_keys=True, separators=(",", ":"))
     return hashlib.sha1(text.encode()).hexdigest()[:12]
 
@@ -102,7 +106,7 @@ def _as_list(v) -> list:
 
 
 def grid(scenario: str, seeds: int | Iterable[int], robots: int | None = None, F=None, B=None, J=None,
-         gap=None, scale: float = 1.0) -> list[RunSpec]:
+         gap=None, scale: float = 1.0, model: dict | None = None) -> list[RunSpec]:
     """The specs of one grid cell family, ordered seed-major (every cell's seed 0 first).
 
     Args:
@@ -111,6 +115,7 @@ def grid(scenario: str, seeds: int | Iterable[int], robots: int | None = None, F
         robots: robot budget (None: the scenario file's).
         F, B, J, gap: a value, a list of values, or None for the scenario file's value.
         scale: multiplies every F (the scale-of-F study); 1 for the paper's F.
+        model: readings of the paper (``config.Model`` fields) for every run; None for the defaults.
 
     Raises:
         ScenarioError (a ValueError) naming a bad scenario or value.
@@ -133,17 +138,19 @@ def grid(scenario: str, seeds: int | Iterable[int], robots: int | None = None, F
     for f, b, j, g in product(_as_list(F), _as_list(B), _as_list(J), _as_list(gap)):
         if f is not None or scale != 1.0:
             f = (base.params.F if f is None else f) * scale
-        sc = base.with_overrides(robots=robots, F=f, B=b, J=j, gap=g)  # validates every value
+        sc = base.with_overrides(robots=robots, F=f, B=b, J=j, gap=g, model=model or {})  # validates all
         cells.append(sc)
     specs = []
     for s in seeds:
         for sc in cells:
             specs.append(RunSpec(scenario, sc.robots, s, sc.params.F, sc.params.B, sc.params.J,
-                                 sc.environment.gap if sc.structure == "bridge" else None))
+                                 sc.environment.gap if sc.structure == "bridge" else None,
+                                 tuple(sorted(sc.model.changed().items()))))
     return specs
 
 
-def preset(name: str, seeds: int | Iterable[int], scale: float = 1.0, robots: int | None = None) -> list[RunSpec]:
+def preset(name: str, seeds: int | Iterable[int], scale: float = 1.0, robots: int | None = None,
+           model: dict | None = None) -> list[RunSpec]:
     """The paper's matrix cells (``paper/experiments.md``) by name; see ``PRESETS``."""
     from ..core.config import ScenarioError
 
@@ -151,7 +158,7 @@ def preset(name: str, seeds: int | Iterable[int], scale: float = 1.0, robots: in
         raise ScenarioError(f"unknown preset {name!r}; choose one of {', '.join(PRESETS)}")
     specs = []
     for kw in PRESETS[name]:
-        specs += grid(seeds=seeds, scale=scale, robots=robots, **kw)
+        specs += grid(seeds=seeds, scale=scale, robots=robots, model=model, **kw)
     return _seed_major(specs)
 
 
@@ -196,18 +203,21 @@ def run_one(spec: RunSpec) -> dict:
     ``wall_s``, ``version``), ``growth`` (lists ``n``, ``value``,
     ``peak_stress`` per robot added) and ``spheres`` (the final structure's
     sphere centers, ``[[x, y, z], ...]`` rounded to 0.01 sphere radii), and
-    ``error`` (None, or the exception's one-line message).
+    ``error`` (None, or the exception's one-line message); ``model`` (the
+    readings that differ from the defaults) when there are any.
     """
     limit_threads()
     rec = {"run_id": spec.run_id, "scenario": spec.scenario, "seed": spec.seed, "robots": spec.robots,
            **spec.params()}
+    if spec.model:
+        rec["model"] = dict(spec.model)
     t0 = time.perf_counter()
     try:
         from ..core.config import get
         from ..sim import build
 
         sc = get(spec.scenario).with_overrides(robots=spec.robots, seed=spec.seed, F=spec.F,
-                                                        B=spec.B, J=spec.J, gap=spec.gap)
+                                                        B=spec.B, J=spec.J, gap=spec.gap, model=dict(spec.model))
         res = build.run(sc)
         rec.update(_metrics(res))
         rec["error"] = None

@@ -17,7 +17,7 @@ import numpy as np
 
 from ..core import recruitment, robot, truss
 from ..core.config import GaitParams, Scenario
-from ..core.join import BuildResult, StoppedRobot, join
+from ..core.join import BuildResult, StoppedRobot, join, truss_params
 from ..core.kinematics import Pose
 from ..core.layout import Layout, NoStart, layout, spawn_pose, touches_far
 from ..core.structure import Structure
@@ -34,7 +34,7 @@ def run(sc: Scenario, gait: GaitParams | None = None, exe: ExecParams | None = N
 
     Args:
         sc: the scenario.
-        gait, exe, fem: model parameters (defaults: the adopted ones).
+        gait, exe, fem: model parameters (defaults: the adopted ones, read as ``sc.model`` says).
         on_robot: called as ``on_robot(result, world)`` after each join.
         on_flip: called as ``on_flip(climber, result, world)`` after each flip.
         on_end: called as ``on_end(result, world)`` once the last robot has joined,
@@ -46,7 +46,7 @@ def run(sc: Scenario, gait: GaitParams | None = None, exe: ExecParams | None = N
         The run's ``BuildResult`` (``end`` says why it ended).
     """
     t_run = time.perf_counter()
-    gait, exe, fem = gait or GaitParams(), exe or ExecParams(), fem or truss.TrussParams()
+    gait, exe, fem = gait or sc.model.gait(), exe or ExecParams(), fem or truss_params(sc.model)
     rng = np.random.default_rng(sc.seed)
     lay = layout(sc)
     res = BuildResult(sc, Structure())
@@ -85,7 +85,8 @@ def _climb(world: World, res: BuildResult, lay: Layout, side: int, start: Pose, 
     """One robot's climb from ``start`` until it stops; its multibody is then removed.
 
     Recruitment is checked before every flip against the zone values of the
-    last join; on a bridge, touching the far ledge stops it (``crossed``).
+    last join (of the zone each sphere touches most closely, or of every zone
+    it touches: ``Model.recruit_contacts``); on a bridge, touching the far ledge stops it (``crossed``).
 
     Returns:
         What ``join`` needs (pose, contacts, stop reason, counts), and the final pose.
@@ -93,11 +94,13 @@ def _climb(world: World, res: BuildResult, lay: Layout, side: int, start: Pose, 
     climber = Climber(world, start, lay.goals[side], gait, exe)
     zones = res.zones if res.zones is not None else np.zeros((0, robot.N_SPHERES), dtype=int)
     crossed = False
+    asks_all = res.scenario.model.recruit_contacts == "all"
 
     def recruited(c: Climber) -> bool:
         if not len(zones):
             return False
-        return recruitment.is_recruited(zones, [p for _, p, _ in c.contacts() if p != "env"])
+        touched = c.contacts_all() if asks_all else c.contacts()
+        return recruitment.is_recruited(zones, [p for _, p, _ in touched if p != "env"])
 
     def after_flip(c: Climber) -> str | None:
         nonlocal crossed

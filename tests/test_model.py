@@ -1,0 +1,163 @@
+"""The readings of the paper (``config.Model``): named, validated, each reaching what it names.
+
+The defaults are today's model. Engine-free except the last test, which runs
+a short build in Bullet. Lengths in sphere radii, forces in sphere weights.
+"""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from rb_bullet.core import config
+from rb_bullet.core.config import READINGS, Model, ScenarioError, parse, parse_readings
+from rb_bullet.core.env import Environment, Plane
+from rb_bullet.core.flips import Obstacles
+from rb_bullet.core.join import BuildResult, StoppedRobot, join, truss_params
+from rb_bullet.core.kinematics import flat_pose
+from rb_bullet.core.layout import layout
+from rb_bullet.core.policy import choose, pose_key
+from rb_bullet.core.robot import ARM
+from rb_bullet.core.structure import Structure
+from rb_bullet.core.truss import TrussParams, solve
+from rb_bullet.experiments import sweep
+
+
+def test_defaults_are_the_adopted_model():
+    m = Model()
+    assert m.changed() == {}
+    assert {k: getattr(m, k) for k in READINGS} == {k: v[0] for k, v in READINGS.items()}
+    assert m.gait() == config.GaitParams()
+    assert truss_params(m) == TrussParams()
+    assert m.weight_unit == 1.0 and Model(force_unit="robot").weight_unit == 3.0
+    assert Model(moment_unit="diameter").length_unit == 2.0
+
+
+@pytest.mark.parametrize("key", sorted(READINGS))
+def test_every_reading_is_validated(key):
+    with pytest.raises(ScenarioError, match=rf"model\.{key} must be one of .*got 'nonsense'"):
+        Model(**{key: "nonsense"})
+
+
+def test_scenario_file_model_section():
+    sc = parse({"scenario": {"structure": "tower"}, "model": {"force_unit": "robot", "reversal": "undo"}})
+    assert sc.model.changed() == {"force_unit": "robot", "reversal": "undo"}
+    with pytest.raises(ScenarioError, match=r"unknown key model\.unit"):
+        parse({"scenario": {"structure": "tower"}, "model": {"unit": "robot"}})
+    with pytest.raises(ScenarioError, match=r"model\.axial must be one of"):
+        parse({"scenario": {"structure": "tower"}, "model": {"axial": 3}})
+    over = sc.with_overrides(model={"reversal": "progress"})
+    assert over.model.changed() == {"force_unit": "robot"}
+
+
+def test_parse_readings():
+    assert parse_readings(["force_unit=robot", " moment_unit = diameter "]) == {
+        "force_unit": "robot", "moment_unit": "diameter"}
+    for bad in ("force_unit", "unit=robot", "force_unit=kg"):
+        with pytest.raises(ScenarioError, match="force_unit|--model takes"):
+            parse_readings([bad])
+
+
+def _cantilevered() -> Structure:
+    """One robot lying flat at z = 1, held only by sphere 0's bond to the floor below it."""
+    s = Structure()
+    sp = flat_pose((0.0, 0.0), 0.3, 1.0).spheres()
+    s.add_robot(sp.mean(axis=0), sp)
+    s.add_bond((0, 0), None, sp[0] - [0.0, 0.0, 1.0])
+    return s
+
+
+def test_moment_about_center_or_sphere_hand_statics():
+    """A free sphere's arm bends by its weight times the arm about the center, by 0 about the sphere.
+
+    The free sphere's weight (1) acts at its center: about the robot's center
+    its moment is that weight times the arm (ARM, the arm being horizontal);
+    about the sphere's own center it is 0. Forces do not depend on the
+    reference point.
+    """
+    s = _cantilevered()
+    at_center = solve(s, TrussParams(moment_about="center"))
+    at_sphere = solve(s, TrussParams(moment_about="sphere"))
+    np.testing.assert_allclose(at_center.arm_bending[0, 1:], ARM, rtol=1e-6)
+    np.testing.assert_allclose(at_sphere.arm_bending[0, 1:], 0.0, atol=1e-6)
+    np.testing.assert_allclose(at_center.arm_axial, at_sphere.arm_axial, atol=1e-9)
+    np.testing.assert_allclose(at_center.bond_stress, at_sphere.bond_stress, rtol=1e-9)
+
+
+def test_moment_unit_and_signed_axial():
+    s = _cantilevered()
+    r1, r2 = solve(s, TrussParams()), solve(s, TrussParams(moment_unit=2.0))
+    np.testing.assert_allclose(r2.sensed_force, (np.abs(r1.arm_axial) + r1.arm_bending / 2).mean(axis=1))
+    assert r2.sensed_force[0] < r1.sensed_force[0]
+    signed = solve(s, TrussParams(axial="signed"))
+    want = np.maximum(0.0, (r1.arm_axial + r1.arm_bending).mean(axis=1))
+    np.testing.assert_allclose(signed.sensed_force, want, atol=1e-9)
+    with pytest.raises(ValueError, match="moment_about must be one of"):
+        TrussParams(moment_about="tip")
+
+
+def _join_one(model: dict, F: float):
+    sc = config.get("tower").with_overrides(robots=1, F=F, model=model)
+    res = BuildResult(sc, Structure())
+    sp = flat_pose((0.0, 0.0), 0.3, 1.0).spheres()
+    join(res, layout(sc), StoppedRobot(sp.mean(axis=0), sp, [(0, "env", sp[0] - [0.0, 0.0, 1.0])], "reversal"))
+    return res
+
+
+def test_force_unit_robot_is_F_in_robot_weights():
+    """With forces in robot weights, F recruits as 3 F does in sphere weights.
+
+    ``sensed_force`` is reported in sphere weights either way.
+    """
+    sphere = _join_one({}, F=0.9)
+    robot = _join_one({"force_unit": "robot"}, F=0.3)
+    assert sphere.fem.sensed_force[0] > 0.9                      # recruits: the test means something
+    np.testing.assert_array_equal(robot.zones, sphere.zones)
+    np.testing.assert_allclose(robot.fem.sensed_force, sphere.fem.sensed_force)
+    assert robot.zones.max() >= 1
+    assert _join_one({"force_unit": "robot"}, F=0.9).zones.max() < sphere.zones.max()
+
+
+def test_reversal_undo_walks_on_where_progress_stops():
+    """Where no flip beats the best so far, ``progress`` stops and ``undo`` walks on.
+
+    The robot's best so far is 1 from the goal, which no flip can beat:
+    ``progress`` stops it, ``undo`` takes the best flip; once that pose has
+    been visited, ``undo`` stops too (the best returns).
+    """
+    obs = Obstacles(Environment((Plane(0.0),)))
+    pose = flat_pose((0.0, 0.0), 0.0)
+    goal = np.array([0.0, 0.0, 65.0])
+    here = {pose_key(pose)}
+    assert choose(pose, [0, 1, 2], obs, goal, config.GaitParams(), 1.0, visited=here) == (None, "reversal")
+    undo = config.GaitParams(reversal="undo")
+    flip, reason = choose(pose, [0, 1, 2], obs, goal, undo, 1.0, visited=here)
+    assert reason is None and pose_key(flip.pose) not in here
+    assert choose(pose, [0, 1, 2], obs, goal, undo, 1.0, visited=here | {pose_key(flip.pose)}) == (None, "reversal")
+
+
+def test_sweep_ids_keep_the_default_model_and_tell_readings_apart():
+    base = sweep.grid("tower", 1, robots=3, F=10.0)[0]
+    assert base.model == () and base.run_id == sweep.run_id(
+        {"scenario": "tower", "robots": 3, "seed": 0, "F": 10.0, "B": 3.0, "J": 5, "gap": None})
+    robot = sweep.grid("tower", 1, robots=3, F=10.0, model={"force_unit": "robot"})[0]
+    assert robot.model == (("force_unit", "robot"),) and robot.run_id != base.run_id
+    same = sweep.grid("tower", 1, robots=3, F=10.0, model={"force_unit": "sphere"})[0]
+    assert same.run_id == base.run_id
+
+
+def test_cli_model_reaches_the_summary(tmp_path):
+    out = tmp_path / "r"
+    p = subprocess.run([sys.executable, "-m", "rb_bullet.scenario", "tower", "--robots", "3", "--quiet",
+                        "--model", "force_unit=robot", "--model", "reversal=undo", "--out", str(out)],
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    model = json.loads((out / "summary.json").read_text())["model"]
+    assert model == {**{k: v[0] for k, v in READINGS.items()}, "force_unit": "robot", "reversal": "undo"}
+    bad = subprocess.run([sys.executable, "-m", "rb_bullet.scenario", "tower", "--model", "force_unit=kg",
+                          "--out", str(tmp_path / "bad")], capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and "model.force_unit must be one of" in bad.stderr
+    assert "Traceback" not in bad.stderr and not (tmp_path / "bad").exists()
