@@ -211,21 +211,22 @@ def make_figures(records: list[dict], out: Path) -> list[Path]:
 
 def main(argv=None) -> int:
     ap = Parser(prog="tools/figures.py", description="Figures from sweep records (PNG).")
-    ap.add_argument("--records", nargs="+", required=True, metavar="DIR", help="sweep folders (searched for records/)")
+    ap.add_argument("--records", nargs="+", required=True, metavar="DIR",
+                    help="sweep folders (searched for records/) or packed records (.jsonl.gz)")
     ap.add_argument("--out", required=True, metavar="DIR", help="folder for the PNGs (created if its parent exists)")
     args = ap.parse_args(argv)
-    from rb_bullet.experiments.sweep import collect
+    from rb_bullet.experiments.archive import SUFFIX, load
 
     for d in args.records:
-        if not Path(d).is_dir():
-            die(f"--records {d}: not a folder")
+        if not (Path(d).is_dir() or (Path(d).is_file() and d.endswith(SUFFIX))):
+            die(f"--records {d}: not a folder or a packed {SUFFIX} file")
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         die(f"--out {out} exists and is not a folder")
     if not out.resolve().parent.is_dir():
         die(f"--out {out}: parent folder {out.resolve().parent} does not exist")
     try:
-        records = collect(*args.records)
+        records = load(*args.records)
     except (OSError, ValueError) as e:
         die(f"cannot read the records: {' '.join(str(e).split())}")
     if not an.ok(records):

@@ -484,7 +484,8 @@ def render(records, scale, figures: Path | None, out: Path, note: str | None, ro
 
 def main(argv=None) -> int:
     ap = Parser(prog="tools/results.py", description="Regenerate docs/results.md from sweep records.")
-    ap.add_argument("--records", nargs="+", required=True, metavar="DIR", help="sweep folders")
+    ap.add_argument("--records", nargs="+", required=True, metavar="DIR",
+                    help="sweep folders or packed records (.jsonl.gz)")
     ap.add_argument("--out", default="docs/results.md", help="the Markdown file to write (default docs/results.md)")
     ap.add_argument("--figures", default="docs/figures", help="folder of the figures to link (default docs/figures)")
     ap.add_argument("--scale", type=pos_float, default=1.0, help="also score at F = S x the paper's F")
@@ -492,16 +493,16 @@ def main(argv=None) -> int:
     ap.add_argument("--note-file", metavar="PATH", help="include this Markdown file's text (after --note)")
     args = ap.parse_args(argv)
     from rb_bullet.core.atomic import atomic_write
-    from rb_bullet.experiments.sweep import collect
+    from rb_bullet.experiments.archive import SUFFIX, load
 
     for d in args.records:
-        if not Path(d).is_dir():
-            die(f"--records {d}: not a folder")
+        if not (Path(d).is_dir() or (Path(d).is_file() and d.endswith(SUFFIX))):
+            die(f"--records {d}: not a folder or a packed {SUFFIX} file")
     out = Path(args.out)
     if not out.resolve().parent.is_dir():
         die(f"--out {out}: parent folder does not exist")
     try:
-        records = collect(*args.records)
+        records = load(*args.records)
     except (OSError, json.JSONDecodeError) as e:
         die(f"cannot read the records: {' '.join(str(e).split())}")
     if not records:

@@ -1,0 +1,73 @@
+"""Sweep records kept in the repository: one gzipped JSON-lines file per sweep.
+
+A sweep folder holds one small JSON file per run (``sweep.RecordStore``);
+for the records behind ``docs/`` that is thousands of files. ``pack``
+writes a folder's records (or any records) into one ``.jsonl.gz``, sorted
+by run id and byte-for-byte reproducible (no timestamp in the gzip header);
+``load`` reads sweep folders and such files alike, so the tools that read
+records (``tools/results.py``, ``tools/figures.py``, ``tools/fidelity.py``)
+take either. It runs no simulation.
+
+    python -m rb_bullet.experiments.archive runs/sweeps/tower-F docs/records/tower-F.jsonl.gz
+"""
+from __future__ import annotations
+
+import gzip
+import io
+import json
+import sys
+from pathlib import Path
+
+from ..core.atomic import atomic_write
+from .sweep import collect
+
+SUFFIX = ".jsonl.gz"
+
+
+def pack(records: list[dict], dest: str | Path) -> int:
+    """Write ``records`` (deduplicated by ``run_id``, the first kept) to ``dest``; returns how many."""
+    by_id = {}
+    for r in records:
+        by_id.setdefault(r["run_id"], r)
+    text = "".join(json.dumps(by_id[k], sort_keys=True, separators=(",", ":")) + "\n" for k in sorted(by_id))
+    buf = io.BytesIO()
+    with gzip.GzipFile(fileobj=buf, mode="wb", mtime=0, compresslevel=9) as gz:
+        gz.write(text.encode())
+    atomic_write(dest, buf.getvalue())
+    return len(by_id)
+
+
+def read(path: str | Path) -> list[dict]:
+    """The records of one packed file."""
+    with gzip.open(path, "rt") as f:
+        return [json.loads(line) for line in f if line.strip()]
+
+
+def load(*paths: str | Path) -> list[dict]:
+    """Records from sweep folders and packed files, by run id (the first found kept), sorted by run id."""
+    by_id: dict[str, dict] = {}
+    for p in paths:
+        p = Path(p)
+        recs = read(p) if p.is_file() else collect(p)
+        for r in recs:
+            by_id.setdefault(r["run_id"], r)
+    return [by_id[k] for k in sorted(by_id)]
+
+
+def main(argv=None) -> int:
+    """``SOURCE... DEST``: pack the records of the sweep folders (or packed files) SOURCE into DEST."""
+    args = sys.argv[1:] if argv is None else argv
+    if len(args) < 2 or not args[-1].endswith(SUFFIX):
+        print(f"usage: python -m rb_bullet.experiments.archive SOURCE... DEST{SUFFIX}", file=sys.stderr)
+        return 2
+    try:
+        n = pack(load(*args[:-1]), args[-1])
+    except (OSError, ValueError, KeyError) as e:
+        print(f"error: cannot pack the records: {' '.join(str(e).split())}", file=sys.stderr)
+        return 2
+    print(f"wrote {args[-1]}: {n} records")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

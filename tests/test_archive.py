@@ -1,0 +1,63 @@
+"""Packed sweep records (``experiments.archive``) and the fidelity report that reads them."""
+from __future__ import annotations
+
+import gzip
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+from rb_bullet.experiments import archive
+from rb_bullet.experiments.sweep import RecordStore
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def _recs():
+    return [{"run_id": f"{i:012x}", "scenario": "tower", "seed": i, "value": 1.5 * i, "error": None}
+            for i in (3, 1, 2)]
+
+
+def test_pack_is_sorted_deduplicated_and_byte_reproducible(tmp_path):
+    a, b = tmp_path / "a.jsonl.gz", tmp_path / "b.jsonl.gz"
+    recs = _recs()
+    assert archive.pack(recs + [dict(recs[0], value=99.0)], a) == 3
+    archive.pack(list(reversed(recs)), b)
+    assert a.read_bytes() == b.read_bytes()              # no timestamp, order-free
+    got = archive.read(a)
+    assert [r["run_id"] for r in got] == sorted(r["run_id"] for r in recs)
+    assert got[-1]["value"] == 4.5                        # the first record of a run id is kept
+    lines = gzip.decompress(a.read_bytes()).decode().splitlines()
+    assert len(lines) == 3 and json.loads(lines[0])["seed"] == 1
+
+
+def test_load_reads_folders_and_packed_files_alike(tmp_path):
+    store = RecordStore(tmp_path / "sweep")
+    recs = _recs()
+    for r in recs[:2]:
+        store.write(r)
+    packed = tmp_path / "p.jsonl.gz"
+    archive.pack(recs[1:], packed)
+    got = archive.load(tmp_path / "sweep", packed)
+    assert sorted(r["run_id"] for r in got) == sorted(r["run_id"] for r in recs)
+    assert archive.load(packed) == archive.read(packed)
+
+
+def test_fidelity_bad_input(tmp_path):
+    for args, msg in ((["--records", str(tmp_path / "none")], "not a folder"),
+                      (["--records", str(tmp_path), "--out", str(tmp_path / "x" / "f.md")], "parent folder")):
+        p = subprocess.run([sys.executable, "tools/fidelity.py", *args], cwd=REPO, capture_output=True, text=True,
+                           env={"PYTHONPATH": str(REPO), "PATH": "/usr/bin:/bin"}, timeout=120)
+        assert p.returncode == 2 and msg in p.stderr and "Traceback" not in p.stderr
+
+
+def test_fidelity_renders_the_stored_screen(tmp_path):
+    out = tmp_path / "f.md"
+    p = subprocess.run([sys.executable, "tools/fidelity.py", "--records", "docs/records/fidelity-screen.jsonl.gz",
+                        "--out", str(out)], cwd=REPO, capture_output=True, text=True,
+                       env={"PYTHONPATH": str(REPO), "PATH": "/usr/bin:/bin"}, timeout=120)
+    assert p.returncode == 0, p.stderr
+    text = out.read_text()
+    rows = [line for line in text.splitlines() if line.startswith("| default |")]
+    assert rows and "0/3" in rows[0]                        # the default reading crosses no gap-25 bridge at F=10
+    assert "| force_unit=robot |" in text and "| reversal=undo |" in text

@@ -1,0 +1,175 @@
+r"""Regenerate ``docs/fidelity.md``: the readings of the paper, side by side, from sweep records.
+
+    python tools/fidelity.py --records docs/records/fidelity-*.jsonl.gz --out docs/fidelity.md \\
+        --note-file docs/fidelity_note.md
+
+Records are grouped by the reading they ran under (their ``model`` field:
+the ``config.Model`` choices that differ from the defaults). Two tables:
+
+* the screen: four cells of the paper's matrix, a few seeds each, for every
+  reading tried (the tower at F=10, the chain at F=10, the cantilever at
+  F=5, the bridge over a gap of 25 at F=10);
+* the scorecard of ``tools/results.py`` at the paper's own F (no scale
+  factor) for the readings whose F cells were run (towers, chains and
+  cantilevers at every F, Table 1's F rows).
+
+Never runs the simulation. Bad input: one line, exit status 2.
+"""
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from results import scorecard
+
+from rb_bullet.cli import Parser, die
+from rb_bullet.experiments import analysis as an
+from rb_bullet.experiments import table1 as t1
+
+#: The screen's cells: (label, scenario, F, robots, gap).
+SCREEN = (("tower", "tower", 10.0, 100, None), ("chain", "chain", 10.0, 100, None),
+          ("cantilever", "cantilever", 5.0, 60, None), ("bridge", "bridge", 10.0, 60, 25.0))
+
+
+def reading(rec: dict) -> str:
+    """A record's reading as text: ``key=value`` of each non-default choice, or ``default``."""
+    m = rec.get("model") or {}
+    return ", ".join(f"{k}={v}" for k, v in sorted(m.items())) or "default"
+
+
+def by_reading(records: list[dict]) -> dict[str, list[dict]]:
+    """Finished records grouped by reading, the default first, then by name."""
+    out: dict[str, list[dict]] = {}
+    for r in an.ok(records):
+        out.setdefault(reading(r), []).append(r)
+    return dict(sorted(out.items(), key=lambda kv: (kv[0] != "default", kv[0])))
+
+
+def reversal_share(rs: list[dict]) -> float:
+    """Percent of the robots added that stopped by reversal."""
+    n = sum(r["n_robots"] for r in rs)
+    return 100.0 * sum(r.get("stop_reversal", 0) for r in rs) / n if n else float("nan")
+
+
+def shape(rs: list[dict], structure: str) -> float:
+    """The profile exponent (the tower from its top, the chain below the edge from its tip)."""
+    d, c, dc = an.profile(rs, from_top=True) if structure == "tower" else an.profile(rs, from_top=False,
+                                                                                      z_limit=0.0)
+    return an.profile_fit(d, c, dc)["p"]
+
+
+def screen_row(rs: list[dict]) -> list[str] | None:
+    cell = {}
+    for label, scenario, F, robots, gap in SCREEN:
+        cell[label] = [r for r in an.select(rs, scenario=scenario, F=F, robots=robots)
+                       if gap is None or r.get("gap") == gap]
+    if not all(cell.values()):
+        return None
+    t, ch, ca, b = (cell[k] for k in ("tower", "chain", "cantilever", "bridge"))
+    g = an.growth(ch)
+    grow = float(np.mean(g[:, -1] - g[:, 24])) if g.shape[1] > 25 else float("nan")
+    crossed = sorted(r["robots_to_cross"] for r in b if r.get("crossed"))
+    return [f"{np.mean([r['value'] for r in t]):.1f}", f"{shape(t, 'tower'):.2f}", f"{reversal_share(t):.0f}",
+            f"{np.mean([r['value'] for r in ch]):.1f}", f"{shape(ch, 'chain'):.2f}", f"{reversal_share(ch):.0f}",
+            f"{grow:.1f}", f"{np.median([an.stall_n(r['growth']['value']) for r in ca]):.0f}",
+            f"{len(crossed)}/{len(b)}" + (f" (N {', '.join(map(str, crossed))})" if crossed else ""),
+            str(min(len(v) for v in cell.values()))]
+
+
+def score_row(rs: list[dict], paper_rows: list[dict]) -> list[str] | None:
+    fcells = {(r["scenario"], r["F"], r.get("gap")) for r in rs}
+    if len(fcells) < 24:  # the F cells: 5 towers, 5 chains, 5 cantilevers, 9 bridges
+        return None
+    cards, rows = scorecard(rs, 1.0, paper_rows)
+    run = [c for c in cards if c["verdict"] != "not run"]
+    v = {c["claim"]: c for c in cards}
+    count = {k: sum(c["verdict"] == k for c in run) for k in ("reproduces", "partly", "does not")}
+    done = [r for r in rows if r["ours"]]
+    good = sum(abs(r["ours"]["success_rate"] - r["paper"]["success_rate"]) <= 0.15 and (
+        (r["paper"]["median"] is None and r["ours"]["median"] is None) or (
+            r["paper"]["median"] is not None and r["ours"]["median"] is not None
+            and abs(r["ours"]["median"] - r["paper"]["median"]) <= 0.3 * r["paper"]["median"])) for r in done)
+    fam = {s: {F: an.select(rs, structure=s, F=F, B=3.0, J=5) for F in (1.0, 2.5, 5.0, 10.0, 25.0)}
+           for s in ("tower", "chain", "cantilever")}
+    shapes = {s: [shape(f, s) for F, f in fam[s].items() if f and F > 1.0] for s in ("tower", "chain")}
+    stall = [np.median([an.stall_n(r["growth"]["value"]) for r in f]) for F, f in fam["cantilever"].items() if f]
+    rev = [reversal_share([r for f in fam[s].values() for r in f]) for s in ("tower", "chain")]
+    return [f"{count['reproduces']} / {count['partly']} / {count['does not']} of {len(run)}",
+            f"{good} of {len(done)}",
+            ", ".join(f"{p:.2f}" for p in shapes["tower"]), ", ".join(f"{p:.2f}" for p in shapes["chain"]),
+            ", ".join(f"{s:.0f}" for s in stall), f"{rev[0]:.0f} / {rev[1]:.0f}",
+            v["F = 10 and 25 keep lengthening to the end of the run"]["verdict"],
+            str(min(len(r) for r in an.cells(rs).values()))]
+
+
+def render(records: list[dict], note: str | None, command: str) -> str:
+    groups = by_reading(records)
+    paper_rows = t1.read_paper()
+    L = ["# Fidelity: the readings of the paper, side by side", "",
+         f"Generated on {time.strftime('%Y-%m-%d')} from {len(records)} sweep records by `{command}`. "
+         "Do not edit the tables by hand: rerun the command.", ""]
+    if note:
+        L += [note, ""]
+    L += ["## The screen", "",
+          "Four cells of the paper's matrix at its own F, for every reading tried: the tower (F=10, 100 robots), "
+          "the chain (F=10, 100 robots), the cantilever (F=5, 60 robots) and the bridge (F=10, gap 25, within 60 "
+          "robots); B=3, J=5. Tower: mean height, shape exponent (spheres near a height against the distance from "
+          "the top; the paper: 2), percent of robots stopped by reversal. Chain: mean depth, shape exponent below "
+          "the edge (the paper: 1.75), reversal percent, mean depth gained after N=25. Cantilever: median stall N "
+          "(the paper: about 20). Bridge: runs crossed, and at which N (the paper: 100% within 100, median 17.8).",
+          "", "| reading | tower height | tower shape | tower rev % | chain depth | chain shape | chain rev % | "
+          "chain gain after 25 | cantilever stall N | bridge crossed | seeds |",
+          "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for name, rs in groups.items():
+        row = screen_row(rs)
+        if row:
+            L.append(f"| {name} | " + " | ".join(row) + " |")
+    L += ["", "## The scorecard at the paper's F", "",
+          "`tools/results.py`'s rules (see `docs/results.md`) on the F cells of the matrix: towers, chains "
+          "and cantilevers at F = 1, 2.5, 5, 10, 25 (B=3, J=5; cantilevers of 60 robots) and Table 1's F rows "
+          "(F = 5, 10, 25 over gaps 20, 25, 30, within 100 robots). The B and J cells were not run for these "
+          "readings, so their claims read 'not run' and are not counted. Claims: reproduce / partly / do not, "
+          "of the claims run. Shapes at F = 2.5, 5, 10, 25 (the paper: tower 2, chain 1.75); cantilever stall "
+          "N at F = 1, 2.5, 5, 10, 25 (the paper: about 5, 17, 20, then still lengthening).", "",
+          "| reading | claims | Table 1 F cells | tower shape | chain shape | cantilever stall N | "
+          "rev % tower / chain | F=10, 25 keep lengthening | seeds |", "|---|---|---|---|---|---|---|---|---|"]
+    for name, rs in groups.items():
+        row = score_row(rs, paper_rows)
+        if row:
+            L.append(f"| {name} | " + " | ".join(row) + " |")
+    return "\n".join(L) + "\n"
+
+
+def main(argv=None) -> int:
+    ap = Parser(prog="tools/fidelity.py", description="Regenerate docs/fidelity.md from sweep records.")
+    ap.add_argument("--records", nargs="+", required=True, metavar="PATH",
+                    help="sweep folders or packed records (.jsonl.gz)")
+    ap.add_argument("--out", default="docs/fidelity.md", help="the Markdown file to write")
+    ap.add_argument("--note-file", metavar="PATH", help="Markdown to include before the tables")
+    args = ap.parse_args(argv)
+    from rb_bullet.core.atomic import atomic_write
+    from rb_bullet.experiments.archive import SUFFIX, load
+
+    for d in args.records:
+        if not (Path(d).is_dir() or (Path(d).is_file() and d.endswith(SUFFIX))):
+            die(f"--records {d}: not a folder or a packed {SUFFIX} file")
+    out = Path(args.out)
+    if not out.resolve().parent.is_dir():
+        die(f"--out {out}: parent folder does not exist")
+    try:
+        records = load(*args.records)
+        note = Path(args.note_file).read_text().strip() if args.note_file else None
+    except (OSError, ValueError, UnicodeDecodeError) as e:
+        die(f"cannot read the input: {' '.join(str(e).split())}")
+    if not an.ok(records):
+        die(f"no finished records under {', '.join(args.records)}")
+    command = "python tools/fidelity.py " + " ".join(sys.argv[1:] if argv is None else argv)
+    atomic_write(out, render(records, note, command))
+    print(f"wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
