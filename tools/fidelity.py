@@ -150,19 +150,16 @@ def main(argv=None) -> int:
     ap.add_argument("--note-file", metavar="PATH", help="Markdown to include before the tables")
     args = ap.parse_args(argv)
     from rb_bullet.core.atomic import atomic_write
-    from rb_bullet.experiments.archive import SUFFIX, load
+    from rb_bullet.experiments.archive import load_checked
 
-    for d in args.records:
-        if not (Path(d).is_dir() or (Path(d).is_file() and d.endswith(SUFFIX))):
-            die(f"--records {d}: not a folder or a packed {SUFFIX} file")
     out = Path(args.out)
-    if not out.resolve().parent.is_dir():
-        die(f"--out {out}: parent folder does not exist")
     try:
-        records = load(*args.records)
+        records = load_checked(args.records)
+        if not out.resolve().parent.is_dir():
+            raise ValueError(f"--out {out}: parent folder does not exist")
         note = Path(args.note_file).read_text().strip() if args.note_file else None
-    except (OSError, ValueError, UnicodeDecodeError) as e:
-        die(f"cannot read the input: {' '.join(str(e).split())}")
+    except (OSError, ValueError) as e:
+        die(" ".join(str(e).split()))
     if not an.ok(records):
         die(f"no finished records under {', '.join(args.records)}")
     command = "python tools/fidelity.py " + " ".join(sys.argv[1:] if argv is None else argv)

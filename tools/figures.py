@@ -215,20 +215,17 @@ def main(argv=None) -> int:
                     help="sweep folders (searched for records/) or packed records (.jsonl.gz)")
     ap.add_argument("--out", required=True, metavar="DIR", help="folder for the PNGs (created if its parent exists)")
     args = ap.parse_args(argv)
-    from rb_bullet.experiments.archive import SUFFIX, load
+    from rb_bullet.experiments.archive import load_checked
 
-    for d in args.records:
-        if not (Path(d).is_dir() or (Path(d).is_file() and d.endswith(SUFFIX))):
-            die(f"--records {d}: not a folder or a packed {SUFFIX} file")
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         die(f"--out {out} exists and is not a folder")
     if not out.resolve().parent.is_dir():
         die(f"--out {out}: parent folder {out.resolve().parent} does not exist")
     try:
-        records = load(*args.records)
-    except (OSError, ValueError) as e:
-        die(f"cannot read the records: {' '.join(str(e).split())}")
+        records = load_checked(args.records)
+    except ValueError as e:
+        die(str(e))
     if not an.ok(records):
         die(f"no finished records under {', '.join(args.records)}")
     out.mkdir(exist_ok=True)

@@ -493,18 +493,15 @@ def main(argv=None) -> int:
     ap.add_argument("--note-file", metavar="PATH", help="include this Markdown file's text (after --note)")
     args = ap.parse_args(argv)
     from rb_bullet.core.atomic import atomic_write
-    from rb_bullet.experiments.archive import SUFFIX, load
+    from rb_bullet.experiments.archive import load_checked
 
-    for d in args.records:
-        if not (Path(d).is_dir() or (Path(d).is_file() and d.endswith(SUFFIX))):
-            die(f"--records {d}: not a folder or a packed {SUFFIX} file")
     out = Path(args.out)
     if not out.resolve().parent.is_dir():
         die(f"--out {out}: parent folder does not exist")
     try:
-        records = load(*args.records)
-    except (OSError, json.JSONDecodeError) as e:
-        die(f"cannot read the records: {' '.join(str(e).split())}")
+        records = load_checked(args.records)
+    except ValueError as e:
+        die(str(e))
     if not records:
         die(f"no records under {', '.join(args.records)}")
     note = [args.note] if args.note else []

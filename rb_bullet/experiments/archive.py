@@ -54,6 +54,21 @@ def load(*paths: str | Path) -> list[dict]:
     return [by_id[k] for k in sorted(by_id)]
 
 
+def load_checked(paths) -> list[dict]:
+    """``load`` for a command's ``--records``, every failure a ``ValueError`` with the one line to show.
+
+    A path that is neither a folder nor a packed file, or records that
+    cannot be read, raise it.
+    """
+    for d in paths:
+        if not (Path(d).is_dir() or (Path(d).is_file() and str(d).endswith(SUFFIX))):
+            raise ValueError(f"--records {d}: not a folder or a packed {SUFFIX} file")
+    try:
+        return load(*paths)
+    except (OSError, ValueError, KeyError) as e:
+        raise ValueError(f"cannot read the records: {' '.join(str(e).split())}") from None
+
+
 def main(argv=None) -> int:
     """``SOURCE... DEST``: pack the records of the sweep folders (or packed files) SOURCE into DEST."""
     args = sys.argv[1:] if argv is None else argv
