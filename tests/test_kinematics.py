@@ -101,6 +101,8 @@ def test_flips_onto_peers_never_penetrate():
     assert np.linalg.norm(pose.spheres()[:, None, :] - sp[None], axis=-1).min() > 2.0
     goal = np.array([0.0, 0.0, 60.0])
     best = float(fp.distance(pose.spheres(), goal, "sphere"))
+    flips = on_peers = 0
+    reason = None
     for _ in range(25):
         f, reason = policy.choose(pose, fp.bonded_spheres(pose, obs, 2e-3), obs, goal,
                                    config.GaitParams(), best)
@@ -109,7 +111,12 @@ def test_flips_onto_peers_never_penetrate():
         c = f.pose.spheres()
         d = np.linalg.norm(c[:, None, :] - sp[None], axis=-1)
         assert d.min() >= 2.0 - 1e-6 and c[:, 2].min() >= 1.0 - 1e-6
+        flips += 1
+        on_peers += d.min() < 2.0 + 2e-3   # this flip ends touching a peer
         pose, best = f.pose, min(best, f.value)
+    # the walk is real: it climbs onto the pile, touching peers, and ends at its top
+    assert flips >= 15 and on_peers >= 10 and reason == "reversal", (flips, on_peers, reason)
+    assert pose.p[2] > sp[:, 2].max()
 
 
 def test_progress_rule_scales_with_distance():
@@ -206,3 +213,58 @@ def test_flips_near_random_peers_never_raise_and_land_touching():
                         g = obs.clearance(f.pose.spheres()[f.lands], np.arange(len(peers)))
                         assert -1e-6 <= float(g) <= params.contact_tol
     assert checked > 100 and hanging_only > 0
+
+
+def _lookahead_case():
+    sp, own = _pile(25, 5)
+    obs = fp.Obstacles(FLOOR, sp, own)
+    params = config.GaitParams()
+    pose = flat_pose([11.0, 3.0], 0.7)
+    first = fp.find_flips_many([(pose, k) for k in range(3)], obs, params)
+    pairs = [(f.pose, k) for f in first for k in policy._bonded_after(f)]
+    return obs, params, pose, np.array([0.0, 0.0, 60.0]), pairs
+
+
+def test_batched_lookahead_equals_one_candidate_at_a_time():
+    """``best_distances`` over many (pose, pivot) pairs at once equals it one pair at a time, and a
+    literal second flip (``find_flips``, contact angle bisected) within the interpolation's error."""
+    obs, params, _, goal, pairs = _lookahead_case()
+    assert len(pairs) > 30
+    together = policy.best_distances(pairs, obs, goal, params)
+    alone = np.array([policy.best_distances([pr], obs, goal, params)[0] for pr in pairs])
+    assert np.allclose(together, alone, rtol=0, atol=1e-9)
+    literal = np.array([min((float(fp.distance(f.pose.spheres(), goal, params.measure))
+                             for f in fp.find_flips(p, k, obs, params)), default=np.inf) for p, k in pairs])
+    assert np.array_equal(np.isfinite(together), np.isfinite(literal))
+    ok = np.isfinite(literal)
+    assert ok.sum() > 30 and np.abs(together[ok] - literal[ok]).max() < 0.01
+
+
+def test_lookahead_values_are_the_best_two_flip_distances():
+    """``candidates``: each of the ``beam`` best first flips is valued by the best of it and one flip more."""
+    obs, _, pose, goal, _ = _lookahead_case()
+    params = config.GaitParams(lazy=False)
+    flips = policy.candidates(pose, [0, 1, 2], obs, goal, params)
+    order = sorted(range(len(flips)), key=lambda i: flips[i].score)
+    for rank, i in enumerate(order):
+        f = flips[i]
+        assert f.score == pytest.approx(float(fp.distance(f.pose.spheres(), goal, params.measure)))
+        if rank < params.beam:
+            second = [policy.best_distances([(f.pose, k)], obs, goal, params)[0] for k in policy._bonded_after(f)]
+            assert f.value == pytest.approx(min([f.score] + second), abs=1e-9)
+        else:
+            assert f.value == f.score
+    assert any(flips[i].value < flips[i].score for i in order[:params.beam])
+
+
+def test_search_policy_takes_the_searched_sequences_first_flip():
+    obs, _, pose, goal, _ = _lookahead_case()
+    params = config.GaitParams(policy="search")
+    path, d = policy.search(pose, [0, 1, 2], obs, goal, params)
+    f, reason = policy.choose(pose, [0, 1, 2], obs, goal, params, np.inf)
+    assert reason is None and len(path) >= 2
+    assert (f.pivot, f.lands) == (path[0].pivot, path[0].lands) and np.array_equal(f.dq, path[0].dq)
+    assert f.value == d < float(fp.distance(path[0].pose.spheres(), goal, params.measure))
+    # greedy values a flip by where it lands; the search by the best pose of the sequence it begins
+    greedy, _ = policy.choose(pose, [0, 1, 2], obs, goal, config.GaitParams(policy="greedy"), np.inf)
+    assert greedy.value == greedy.score > f.value

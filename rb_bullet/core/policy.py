@@ -13,7 +13,9 @@ Policies:
 * ``greedy``: the same with a one-flip horizon.
 * ``naive``: the paper's literal reading: pivot on the bonded sphere closest
   to the goal; stop when the same sphere comes up as pivot twice in a row.
-* ``search``: a best-first search over flip sequences (``search``).
+* ``search``: a best-first search over flip sequences (``search``); the
+  robot takes the first flip of the sequence to the reached pose nearest the
+  goal, and stops as ``lookahead`` does, on that pose's distance.
 
 ``joints="hinge"`` restricts directions to the pure hinge (roll locked): the
 1-DOF baseline. Where each candidate lands is predicted by ``core.flips``.
@@ -108,10 +110,17 @@ def choose(pose: Pose, bonded, obs: Obstacles, goal: np.ndarray, params: GaitPar
         for f in flips:
             f.score = f.value = _dist(f.pose, goal, params.measure)
         return min(flips, key=lambda f: f.score), None
-    flips = candidates(pose, bonded, obs, goal, params, best_so_far)
-    if not flips:
-        return None, "stuck"
-    best = min(flips, key=lambda f: (f.value, f.score))
+    if params.policy == "search":
+        path, d = search(pose, bonded, obs, goal, params)
+        if not path:  # no reachable pose nearer the goal than this one, or no feasible flip at all
+            return None, "reversal" if find_flips_many([(pose, k) for k in bonded], obs, params) else "stuck"
+        best = path[0]
+        best.value = d
+    else:
+        flips = candidates(pose, bonded, obs, goal, params, best_so_far)
+        if not flips:
+            return None, "stuck"
+        best = min(flips, key=lambda f: (f.value, f.score))
     # "progress": the best step must get closer than the best so far; "undo" asks only that it
     # not return to a pose the robot has been in (the literal reversal of Algorithm 1)
     if params.reversal == "progress" and not progresses(best.value, best_so_far, params.margin):
