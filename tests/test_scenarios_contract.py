@@ -1,11 +1,14 @@
 """The output contract, for every bundled scenario file.
 
-Every file in ``scenarios/`` (found through ``config.registry()``, so a new
-file is covered without touching this test) loads, runs a few robots through
-the command line, and writes the three files of the contract: parseable, with
-every key and column, finite, every robot accounted for, and the same bytes
-(wall times aside) for the same seed. Three CLI runs per scenario, shared by
-all the assertions (module-scoped fixtures).
+Every file in ``scenarios/`` (found through ``scenario.registry()``, so a new
+file is covered without touching this test) loads, runs through the command
+line, and writes the three files of the contract: parseable, with exactly
+the keys and columns the README lists (written out here, not taken from the
+implementation), finite, every robot accounted for, the files agreeing with
+each other, and the same bytes (wall times aside) for the same seed. Three
+CLI runs per scenario (30 robots twice, so that recruitment and the
+warm-started truss solve are exercised; a few robots of another seed),
+shared by all the assertions (module-scoped fixtures).
 """
 from __future__ import annotations
 
@@ -14,26 +17,33 @@ import io
 import json
 import math
 import os
+import re
 import subprocess
 import sys
 from collections import Counter
 from pathlib import Path
 
+import numpy as np
 import pytest
 
-from rb_bullet.core import config
+from rb_bullet.core import config, robot
 from rb_bullet.core.config import get, registry
-from rb_bullet.core.output import GROWTH_COLUMNS
 from rb_bullet.sim.climber import STOP_REASONS
 
 REPO = Path(__file__).resolve().parent.parent
-ROBOTS = 3
+ROBOTS = 30       # the seed-0 runs
+ROBOTS_OTHER = 5  # the seed-1 run
 NAMES = sorted(registry())
 
-SUMMARY_KEYS = {"scenario", "seed", "params", "robots", "joined", "stop_reasons", "peak_stress",
-                "wall_s", "sim_steps", "version"}
-BRIDGE_KEYS = {"crossed", "robots_to_cross"}
-CONTRACT_COLUMNS = {"n", "peak_stress", "max_sensed_force", "max_recruit", "stop_reason", "sim_steps", "wall_s"}
+# The contract, as the README's "Outputs of a run" states it ({metric}: height, depth or reach).
+SUMMARY_KEYS = ["scenario", "structure", "seed", "params", "robots", "joined", "stop_reasons", "peak_stress",
+                "max_sensed_force", "{metric}", "end", "sim_steps", "wall_s", "interrupted", "version"]
+BRIDGE_KEYS = ["crossed", "robots_to_cross"]
+ENDS = ["robots", "crossed", "no_start"]
+GROWTH_COLUMNS = ["n", "{metric}", "peak_stress", "max_sensed_force", "max_recruit", "stop_reason", "flips",
+                  "sim_steps", "wall_s"]
+ROBOT_KEYS = ["id", "center", "spheres", "sensed_force", "recruit", "zones", "stop_reason"]
+BOND_KEYS = ["a", "b", "point", "stress"]
 
 
 def _reject_constant(name):
@@ -45,9 +55,9 @@ def _json(path: Path):
     return json.loads(path.read_text(), parse_constant=_reject_constant)
 
 
-def _cli(name: str, seed: int, out: Path) -> dict:
+def _cli(name: str, seed: int, out: Path, robots: int = ROBOTS) -> dict:
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]))
-    p = subprocess.run([sys.executable, "-m", "rb_bullet.scenario", name, "--robots", str(ROBOTS),
+    p = subprocess.run([sys.executable, "-m", "rb_bullet.scenario", name, "--robots", str(robots),
                         "--seed", str(seed), "--out", str(out), "--quiet"],
                        cwd=out.parent, env=env, capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr
@@ -65,7 +75,8 @@ def runs(request, tmp_path_factory):
     """Seed 0 twice and seed 1 once, for one scenario."""
     name = request.param
     root = tmp_path_factory.mktemp(name)
-    return name, {"a": _cli(name, 0, root / "a"), "b": _cli(name, 0, root / "b"), "c": _cli(name, 1, root / "c")}
+    return name, {"a": _cli(name, 0, root / "a"), "b": _cli(name, 0, root / "b"),
+                  "c": _cli(name, 1, root / "c", ROBOTS_OTHER)}
 
 
 def _finite_numbers(obj, where=""):
@@ -98,29 +109,112 @@ def test_loads(name):
     assert sc.robots >= 1 and sc.metric in config.METRICS.values()
 
 
+def _bullets(text: str, name: str) -> str:
+    m = re.search(rf"^- `{re.escape(name)}`:(.*?)(?=^- `|^All files|\Z)", text, flags=re.M | re.S)
+    assert m, f"the README's outputs section no longer lists {name}"
+    return m.group(1)
+
+
+def test_readme_states_this_contract():
+    """The lists above are the README's: every name it gives, and no other."""
+    text = (REPO / "README.md").read_text().split("### Outputs of a run", 1)[1].split("\n### ", 1)[0]
+    named = lambda part: re.findall(r"`([a-z_A-Z]+)`", part)
+    top = lambda part: named(re.sub(r"\([^()]*\)", "", part))          # outside parentheses
+    inner = lambda part, after: named(re.search(rf"{after} \(([^()]*)\)", part).group(1))
+    summary = _bullets(text, "summary.json")
+    assert sorted(top(summary)) == sorted([k for k in SUMMARY_KEYS if k != "{metric}"] + BRIDGE_KEYS)
+    assert inner(summary, "`params`") == ["F", "B", "J", "gap"]
+    assert inner(summary, "the metric") == ["height", "depth", "reach"]
+    assert sorted(set(config.METRICS.values())) == sorted(inner(summary, "the metric"))
+    assert inner(summary, "`end`") == ENDS
+    growth = _bullets(text, "growth.csv")
+    assert top(growth) == [c for c in GROWTH_COLUMNS if c != "{metric}"] and "`n`, the metric," in growth
+    robots_part, bonds_part = _bullets(text, "structure.json").split(" and bonds ", 1)
+    assert named(robots_part) == ROBOT_KEYS
+    assert named(bonds_part) == BOND_KEYS
+
+
 def test_summary_keys(runs):
     name, r = runs
     sc = get(name)
     s = r["a"]["summary"]
-    need = SUMMARY_KEYS | {sc.metric} | (BRIDGE_KEYS if sc.structure == "bridge" else set())
-    assert need <= set(s), f"missing {need - set(s)}"
-    assert s["scenario"] == sc.name and s["seed"] == 0 and s["robots"] == ROBOTS
+    need = [k.format(metric=sc.metric) for k in SUMMARY_KEYS] + (BRIDGE_KEYS if sc.structure == "bridge" else [])
+    assert set(s) == set(need), f"missing {set(need) - set(s)}, not in the contract {set(s) - set(need)}"
+    assert s["scenario"] == sc.name and s["structure"] == sc.structure and s["seed"] == 0
+    assert s["robots"] == ROBOTS and s["joined"] == ROBOTS
     params = {"F", "B", "J"} | ({"gap"} if sc.structure == "bridge" else set())
     assert set(s["params"]) == params
     assert s["params"]["F"] == sc.params.F and s["params"]["B"] == sc.params.B and s["params"]["J"] == sc.params.J
     assert s["interrupted"] is False
     assert isinstance(s["sim_steps"], int) and s["sim_steps"] > 0
+    assert isinstance(s["version"], str) and s["version"]
+    assert s["end"] in ENDS
     if sc.structure == "bridge":
         assert s["params"]["gap"] == sc.environment.gap
         assert isinstance(s["crossed"], bool)
         assert (s["robots_to_cross"] is None) == (not s["crossed"])
+        assert s["end"] == ("crossed" if s["crossed"] else "robots")
+    else:
+        assert s["end"] == "robots"
+
+
+def test_files_agree(runs):
+    """summary.json, growth.csv and structure.json describe the same structure."""
+    name, r = runs
+    sc = get(name)
+    run = r["a"]
+    s, rows, st = run["summary"], run["rows"], run["structure"]
+    last = rows[-1]
+    forces = [rb["sensed_force"] for rb in st["robots"]]
+    stresses = [bd["stress"] for bd in st["bonds"]]
+    assert s["max_sensed_force"] == pytest.approx(max(forces), abs=1e-6)
+    assert float(last["max_sensed_force"]) == pytest.approx(s["max_sensed_force"], abs=1e-6)
+    assert s["peak_stress"] == pytest.approx(max(stresses), abs=1e-6)
+    assert float(last["peak_stress"]) == pytest.approx(s["peak_stress"], abs=1e-6)
+    assert int(last["max_recruit"]) == max(rb["recruit"] for rb in st["robots"])
+    assert sum(int(row["flips"]) for row in rows) > 0
+    assert [int(row["max_recruit"]) for row in rows] != [0] * len(rows), "30 robots and nobody recruits"
+
+
+def test_structure_json(runs):
+    name, r = runs
+    sc = get(name)
+    st = r["a"]["structure"]
+    assert set(st) == {"robots", "bonds"}
+    n = len(st["robots"])
+    assert [rb["id"] for rb in st["robots"]] == list(range(n))
+    for rb in st["robots"]:
+        assert set(rb) == set(ROBOT_KEYS), f"robot keys {list(rb)}"
+        c, sp = np.array(rb["center"]), np.array(rb["spheres"])
+        assert c.shape == (3,) and sp.shape == (3, 3)
+        assert np.allclose(np.linalg.norm(sp - c, axis=1), robot.ARM, atol=1e-3)
+        assert isinstance(rb["sensed_force"], float) and rb["sensed_force"] >= 0
+        assert len(rb["zones"]) == 3 and all(isinstance(z, int) and 0 <= z <= sc.params.J for z in rb["zones"])
+        assert rb["recruit"] == max(rb["zones"])
+        assert rb["stop_reason"] in STOP_REASONS
+    assert st["bonds"]
+    env = 0
+    for bd in st["bonds"]:
+        assert set(bd) == set(BOND_KEYS), f"bond keys {list(bd)}"
+        a = bd["a"]
+        assert len(a) == 2 and 0 <= a[0] < n and 0 <= a[1] < 3
+        if bd["b"] == "env":
+            env += 1
+        else:
+            assert len(bd["b"]) == 2 and 0 <= bd["b"][0] < n and 0 <= bd["b"][1] < 3 and bd["b"][0] != a[0]
+        pt = np.array(bd["point"])
+        assert pt.shape == (3,)
+        # the contact lies on the surface of the bonded sphere (radius 1)
+        sa = np.array(st["robots"][a[0]]["spheres"][a[1]])
+        assert abs(np.linalg.norm(pt - sa) - robot.SPHERE_RADIUS) < 0.05
+        assert isinstance(bd["stress"], float) and bd["stress"] >= 0
+    assert env >= 1
 
 
 def test_growth_rows_and_columns(runs):
     name, r = runs
     metric = get(name).metric
     run = r["a"]
-    assert CONTRACT_COLUMNS | {metric} <= set(run["columns"])
     assert run["columns"] == [c.format(metric=metric) for c in GROWTH_COLUMNS]
     assert len(run["rows"]) == run["summary"]["robots"] == ROBOTS
     assert [int(row["n"]) for row in run["rows"]] == list(range(1, ROBOTS + 1))
@@ -164,4 +258,5 @@ def test_deterministic(runs):
 
 def test_seed_changes_the_run(runs):
     _, r = runs
-    assert _no_wall(r["a"])[1] != _no_wall(r["c"])[1]
+    a, c = _no_wall(r["a"])[1], _no_wall(r["c"])[1]
+    assert len(c) == ROBOTS_OTHER and a[:ROBOTS_OTHER] != c
