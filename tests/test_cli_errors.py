@@ -97,8 +97,15 @@ FIGURES_ROWS: list = [  # figures read records and take no F: bad record folders
 ]
 # ---- end of sweep and figures rows ----
 
-# a tool not in this checkout yet is skipped, not failed
-ROWS = SCENARIO_ROWS + GAIT_ROWS + SOAK_ROWS + [r for r in SWEEP_ROWS + FIGURES_ROWS if (REPO / r[0][0]).exists()]
+# every row runs: a tool missing from the checkout fails its rows (test_every_tool_row_names_a_tool)
+ROWS = SCENARIO_ROWS + GAIT_ROWS + SOAK_ROWS + SWEEP_ROWS + FIGURES_ROWS
+
+
+def test_every_tool_row_names_a_tool():
+    tools = sorted({r[0][0] for r in ROWS if r[0][0].endswith(".py")})
+    assert tools == ["tools/figures.py", "tools/soak.py", "tools/sweep.py"]
+    for t in tools:
+        assert (REPO / t).is_file(), f"{t} is missing"
 
 
 def _command(argv: list[str]) -> list[str]:

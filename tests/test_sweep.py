@@ -217,7 +217,15 @@ def test_figures_from_synthetic_records(tmp_path):
     assert r.returncode == 0, r.stderr
     names = sorted(p.name for p in out.glob("*.png"))
     assert names == ["final_vs_F_tower.png", "growth_tower.png", "tower_profile.png"]
-    assert all((out / n).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for n in names)
+    from matplotlib import image
+    size = {"final_vs_F_tower.png": (440, 1100), "growth_tower.png": (440, 1100), "tower_profile.png": (495, 660)}
+    for n in names:
+        assert (out / n).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        img = image.imread(out / n)[..., :3]               # (height, width, rgb) in [0, 1]
+        assert img.shape[:2] == size[n], f"{n}: {img.shape[:2]}"
+        ink = (img.min(axis=2) < 0.9).mean()                 # anything not white: axes, text, data
+        colored = ((img.max(axis=2) - img.min(axis=2)) > 0.3).sum()   # the data: colored lines and points
+        assert ink > 0.01 and colored > 300, f"{n} looks blank: ink {ink:.3f}, {colored} colored pixels"
 
 
 def test_results_from_synthetic_records(tmp_path):
@@ -286,6 +294,7 @@ def test_sweep_command_runs_and_resumes(tmp_path):
     r = subprocess.run(cmd, cwd=ROOT, env=TOOLS_ENV, capture_output=True, text=True, timeout=60)
     assert r.returncode == 0 and "1 ran" in r.stdout, r.stderr
     r = subprocess.run(cmd, cwd=ROOT, env=TOOLS_ENV, capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
     assert "1 already done" in r.stdout and r.stderr == ""
     history = json.loads((tmp_path / "sw" / "sweep.json").read_text())["history"]
     assert len(history) == 2 and history[-1]["runs"] == 1 and history[-1]["argv"][:2] == ["--scenario", "tower"]

@@ -327,6 +327,13 @@ def test_readme_link_table_matches_code():
     rows = re.findall(r"^\|\s*(\d+)\s*\|\s*`(\w+)`\s*\|\s*`(\w+)`\s*\|", README.read_text(), flags=re.M)
     assert [(int(i), link, joint) for i, link, joint in rows] == [
         (i, robot.LINK_NAMES[i], robot.JOINT_NAMES[i]) for i in range(N_JOINTS)]
-    text = README.read_text()
-    for value in (robot.ARM, robot.SPHERE_MASS, robot.CENTER_MASS, robot.KNUCKLE_MASS, robot.CENTER_RADIUS):
-        assert f"{value:g}" in text
+    # the dimensions table: each constant's row states its value in code
+    table = dict(re.findall(r"^\|[^|\n]*\|\s*`([A-Z_]+)`\s*\|\s*([^|\n]*?)\s*\|", README.read_text(), flags=re.M))
+    for name in ("SPHERE_RADIUS", "ARM", "SPHERE_MASS", "CENTER_MASS", "KNUCKLE_MASS", "CENTER_RADIUS"):
+        assert name in table, f"urdf/README.md has no row for {name}"
+        assert float(table[name]) == getattr(robot, name), f"{name}: README {table[name]}, code {getattr(robot, name)}"
+    angles = [float(a) for a in re.findall(r"[0-9.]+", table["SPHERE_ANGLES"].split("degrees")[0])]
+    assert np.allclose(np.radians(angles), robot.SPHERE_ANGLES)
+    total = re.search(r"^\| total mass \|[^|]*\|\s*([0-9.]+)\s*\|", README.read_text(), flags=re.M)
+    assert total and float(total.group(1)) == pytest.approx(
+        3 * robot.SPHERE_MASS + robot.CENTER_MASS + 3 * robot.KNUCKLE_MASS)
