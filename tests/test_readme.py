@@ -32,3 +32,53 @@ def test_readme_names_every_bundled_scenario():
     text = (ROOT / "README.md").read_text()
     for name in registry():
         assert f"| {name} |" in text
+
+
+# The README's summary of docs/results.md: each figure it quotes, and the scorecard row that holds it.
+# (README phrase, the start of a docs/results.md line, what that line must say)
+PAPER_CLAIMS = [
+    ("height grows as F^0.68", "| tower | final height ~ sqrt(F) |", ["F^0.68 (R^2"]),
+    ("peak stress as F^0.85", "| tower | final peak stress ~ F |", ["F^0.85 (R^2"]),
+    ("J=5 close to J=1000 (as in the paper)", "| tower | smaller J taller", ["**reproduces**"]),
+    ("length grows as F^0.70 (paper: F^0.75), stress as F^0.75", "| chain | length ~ F^0.75 |", ["F^0.70 (R^2"]),
+    ("stress as F^0.75", "| chain | final stress ~ F |", ["F^0.75 (R^2"]),
+    ("(gap 20 / 25 / 30 at F=25: 100% / 80% / 20% within 100 robots", "| bridge | higher F more reliable",
+     ["F=25 gap 20: 100%, F=25 gap 25: 80%, F=25 gap 30: 20%"]),
+    ("median 8.4 robots at gap 20", "| 25 | 3 | 5 | 8.4 /", ["100% (10 of 10"]),
+    ("the paper's F=10 row reads 6.8 / 10.9 / 22.7 robots with 100% / 100% / 90% success",
+     "| 10 | 3 | 5 | 6.8 /", ["/ 100% (10 of 10", "| 10.9 /", "| 22.7 /", "/ 90% (9 of 10"]),
+    ("of all 21 cells 9 reproduce", "| bridge | Table 1 cells", ["partly: 9 of 21 cells run reproduce, 20 within 30"]),
+    ("(gap 30: B = 1.5, 3, 6 give 100%, 90%, 50%", "| bridge | lower B more reliable",
+     ["B=1.5 gap 30: 100%", "B=3 gap 30: 90%", "B=6 gap 30: 50%"]),
+    ("a support structure grows behind the edge", "| cantilever | a support structure", ["**reproduces**"]),
+    ("(N = 1, 2, 6 for F = 1, 2.5, 5; paper: about 5, 17, 20)", "| cantilever | lengthening stops",
+     ["F=1: N=1 ", "F=2.5: N=2 ", "F=5: N=6 "]),
+    ("at F = 10 and 25 it stalls too, later (N = 8 and 31 of 60 robots", "| cantilever | F = 10 and 25",
+     ["F=10: stall N=8 of 60, F=25: stall N=31 of 60", "**does not**"]),
+]
+
+
+def test_readme_quotes_the_scorecard():
+    """Every figure of the README's "Against the paper" is the one docs/results.md (the scorecard) gives."""
+    readme = " ".join((ROOT / "README.md").read_text().split("### Against the paper", 1)[1]
+                      .split("\n### ", 1)[0].split())
+    assert "`docs/results.md`" in readme
+    results = (ROOT / "docs" / "results.md").read_text().splitlines()
+    for phrase, start, fragments in PAPER_CLAIMS:
+        assert phrase in readme, f"the README no longer says {phrase!r}"
+        lines = [ln for ln in results if ln.startswith(start)]
+        assert lines, f"docs/results.md has no line starting {start!r}"
+        assert any(all(f in ln for f in fragments) for ln in lines), \
+            f"docs/results.md's {start!r} does not say {fragments} (README: {phrase!r})"
+
+
+def test_tests_the_readme_names_exist():
+    """A claim that names the test holding it names one that exists."""
+    text = (ROOT / "README.md").read_text()
+    files = set(re.findall(r"tests/(test_\w+\.py)", text))
+    names = set(re.findall(r"`(?:tests/test_\w+\.py::)?(test_\w+)`", text)) - {f[:-3] for f in files}
+    assert files and names
+    sources = {p.name: p.read_text() for p in (ROOT / "tests").glob("test_*.py")}
+    assert files <= set(sources), f"the README names missing test files {files - set(sources)}"
+    defined = set(re.findall(r"^def (test_\w+)", "\n".join(sources.values()), flags=re.M))
+    assert names <= defined, f"the README names tests that do not exist: {sorted(names - defined)}"

@@ -258,6 +258,9 @@ def test_floating_robots_are_reported_not_nan():
     np.testing.assert_allclose(r.bond_axial[:2], [-6, -3], rtol=RTOL)
     with pytest.raises(StructureError, match=r"robots \[2, 3\] have no load path"):
         solve(s, strict=True)
+    # the system solved: 4 tetrahedra x 4 nodes x 3 components per grounded robot, the floating ones left out
+    assert r.unknowns == 48 * 2
+    assert solve(column(3), method="direct").unknowns == 48 * 3
 
 
 def test_empty_and_ungrounded_structures():
@@ -267,7 +270,7 @@ def test_empty_and_ungrounded_structures():
     s = Structure()
     s.add_robot((0, 0, 1), flat_spheres((0, 0, 1)))
     r = solve(s)
-    assert r.floating == (0,) and r.sensed_force.tolist() == [0.0]
+    assert r.floating == (0,) and r.sensed_force.tolist() == [0.0] and r.unknowns == 0
     with pytest.raises(StructureError, match=r"robots \[0\]"):
         solve(s, strict=True)
 

@@ -113,7 +113,9 @@ def grown_towers(n_robots: int, steps: int, slope: float = 0.5) -> list[Structur
 def bench_fem(args: argparse.Namespace) -> dict:
     """Truss assemble+solve: median wall time and peak traced memory vs robots.
 
-    ``cg its`` is the conjugate-gradient iterations (``-``: solved directly).
+    ``unknowns`` is the size of the linear system the solver solved, as it
+    reports it (``TrussResult.unknowns``); ``cg its`` is the
+    conjugate-gradient iterations (``-``: solved directly).
     With ``--fem-direct`` the direct solve (``method="direct"``, sparse LU)
     is timed beside it, same structures, same run. Then the growing pile
     (``--fem-grow``): the last ``--fem-grow-steps`` robots of each size join
@@ -128,7 +130,7 @@ def bench_fem(args: argparse.Namespace) -> dict:
 
     rows = []
     direct_head = f" {'direct ms':>10}" if args.fem_direct else ""
-    print(f"{'robots':>7} {'bonds':>6} {'dofs':>7} {'median ms':>10} {'min ms':>8} {'cg its':>6}"
+    print(f"{'robots':>7} {'bonds':>6} {'unknowns':>8} {'median ms':>10} {'min ms':>8} {'cg its':>6}"
           f"{direct_head} {'traced MiB':>10} {'maxrss MiB':>10}")
     for n in args.fem_sizes:
         s = tower_structure(n, slope=args.fem_slope)
@@ -138,7 +140,7 @@ def bench_fem(args: argparse.Namespace) -> dict:
         truss.solve(s)
         peak = tracemalloc.get_traced_memory()[1]
         tracemalloc.stop()
-        row = {"robots": n, "bonds": len(s.bonds), "dofs": 48 * int(s.connected_to_env().sum()),
+        row = {"robots": n, "bonds": len(s.bonds), "unknowns": res.unknowns,
                "median_s": med, "min_s": min(times), "repeats": len(times), "cg_iterations": res.iterations,
                "peak_bytes": peak, "maxrss_bytes": _maxrss(), "height": float(s.spheres[..., 2].max() + 1.0)}
         direct = ""
@@ -148,7 +150,7 @@ def bench_fem(args: argparse.Namespace) -> dict:
         rows.append(row)
         rss = f"{row['maxrss_bytes'] / 2**20:.0f}" if row["maxrss_bytes"] else "-"
         its = "-" if res.iterations is None else str(res.iterations)
-        print(f"{n:>7} {row['bonds']:>6} {row['dofs']:>7} {1e3 * med:>10.1f} "
+        print(f"{n:>7} {row['bonds']:>6} {row['unknowns']:>8} {1e3 * med:>10.1f} "
               f"{1e3 * min(times):>8.1f} {its:>6}{direct} {peak / 2**20:>10.1f} {rss:>10}")
     grow = []
     if args.fem_grow:
@@ -369,30 +371,73 @@ def bench_gait(args: argparse.Namespace) -> dict:
     return {"rows": rows, "targets_ms": {"floor": 5, "pile": 15}, "host_reference_us_per_step": ref_us}
 
 
+class _Timed:
+    """Wall time spent inside named functions while active: ``with _Timed({"fem": (module, "solve")}) as t``.
+
+    Each target is wrapped for the duration (module or class attributes, so
+    callers that look the name up at call time are timed); ``t.seconds[name]``
+    sums the calls' wall times and ``t.calls[name]`` counts them.
+    """
+
+    def __init__(self, targets: dict):
+        self.targets, self.seconds, self.calls, self._saved = targets, {}, {}, []
+
+    def __enter__(self) -> "_Timed":
+        for name, (owner, attr) in self.targets.items():
+            real = getattr(owner, attr)
+            self.seconds[name], self.calls[name] = 0.0, 0
+
+            def timed(*a, _real=real, _name=name, **k):
+                t0 = time.perf_counter()
+                try:
+                    return _real(*a, **k)
+                finally:
+                    self.seconds[_name] += time.perf_counter() - t0
+                    self.calls[_name] += 1
+            self._saved.append((owner, attr, real))
+            setattr(owner, attr, timed)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for owner, attr, real in reversed(self._saved):
+            setattr(owner, attr, real)
+
+
 @section("tower")
 def bench_tower(args: argparse.Namespace) -> dict:
     """End to end: a 100-robot tower (F=10, B=3, J=5) and the cost per robot as it grows.
 
     Wall time of the 100-robot tower (median of ``--tower-repeats`` seeds);
-    the share of gait, FEM and recruitment; and from one ``--tower-max``-robot
-    run, the mean wall time per joined robot around n = 25, 50, 100, 200
-    (robots n-4 .. n+5).
+    where that time goes, each part timed around the function that does it:
+    ``climb`` (``build._climb``: the robot's flips, planned and executed in
+    Bullet, its recruitment checks and its contacts), ``truss`` (``truss.solve``
+    alone), ``recruitment`` (``recruit_value`` and ``propagate``), ``freeze``
+    (``World.add_frozen``: the joined robot made a static Bullet body) and
+    ``other`` (the rest: spawning, bonds into the structure, rows); and from
+    one ``--tower-max``-robot run, the mean wall time per joined robot around
+    n = 25, 50, 100, 200 (robots n-4 .. n+5).
     """
-    from rb_bullet.core import config
+    from rb_bullet.core import config, recruitment, truss
     from rb_bullet.sim import build
+    from rb_bullet.sim.world import World
 
-    walls, shares = [], []
+    parts = {"climb": (build, "_climb"), "truss": (truss, "solve"), "recruit_value": (recruitment, "recruit_value"),
+             "propagate": (recruitment, "propagate"), "freeze": (World, "add_frozen")}
+    walls, spent = [], []
     for seed in range(args.tower_repeats):
-        res = build.run(config.get("tower").with_overrides(robots=100, seed=seed))
+        with _Timed(parts) as t:
+            res = build.run(config.get("tower").with_overrides(robots=100, seed=seed))
+        if t.calls["truss"] != res.structure.n_robots or t.calls["climb"] != len(res.rows):
+            raise RuntimeError(f"tower bench: timed {t.calls} for {len(res.rows)} robots; the build changed")
+        sec = {"climb": t.seconds["climb"], "truss": t.seconds["truss"],
+               "recruitment": t.seconds["recruit_value"] + t.seconds["propagate"], "freeze": t.seconds["freeze"]}
+        sec["other"] = res.wall_s - sum(sec.values())
         walls.append(res.wall_s)
-        shares.append(res.timing)
-        print(f"tower 100 robots seed {seed}: {res.wall_s:.2f} s, height {res.metric():.1f}, "
-              f"gait {res.timing['gait_s']:.2f} s, fem {res.timing['fem_s']:.2f} s, "
-              f"recruit {res.timing['recruit_s']:.3f} s")
+        spent.append(sec)
+        print(f"tower 100 robots seed {seed}: {res.wall_s:.2f} s, height {res.metric():.1f}; "
+              + ", ".join(f"{k} {v:.3f} s" for k, v in sec.items()))
     med = statistics.median(walls)
-    tot = {k: sum(s[k] for s in shares) for k in shares[0]}
-    whole = sum(tot.values())
-    share = {k: v / whole for k, v in tot.items()}
+    share = {k: statistics.median(s[k] / w for s, w in zip(spent, walls)) for k in spent[0]}
     res = build.run(config.get("tower").with_overrides(robots=args.tower_max, seed=0))
     per = {}
     for n in (25, 50, 100, 200):
@@ -400,11 +445,11 @@ def bench_tower(args: argparse.Namespace) -> dict:
         if win:
             per[n] = statistics.mean(win)
     print(f"100-robot tower: median {med:.2f} s over {len(walls)} seeds (target <= 60 s)")
-    print("share: " + ", ".join(f"{k[:-2]} {100 * v:.1f}%" for k, v in share.items()))
+    print("share of the wall time (median over seeds): " + ", ".join(f"{k} {100 * v:.1f}%" for k, v in share.items()))
     print("wall per joined robot: " + ", ".join(f"n={n}: {1e3 * v:.0f} ms" for n, v in per.items()))
     if 50 in per and 200 in per:
         print(f"ratio n=200 / n=50: {per[200] / per[50]:.2f} (target <= 2)")
-    return {"tower100_median_s": med, "tower100_s": walls, "share": share,
+    return {"tower100_median_s": med, "tower100_s": walls, "seconds": spent, "share": share,
             "per_robot_s": {str(k): v for k, v in per.items()}, "tower_max": args.tower_max}
 
 

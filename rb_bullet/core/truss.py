@@ -169,6 +169,9 @@ class TrussResult:
             starts from.
         iterations: conjugate-gradient iterations of the solve; None when it
             was solved directly (or nothing was solved).
+        unknowns: the size of the linear system solved: the displacement
+            components of every node of the grounded robots' tetrahedra (48
+            per robot); 0 when nothing was solved.
     """
 
     sensed_force: np.ndarray
@@ -189,6 +192,7 @@ class TrussResult:
     floating: tuple[int, ...]
     node_displacements: np.ndarray | None = None
     iterations: int | None = None
+    unknowns: int = 0
 
 
 def _sensed(arm_axial: np.ndarray, arm_bending: np.ndarray, params: TrussParams) -> np.ndarray:
@@ -433,4 +437,4 @@ def solve(structure: Structure, params: TrussParams = TrussParams(), strict: boo
         env_reaction=force[bond][env_bond].sum(axis=0),
         displacements=u[:n_tet].mean(axis=1).reshape(n, _TETS_PER_ROBOT, 3),
         floating=floating, node_displacements=u[:n_tet].reshape(n, _TETS_PER_ROBOT, 4, 3),
-        iterations=iterations)
+        iterations=iterations, unknowns=int(u_free.size))
