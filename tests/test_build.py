@@ -18,9 +18,20 @@ def _tower(robots=30, seed=0, **kw):
     return build.run(config.get("tower").with_overrides(robots=robots, seed=seed, **kw))
 
 
+_RUNS: dict = {}
+
+
+def _tower_once(robots=30, seed=0, **kw):
+    """``_tower``, run once per arguments in this module (the tests only read the results)."""
+    key = (robots, seed, tuple(sorted(kw.items())))
+    if key not in _RUNS:
+        _RUNS[key] = _tower(robots, seed, **kw)
+    return _RUNS[key]
+
+
 @pytest.fixture(scope="module")
 def tower30():
-    return _tower()
+    return _tower_once()
 
 
 def test_every_robot_joins_and_the_tower_grows(tower30):
@@ -59,17 +70,17 @@ def test_threshold_force_controls_stress_and_height():
 
 @pytest.mark.parametrize("J", [1, 5])
 def test_jurisdiction_bounds_the_recruit_values(J):
-    res = _tower(25, J=J)
+    res = _tower_once(25, J=J)
     assert res.zones.max() <= J
     assert all(r["max_recruit"] <= J for r in res.rows)
     if J == 5:
         assert res.zones.max() > 1, "at J=5 some zone reaches past one hop"
-        assert _tower(25, J=1).rows != res.rows
+        assert _tower_once(25, J=1).rows != res.rows
 
 
 def test_same_seed_same_build_different_seed_differs():
     """30 robots, so recruitment and the warm-started solve are part of what repeats."""
-    a, b, c = _tower(30, seed=4), _tower(30, seed=4), _tower(8, seed=5)
+    a, b, c = _tower_once(30, seed=0), _tower(30, seed=0), _tower(8, seed=5)
     strip = lambda s: {k: v for k, v in s.items() if k != "wall_s"}
     rows = lambda r: [{k: v for k, v in row.items() if k != "wall_s"} for row in r.rows]
     assert "recruited" in {r["stop_reason"] for r in a.rows}
