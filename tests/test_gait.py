@@ -7,6 +7,7 @@ holds the README to it cell by cell. The suite walks the default row again
 (20 seeds in each of the five worlds) and asserts the stored counts, and a
 few small walks of the other rows against the stored per-seed outcomes.
 """
+import argparse
 import functools
 import importlib.util
 import json
@@ -286,12 +287,12 @@ def test_tally_reports_unmeasured_values_as_not_measured(tmp_path, capsys):
 
 def test_tally_rows_cover_the_options():
     ge = _gait_eval()
-    ap_rows = ge.rows_of(type("A", (), {"table": False, "policies": "lookahead,greedy", "joints": "2dof",
-                                        "lazy": "on,off", "measures": "center"})())
-    assert [(g.policy, g.lazy, g.measure) for g in ap_rows] == [
+    rows = ge.rows_of(argparse.Namespace(table=False, policies="lookahead,greedy", joints="2dof", lazy="on,off",
+                                         measures="center"))
+    assert [(g.policy, g.lazy, g.measure) for g in rows] == [
         ("lookahead", True, "center"), ("lookahead", False, "center"),
         ("greedy", True, "center"), ("greedy", False, "center")]
-    assert len(ge.rows_of(type("A", (), {"table": True})())) == 7
+    assert len(ge.rows_of(argparse.Namespace(table=True))) == len(ge.TABLE) == 7
 
 
 def test_debug_command_prints_the_trace(tmp_path):
