@@ -1,9 +1,12 @@
-"""ReactiveBuild end to end: the tower grows, F controls stress, recruitment acts, J bounds it, bridges
-cross on the far top, and a run records why it ended."""
+"""ReactiveBuild end to end: the tower grows, F controls stress, recruitment acts, J bounds it.
+
+Bridges cross on the far top only, and a run records why it ended.
+"""
 import math
 
 import numpy as np
 import pytest
+from test_recruitment import literal_algorithm2
 
 from rb_bullet.core import config, output, truss
 from rb_bullet.core.kinematics import OFFSETS, Pose, rot_axis
@@ -11,7 +14,6 @@ from rb_bullet.core.layout import NoStart, layout, touches_far
 from rb_bullet.sim import build
 from rb_bullet.sim.climber import Climber
 from rb_bullet.sim.world import World
-from test_recruitment import literal_algorithm2
 
 
 def _tower(robots=30, seed=0, **kw):
@@ -81,8 +83,13 @@ def test_jurisdiction_bounds_the_recruit_values(J):
 def test_same_seed_same_build_different_seed_differs():
     """30 robots, so recruitment and the warm-started solve are part of what repeats."""
     a, b, c = _tower_once(30, seed=0), _tower(30, seed=0), _tower(8, seed=5)
-    strip = lambda s: {k: v for k, v in s.items() if k != "wall_s"}
-    rows = lambda r: [{k: v for k, v in row.items() if k != "wall_s"} for row in r.rows]
+
+    def strip(s):
+        return {k: v for k, v in s.items() if k != "wall_s"}
+
+    def rows(r):
+        return [{k: v for k, v in row.items() if k != "wall_s"} for row in r.rows]
+
     assert "recruited" in {r["stop_reason"] for r in a.rows}
     assert strip(a.summary()) == strip(b.summary())
     assert rows(a) == rows(b)
@@ -130,7 +137,10 @@ def test_touches_far_is_the_top_of_the_far_ledge():
     lay = layout(config.get("bridge").with_overrides(gap=6.0))
     r = lay.radius
     e = lay.edges[1]                                          # the far edge, for side 0
-    env = lambda *pt: [(0, "env", np.array(pt, dtype=float))]
+
+    def env(*pt):
+        return [(0, "env", np.array(pt, dtype=float))]
+
     assert touches_far(env(e + 2.0, 0.0, 0.0), lay, 0)                      # on the far top
     assert touches_far(env(e, 0.0, -0.5 * r), lay, 0)                        # over the nose, at the limit
     assert not touches_far(env(e - r * np.cos(0.2), 0.0, -r - r * np.sin(0.2)), lay, 0)   # under the cylinder
@@ -143,8 +153,10 @@ def test_touches_far_is_the_top_of_the_far_ledge():
 
 
 def _touching(world, target, normal):
-    """A robot pose whose sphere 0 is centered at ``target``, the robot reaching away from it along ``normal``
-    (its other spheres clear of everything)."""
+    """A robot pose whose sphere 0 is centered at ``target``, the robot reaching away along ``normal``.
+
+    Its other spheres are clear of everything.
+    """
     n = np.asarray(normal, dtype=float) / np.linalg.norm(normal)
     side = np.cross(n, [0.0, 1.0, 0.0]) if abs(n[1]) < 0.9 else np.cross(n, [1.0, 0.0, 0.0])
     obs = world.obstacles()

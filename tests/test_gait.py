@@ -1,5 +1,4 @@
-"""The gait under joint control in Bullet: the README's table and its physical-honesty bounds, the trace,
-the tally tool, the debug command.
+"""The gait under joint control in Bullet: the README's table, its bounds, the trace, the tally, the command.
 
 The README's gait table is ``docs/gait_eval.json`` (written by one command,
 ``tools/gait_eval.py --table``); ``test_readme_table_is_the_stored_table``
@@ -256,7 +255,9 @@ def test_same_seed_same_walk():
     a, _ = walk("pile", 3, exe=ExecParams(monitor=True), max_flips=6)
     b, _ = walk("pile", 3, exe=ExecParams(monitor=True), max_flips=6)
     try:
-        strip = lambda c: [{k: v for k, v in t.as_dict().items() if k != "wall_s"} for t in c.trace]
+        def strip(c):
+            return [{k: v for k, v in t.as_dict().items() if k != "wall_s"} for t in c.trace]
+
         assert len(a.trace) == 6 and strip(a) == strip(b)
         assert np.array_equal(a.pose.p, b.pose.p) and np.array_equal(a.pose.q, b.pose.q)
     finally:

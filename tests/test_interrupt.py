@@ -39,6 +39,7 @@ from rb_bullet.sim import build
 _run = build.run
 def run(sc, **kw):
     inner = kw.get("on_robot")
+
     def on_robot(res, world):
         print("joined", len(res.rows), flush=True)
         if inner is not None:
@@ -120,14 +121,18 @@ def test_signal_writes_the_robots_finished(tmp_path, sig, code):
     assert _no_wall(rows) == _no_wall(ref_rows)
     assert st == ref_st
     # (what `end` says of an interrupted run is for the run itself to say; the rest is the same)
-    strip = lambda d: {k: v for k, v in d.items() if k not in ("wall_s", "interrupted", "end")}
+    def strip(d):
+        return {k: v for k, v in d.items() if k not in ("wall_s", "interrupted", "end")}
+
     assert strip(s) == strip(ref_s)
 
 
 @pytest.mark.parametrize("kill_at", ["growth.csv", "structure.json", "summary.json"])
 def test_sigkill_inside_the_write_leaves_no_summary(tmp_path, kill_at):
-    """Killed while writing the results (each file's data written, not yet renamed): no summary.json,
-    and every file that is there under its final name is whole."""
+    """Killed while writing the results (a file's data written, not yet renamed): no summary.json.
+
+    Every file that is there under its final name is whole.
+    """
     out = tmp_path / "run"
     p = _start(out, 3, f"KILL_AT = {kill_at!r}\n{_KILL_IN_WRITE}")
     _, err = p.communicate(timeout=300)

@@ -226,8 +226,10 @@ def _lookahead_case():
 
 
 def test_batched_lookahead_equals_one_candidate_at_a_time():
-    """``best_distances`` over many (pose, pivot) pairs at once equals it one pair at a time, and a
-    literal second flip (``find_flips``, contact angle bisected) within the interpolation's error."""
+    """``best_distances`` over many (pose, pivot) pairs at once equals it one pair at a time.
+
+    And a literal second flip (``find_flips``, contact angle bisected) within the interpolation's error.
+    """
     obs, params, _, goal, pairs = _lookahead_case()
     assert len(pairs) > 30
     together = policy.best_distances(pairs, obs, goal, params)

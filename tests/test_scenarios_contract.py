@@ -118,9 +118,16 @@ def _bullets(text: str, name: str) -> str:
 def test_readme_states_this_contract():
     """The lists above are the README's: every name it gives, and no other."""
     text = (REPO / "README.md").read_text().split("### Outputs of a run", 1)[1].split("\n### ", 1)[0]
-    named = lambda part: re.findall(r"`([a-z_A-Z]+)`", part)
-    top = lambda part: named(re.sub(r"\([^()]*\)", "", part))          # outside parentheses
-    inner = lambda part, after: named(re.search(rf"{after} \(([^()]*)\)", part).group(1))
+
+    def named(part):
+        return re.findall(r"`([a-z_A-Z]+)`", part)
+
+    def top(part):
+        return named(re.sub(r"\([^()]*\)", "", part))          # outside parentheses
+
+    def inner(part, after):
+        return named(re.search(rf"{after} \(([^()]*)\)", part).group(1))
+
     summary = _bullets(text, "summary.json")
     assert sorted(top(summary)) == sorted([k for k in SUMMARY_KEYS if k != "{metric}"] + BRIDGE_KEYS)
     assert inner(summary, "`params`") == ["F", "B", "J", "gap"]
@@ -160,8 +167,7 @@ def test_summary_keys(runs):
 
 def test_files_agree(runs):
     """summary.json, growth.csv and structure.json describe the same structure."""
-    name, r = runs
-    sc = get(name)
+    _, r = runs
     run = r["a"]
     s, rows, st = run["summary"], run["rows"], run["structure"]
     last = rows[-1]
