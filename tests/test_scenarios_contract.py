@@ -13,6 +13,7 @@ shared by all the assertions (module-scoped fixtures).
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
 import json
 import math
@@ -36,8 +37,8 @@ ROBOTS_OTHER = 5  # the seed-1 run
 NAMES = sorted(registry())
 
 # The contract, as the README's "Outputs of a run" states it ({metric}: height, depth or reach).
-SUMMARY_KEYS = ["scenario", "structure", "seed", "params", "robots", "joined", "stop_reasons", "peak_stress",
-                "max_sensed_force", "{metric}", "end", "sim_steps", "wall_s", "interrupted", "version"]
+SUMMARY_KEYS = ["scenario", "structure", "seed", "params", "model", "robots", "joined", "stop_reasons",
+                "peak_stress", "max_sensed_force", "{metric}", "end", "sim_steps", "wall_s", "interrupted", "version"]
 BRIDGE_KEYS = ["crossed", "robots_to_cross"]
 ENDS = ["robots", "crossed", "no_start"]
 GROWTH_COLUMNS = ["n", "{metric}", "peak_stress", "max_sensed_force", "max_recruit", "stop_reason", "flips",
@@ -155,6 +156,7 @@ def test_summary_keys(runs):
     assert s["interrupted"] is False
     assert isinstance(s["sim_steps"], int) and s["sim_steps"] > 0
     assert isinstance(s["version"], str) and s["version"]
+    assert s["model"] == dataclasses.asdict(sc.model)
     assert s["end"] in ENDS
     if sc.structure == "bridge":
         assert s["params"]["gap"] == sc.environment.gap
