@@ -4,6 +4,7 @@
     python -m rb_bullet.scenario bridge --gap 25
     python -m rb_bullet.scenario --scenario-file my.toml
     python -m rb_bullet.scenario --list
+    python -m rb_bullet.scenario tower --robots 20 --view      # also structure.glb and view.html
 
 Bad input gets one line on stderr and exit status 2; nothing is written then.
 Ctrl-C (SIGINT) or SIGTERM stops the run after the current flip: the robots
@@ -91,6 +92,8 @@ def parser() -> Parser:
     ap.add_argument("--video-size", type=_size, default=(320, 240), metavar="WxH",
                     help="video frame size, even numbers (default 320x240; larger costs more time)")
     ap.add_argument("--snapshot", metavar="PNG", help="write a still of the final structure")
+    ap.add_argument("--view", action="store_true",
+                    help="also write structure.glb (glTF 2.0) and view.html (opens offline) into the output folder")
     ap.add_argument("--policy", choices=POLICIES,
                     help=f"flip choice (default: the scenario's model.policy, {POLICIES[0]})")
     ap.add_argument("--model", action="append", metavar="KEY=VALUE",
@@ -248,6 +251,10 @@ def _run(sc: Scenario, gait, out: Path, args) -> int:
             rec.close(res)
         stop.ignore()  # the run is complete: write it all
         output.write(res, out)
+        if args.view:
+            from .core.layout import layout
+            from .view import write_view
+            write_view(out, env=layout(sc).env)
     if not args.quiet:
         s = res.summary()
         line = f"{sc.name}: {s['robots']} robots, {sc.metric} {s[sc.metric]:.2f}, peak stress {s['peak_stress']:.1f}"

@@ -1,0 +1,226 @@
+"""A finished run as a 3D scene, engine-free: robots with their values and colors, and the environment.
+
+``read_run`` reads a run folder's ``structure.json`` and ``summary.json``
+(checked: a missing or malformed file is a ``ValueError`` naming it);
+``run_scene`` turns them into a ``Scene3D``, which both the glTF export
+(``media.gltf``) and the viewer page (``media.page``) draw, so the two agree.
+It renders nothing and imports no engine.
+
+Coloring (``COLOR_BY``): ``recruit`` is a robot's recruit value (0..J,
+scale 0..J); ``sensed`` its sensed force; ``stress`` the largest stress of
+the bonds on its spheres (both scaled from 0 to the largest in the
+structure). Colors are ``media.colors.color_for`` (0 is grey).
+
+Units: positions in sphere radii, z up (the simulation's frame); forces in
+sphere weights; colors RGBA in 0..1 (sRGB).
+"""
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..core import robot
+from ..core.config import EnvSpec, Scenario, ScenarioError, load, registry
+from ..core.env import Box, Cylinder, Environment, Plane
+from ..core.layout import layout
+from .colors import NEUTRAL, color_for
+
+#: The values a scene can be colored by, and their legend labels.
+COLOR_BY = {"recruit": "recruit value", "stress": "bond stress", "sensed": "sensed force"}
+#: Radius of a center body as drawn (the frames draw it so), in sphere radii.
+CENTER_DRAWN = 2.0 * robot.CENTER_RADIUS
+#: Environment drawn this far beyond the structure, in sphere radii (the ledges' far slabs are 1000 long).
+MARGIN = 20.0
+
+
+@dataclass(frozen=True)
+class Scene3D:
+    """What a viewer draws.
+
+    Attributes:
+        spheres: (n, 3, 3) sphere centers of each robot, in join order (robot id), z up.
+        centers: (n, 3) robot centers.
+        values: per coloring in ``COLOR_BY``, (n,) values.
+        vmax: per coloring, the top of its color scale.
+        robots: per robot, the extras a tool reads: ``id``, ``sensed_force``,
+            ``recruit``, ``stop_reason``, ``stress`` (None where the run has none).
+        environment: primitives as dicts, clipped to the structure: ``{"kind": "box",
+            "center", "half"}`` or ``{"kind": "cylinder", "center", "radius",
+            "half_length", "axis"}``.
+        title: a caption, such as ``"tower, seed 6: 20 robots"``.
+    """
+
+    spheres: np.ndarray
+    centers: np.ndarray
+    values: dict
+    vmax: dict
+    robots: list
+    environment: list
+    title: str
+
+    @property
+    def n(self) -> int:
+        """Number of robots."""
+        return len(self.centers)
+
+    def colors(self, by: str) -> np.ndarray:
+        """(n, 4) RGBA (0..1, sRGB) of each robot colored by ``by``."""
+        _check_color(by)
+        vmax = self.vmax[by]
+        return np.array([color_for(v, vmax) for v in self.values[by]], dtype=float).reshape(-1, 4)
+
+    def legend(self, by: str, steps: int = 5) -> list[tuple[float, tuple]]:
+        """Swatches of the scale of ``by``: ``(value, rgba)`` from 0 to its vmax (integers for recruit)."""
+        _check_color(by)
+        vmax = self.vmax[by]
+        if by == "recruit":
+            vals = [float(v) for v in range(int(vmax) + 1)]
+        else:
+            vals = [vmax * i / steps for i in range(steps + 1)]
+        return [(v, color_for(v, vmax)) for v in vals]
+
+
+def _check_color(by: str) -> None:
+    if by not in COLOR_BY:
+        raise ValueError(f"unknown --color {by!r}; choose from {', '.join(COLOR_BY)}")
+
+
+def _read_json(path: Path) -> dict:
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ValueError(f"{path.parent}: no {path.name} (not a run folder)") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise ValueError(f"cannot read {path}: {e}") from None
+    except json.JSONDecodeError as e:
+        raise ValueError(f"{path}: not valid JSON ({e.msg}, line {e.lineno})") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"{path}: expected a JSON object, got {type(data).__name__}")
+    return data
+
+
+def read_run(run_dir: str | Path) -> tuple[dict, dict]:
+    """``(structure, summary)`` of the run in ``run_dir``, checked enough to draw; bad files are ValueError."""
+    d = Path(run_dir)
+    if not d.is_dir():
+        raise ValueError(f"run folder {d} does not exist" if not d.exists() else f"{d} is not a folder")
+    st = _read_json(d / "structure.json")
+    robots = st.get("robots")
+    if not isinstance(robots, list) or not isinstance(st.get("bonds", []), list):
+        raise ValueError(f"{d / 'structure.json'}: needs a list of robots (and of bonds)")
+    for i, r in enumerate(robots):
+        try:
+            c = np.asarray(r["center"], dtype=float)
+            s = np.asarray(r["spheres"], dtype=float)
+            ok = c.shape == (3,) and s.shape == (robot.N_SPHERES, 3) and np.isfinite(c).all() and np.isfinite(s).all()
+        except (TypeError, KeyError, ValueError):
+            ok = False
+        if not ok:
+            raise ValueError(f"{d / 'structure.json'}: robot {i} needs a center (3 numbers) and "
+                             f"{robot.N_SPHERES} spheres (3 numbers each)")
+    return st, _read_json(d / "summary.json")
+
+
+def run_environment(summary: dict) -> Environment:
+    """The environment of the run a ``summary.json`` describes.
+
+    The summary names the structure and the bridge's gap; the edge
+    cylinders' radius is the bundled scenario's of the same name (a run of
+    one's own scenario file with another radius is drawn with the default).
+    """
+    kind = summary.get("structure")
+    try:
+        name = summary.get("scenario", "run")
+        base = registry().get(name)
+        sc = load(base) if base is not None else None
+        if sc is None or sc.structure != kind:
+            sc = Scenario(name="run", structure=kind, environment=EnvSpec(
+                kind={"tower": "plane", "chain": "ledge", "cantilever": "ledge", "bridge": "gap"}[kind]),
+                goal=(0.0, 0.0, 65.0) if kind == "tower" else (5.0, 0.0, 1.0))
+        gap = (summary.get("params") or {}).get("gap")
+        if kind == "bridge" and gap is not None:
+            sc = sc.with_overrides(gap=gap)
+        return layout(sc).env
+    except (KeyError, TypeError, ScenarioError):
+        raise ValueError(f"summary.json: structure {kind!r} is not one of tower, chain, cantilever, bridge "
+                         f"(or its parameters are invalid)") from None
+
+
+def _robot_stress(structure: dict, n: int) -> np.ndarray:
+    """(n,) the largest stress of the bonds on each robot's spheres (0 without any)."""
+    out = np.zeros(n)
+    for b in structure.get("bonds", []):
+        s = b.get("stress") if isinstance(b, dict) else None
+        if not isinstance(s, (int, float)) or not math.isfinite(s):
+            continue
+        for end in (b.get("a"), b.get("b")):
+            if isinstance(end, list) and end and isinstance(end[0], int) and 0 <= end[0] < n:
+                out[end[0]] = max(out[end[0]], float(s))
+    return out
+
+
+def _clip_environment(env: Environment, pts: np.ndarray) -> list[dict]:
+    """The environment's primitives as dicts, boxes cut to ``MARGIN`` around ``pts`` (m, 3) in x and y."""
+    lo = pts.min(axis=0) - MARGIN if len(pts) else np.full(3, -MARGIN)
+    hi = pts.max(axis=0) + MARGIN if len(pts) else np.full(3, MARGIN)
+    out = []
+    for prim in env.primitives:
+        if isinstance(prim, Plane):
+            c, h = (lo + hi) / 2, (hi - lo) / 2
+            out.append({"kind": "box", "center": [float(c[0]), float(c[1]), prim.height - 0.1],
+                        "half": [float(h[0]), float(h[1]), 0.1]})
+        elif isinstance(prim, Box):
+            a = np.asarray(prim.center) - prim.half
+            b = np.asarray(prim.center) + prim.half
+            a[:2], b[:2] = np.maximum(a[:2], lo[:2]), np.minimum(b[:2], hi[:2])
+            if np.all(b > a):
+                out.append({"kind": "box", "center": ((a + b) / 2).tolist(), "half": ((b - a) / 2).tolist()})
+        elif isinstance(prim, Cylinder):
+            ax = 0 if prim.axis == "x" else 1
+            half = min(prim.half_length, (hi[ax] - lo[ax]) / 2)
+            c = [float(x) for x in prim.center]
+            c[ax] = float(np.clip(c[ax], lo[ax] + half, hi[ax] - half))
+            out.append({"kind": "cylinder", "center": c, "radius": prim.radius, "half_length": half,
+                        "axis": prim.axis})
+    return out
+
+
+def run_scene(structure: dict, summary: dict, env: Environment | None = None) -> Scene3D:
+    """The scene of a run (its ``structure.json`` and ``summary.json`` data, as ``read_run`` gives them).
+
+    Args:
+        structure, summary: the run's data.
+        env: its environment (default: ``run_environment(summary)``).
+    """
+    env = run_environment(summary) if env is None else env
+    robots = structure.get("robots", [])
+    n = len(robots)
+    centers = np.array([r["center"] for r in robots], dtype=float).reshape(n, 3)
+    spheres = np.array([r["spheres"] for r in robots], dtype=float).reshape(n, robot.N_SPHERES, 3)
+    stress = _robot_stress(structure, n)
+
+    def num(r, key):
+        v = r.get(key)
+        return float(v) if isinstance(v, (int, float)) and math.isfinite(v) else None
+
+    extras = [{"id": int(r.get("id", i)), "sensed_force": num(r, "sensed_force"),
+               "recruit": None if num(r, "recruit") is None else int(r["recruit"]),
+               "stop_reason": r.get("stop_reason"), "stress": round(float(stress[i]), 6)}
+              for i, r in enumerate(robots)]
+    values = {"recruit": np.array([e["recruit"] or 0 for e in extras], dtype=float),
+              "sensed": np.array([e["sensed_force"] or 0.0 for e in extras], dtype=float),
+              "stress": stress}
+    J = (summary.get("params") or {}).get("J")
+    J = J if isinstance(J, int) and J >= 1 else max(1, int(values["recruit"].max(initial=0)))
+    vmax = {"recruit": float(J), "sensed": float(values["sensed"].max(initial=0.0)),
+            "stress": float(stress.max(initial=0.0))}
+    title = f"{summary.get('scenario', 'run')}, seed {summary.get('seed', '?')}: {n} robots"
+    pts = spheres.reshape(-1, 3)
+    return Scene3D(spheres, centers, values, vmax, extras, _clip_environment(env, pts), title)
+
+
+__all__ = ["COLOR_BY", "CENTER_DRAWN", "NEUTRAL", "Scene3D", "read_run", "run_environment", "run_scene"]

@@ -1,0 +1,77 @@
+"""The command ``python -m rb_bullet.view``: a finished run as ``structure.glb`` and ``view.html``.
+
+    python -m rb_bullet.view RUN_DIR [--color recruit|stress|sensed] [--out DIR]
+
+Reads ``RUN_DIR/structure.json`` and ``summary.json`` and writes, into
+``RUN_DIR`` (or ``--out``), ``structure.glb`` (glTF 2.0: the robots, the
+environment, colors and each robot's values as node extras) and
+``view.html`` (a page that opens offline: orbit controls, the color legend,
+a slider through the growth). Bad input (no such folder, no or a malformed
+``structure.json``, an unknown ``--color``) gets one line on stderr and exit
+status 2; nothing is written then.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+from .cli import Parser, die
+from .media.scene import COLOR_BY
+
+FILES = ("structure.glb", "view.html")
+
+
+def write_view(run_dir: str | Path, out: str | Path | None = None, color_by: str = "recruit",
+               env=None) -> list[Path]:
+    """Write ``structure.glb`` and ``view.html`` of the run in ``run_dir`` into ``out`` (default ``run_dir``).
+
+    Args:
+        run_dir: a run's folder (``structure.json``, ``summary.json``).
+        out: the folder to write into (created if its parent exists).
+        color_by: a key of ``media.scene.COLOR_BY``.
+        env: the run's ``core.env.Environment`` when known (the scenario
+            command passes it); otherwise it is read from ``summary.json``.
+
+    Raises:
+        ValueError: bad input, before anything is written.
+    """
+    from .media.gltf import write_glb
+    from .media.page import write_page
+    from .media.scene import read_run, run_scene
+
+    if color_by not in COLOR_BY:
+        raise ValueError(f"unknown --color {color_by!r}; choose from {', '.join(COLOR_BY)}")
+    structure, summary = read_run(run_dir)
+    scene = run_scene(structure, summary, env)
+    out = Path(run_dir if out is None else out)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {out} exists and is not a folder")
+    if not out.parent.is_dir():
+        raise ValueError(f"--out {out}: parent folder {out.parent} does not exist")
+    out.mkdir(exist_ok=True)
+    return [write_glb(scene, out / FILES[0], color_by), write_page(scene, out / FILES[1], color_by)]
+
+
+def parser() -> Parser:
+    """The command's argument parser."""
+    ap = Parser(prog="python -m rb_bullet.view",
+                description="Write a run's structure as structure.glb (glTF 2.0) and view.html (opens offline).")
+    ap.add_argument("run_dir", metavar="RUN_DIR", help="a run's output folder (structure.json, summary.json)")
+    ap.add_argument("--color", default="recruit", metavar="|".join(COLOR_BY),
+                    help="color robots by recruit value (default), bond stress or sensed force")
+    ap.add_argument("--out", metavar="DIR", help="write here instead of RUN_DIR")
+    return ap
+
+
+def main(argv=None) -> int:
+    """Run the command; returns the exit status (0; 2 for bad input)."""
+    args = parser().parse_args(argv)
+    try:
+        paths = write_view(args.run_dir, args.out, args.color)
+    except ValueError as e:
+        die(str(e))
+    print(f"wrote {paths[0]} and {paths[1]}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
