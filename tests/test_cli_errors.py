@@ -28,6 +28,19 @@ FILES = {
     "name_path.toml": '[scenario]\nname = "../escape"\nstructure = "tower"\n',
     "binary.toml": b"\xff\xfe\x00[scenario]",
     "a_file": "not a folder\n",
+    # run folders for the view command
+    "empty_run/growth.csv": "n\n",
+    "bad_json_run/structure.json": '{"robots": [',
+    "bad_json_run/summary.json": '{"scenario": "tower", "structure": "tower"}',
+    "bad_robot_run/structure.json": '{"robots": [{"id": 0, "center": [0, 0], "spheres": []}], "bonds": []}',
+    "bad_robot_run/summary.json": '{"scenario": "tower", "structure": "tower"}',
+    "no_summary_run/structure.json": '{"robots": [], "bonds": []}',
+    "moon_run/structure.json": '{"robots": [], "bonds": []}',
+    "moon_run/summary.json": '{"scenario": "moon", "structure": "moon"}',
+    "good_run/structure.json": ('{"robots": [{"id": 0, "center": [0, 0, 1], "spheres": [[1.2, 0, 1], [-0.6, 1.04, 1], '
+                                '[-0.6, -1.04, 1]], "recruit": 0, "sensed_force": 0.5, "stop_reason": "reversal"}], '
+                                '"bonds": []}'),
+    "good_run/summary.json": '{"scenario": "tower", "structure": "tower", "seed": 0, "params": {"J": 5}}',
 }
 
 SCENARIO_ROWS = [
@@ -75,6 +88,21 @@ GAIT_ROWS = [
     (["gait", "--video", "w.avi"], "--video must name a .mp4 file"),
 ]
 
+VIEW_ROWS = [
+    (["view", "no_such_run"], "run folder no_such_run does not exist"),
+    (["view", "a_file"], "a_file is not a folder"),
+    (["view", "empty_run"], "empty_run: no structure.json (not a run folder)"),
+    (["view", "bad_json_run"], "bad_json_run/structure.json: not valid JSON"),
+    (["view", "bad_robot_run"], "robot 0 needs a center (3 numbers) and 3 spheres"),
+    (["view", "no_summary_run"], "no_summary_run: no summary.json"),
+    (["view", "moon_run"], "structure 'moon' is not one of tower, chain, cantilever, bridge"),
+    (["view", "good_run", "--color", "heat"], "unknown --color 'heat'; choose from recruit, stress, sensed"),
+    (["view", "good_run", "--out", "no_such_dir/view"], "--out no_such_dir/view: parent folder no_such_dir"),
+    (["view", "good_run", "--out", "a_file"], "--out a_file exists and is not a folder"),
+    (["view"], "the following arguments are required: RUN_DIR"),
+    (["scenario", "tower", "--view", "--out", "no_such_dir/run"], "parent folder no_such_dir does not exist"),
+]
+
 SOAK_ROWS = [
     (["tools/soak.py", "--seeds", "0"], "--seeds: must be a positive integer"),
     (["tools/soak.py", "--scenarios", "moon"], "unknown scenario 'moon'"),
@@ -98,7 +126,7 @@ FIGURES_ROWS: list = [  # figures read records and take no F: bad record folders
 # ---- end of sweep and figures rows ----
 
 # every row runs: a tool missing from the checkout fails its rows (test_every_tool_row_names_a_tool)
-ROWS = SCENARIO_ROWS + GAIT_ROWS + SOAK_ROWS + SWEEP_ROWS + FIGURES_ROWS
+ROWS = SCENARIO_ROWS + GAIT_ROWS + VIEW_ROWS + SOAK_ROWS + SWEEP_ROWS + FIGURES_ROWS
 
 
 def test_every_tool_row_names_a_tool():
@@ -122,6 +150,7 @@ def _tree(root: Path) -> dict:
 @pytest.mark.parametrize("argv, fragment", ROWS, ids=[" ".join(a) for a, _ in ROWS])
 def test_bad_input(tmp_path, argv, fragment):
     for name, text in FILES.items():
+        (tmp_path / name).parent.mkdir(exist_ok=True)
         (tmp_path / name).write_bytes(text if isinstance(text, bytes) else text.encode())
     before = _tree(tmp_path)
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]))
