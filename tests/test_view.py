@@ -143,7 +143,9 @@ def _browser() -> str:
 
 
 def _chromium(url: str, *args: str) -> subprocess.CompletedProcess:
-    cmd = [_browser(), "--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
+    browser = _browser()
+    headless = [] if browser.endswith("chromium-headless-shell") else ["--headless"]
+    cmd = [browser, *headless, "--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
            "--window-size=800,600", "--hide-scrollbars", "--virtual-time-budget=10000",
            "--enable-logging=stderr", "--v=0", *args, url]
     return subprocess.run(cmd, capture_output=True, text=True, timeout=120)
@@ -213,3 +215,11 @@ def test_page_reports_an_error(tower, tmp_path):
     status, stderr = _status(broken)
     assert status.startswith("error: "), status
     assert any("Uncaught TypeError" in ln for ln in _console_errors(stderr)), stderr[-2000:]
+
+
+def test_ci_installs_the_browser_and_does_not_skip():
+    ci = (REPO / ".ci" / "run").read_text()
+    assert "export CI=true" in ci
+    assert "apt-get update" in ci and "apt-get install" in ci and "chromium-headless-shell" in ci
+    readme = (REPO / "README.md").read_text()
+    assert "apt-get install chromium-headless-shell" in readme
