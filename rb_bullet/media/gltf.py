@@ -212,7 +212,7 @@ def glb_bytes(scene: Scene3D, color_by: str = "recruit") -> bytes:
             meshes[mat] = b.mesh(sphere, mat, name)
         return meshes[mat]
 
-    center_mesh = mesh_for(CENTER_RGBA, "center")
+    center_mesh = mesh_for(CENTER_RGBA, "center") if scene.robots else None
     robot_nodes = []
     for i, ex in enumerate(scene.robots):
         m = mesh_for(colors[i], f"robot_color_{len(meshes)}")
