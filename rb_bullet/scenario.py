@@ -6,22 +6,41 @@
     python -m rb_bullet.scenario --list
     python -m rb_bullet.scenario tower --robots 20 --view      # also structure.glb and view.html
 
-Bad input gets one line on stderr and exit status 2; nothing is written then.
-Ctrl-C (SIGINT) or SIGTERM stops the run after the current flip: the robots
-finished so far are written (``"interrupted": true`` in the summary) and the
-exit status is 130 (143 for SIGTERM); nothing is ever half-written.
+Bad input gets one line on stderr and exit status 2; nothing is written then
+(every output path is checked before the run starts). Ctrl-C (SIGINT) or
+SIGTERM stops the run after the current flip: the robots finished so far are
+written (``"interrupted": true``, ``"end": "interrupted"`` in the summary),
+with the video of them, and the exit status is 130 (143 for SIGTERM); nothing
+is ever half-written. The output folder is locked while a run writes there: a
+second run on it gets one line and exit status 2. The data files are written
+before the media; a video or still that cannot be written is one line and
+exit status 1, the data kept.
 """
 from __future__ import annotations
 
-import argparse
-import logging
-import signal
-import sys
-import time
-from pathlib import Path
+if __name__ == "__main__":  # Ctrl-C during the imports below: one line, no traceback
+    from .startup import quiet_start_up
+    quiet_start_up()
 
-from .cli import Parser, check_new_file, die, finite_float, nonneg_int, pos_float, pos_int
-from .core.config import (
+import argparse  # noqa: E402
+import logging  # noqa: E402
+import signal  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+from .cli import (  # noqa: E402
+    FolderLock,
+    Parser,
+    check_new_file,
+    check_out_dir,
+    die,
+    finite_float,
+    nonneg_int,
+    pos_float,
+    pos_int,
+)
+from .core.config import (  # noqa: E402
     JOINTS,
     POLICIES,
     READINGS,
@@ -33,6 +52,8 @@ from .core.config import (
     parse_readings,
     registry,
 )
+from .core.output import IMAGE_SUFFIXES  # noqa: E402
+from .startup import start  # noqa: E402
 
 
 def _progress_bar(quiet: bool, total: int):
@@ -42,25 +63,6 @@ def _progress_bar(quiet: bool, total: int):
     from tqdm import tqdm
 
     return tqdm(total=total, unit="robot", file=sys.stderr, dynamic_ncols=True)
-
-
-def check_out_dir(out: str | None) -> Path | None:
-    """The output folder, created if its parent exists; bad paths are ScenarioError."""
-    if out is None:
-        return None
-    p = Path(out)
-    if p.exists() and not p.is_dir():
-        raise ScenarioError(f"--out {p} exists and is not a folder")
-    if not p.parent.exists():
-        raise ScenarioError(f"--out {p}: parent folder {p.parent} does not exist")
-    try:
-        p.mkdir(exist_ok=True)
-        probe = p / ".write_test"
-        probe.write_text("")
-        probe.unlink()
-    except OSError as e:
-        raise ScenarioError(f"--out {p} cannot be written: {e.strerror}") from None
-    return p
 
 
 def _size(text: str) -> tuple[int, int]:
@@ -91,7 +93,7 @@ def parser() -> Parser:
     ap.add_argument("--video", metavar="MP4", help="record a browser-playable H.264 MP4")
     ap.add_argument("--video-size", type=_size, default=(320, 240), metavar="WxH",
                     help="video frame size, even numbers (default 320x240; larger costs more time)")
-    ap.add_argument("--snapshot", metavar="PNG", help="write a still of the final structure")
+    ap.add_argument("--snapshot", metavar="PNG", help="write a still of the final structure (.png or .jpg)")
     ap.add_argument("--view", action="store_true",
                     help="also write structure.glb (glTF 2.0) and view.html (opens offline) into the output folder")
     ap.add_argument("--policy", choices=POLICIES,
@@ -105,7 +107,8 @@ def parser() -> Parser:
 
 
 def main(argv=None) -> int:
-    """Run the command; returns the exit status (0; 2 for bad input; 130 or 143 when interrupted)."""
+    """Run the command; returns the exit status (0; 1 when media failed; 2 for bad input; 130 or 143 interrupted)."""
+    start()
     try:
         return _main(argv)
     except KeyboardInterrupt:  # before the build started (or a second Ctrl-C while writing nothing)
@@ -125,7 +128,7 @@ def _main(argv=None) -> int:
     try:
         if args.scenario_file and args.name:
             raise ScenarioError("give a scenario name or --scenario-file, not both")
-        if args.scenario_file:
+        if args.scenario_file is not None:
             sc = load(args.scenario_file)
         elif args.name:
             sc = get(args.name)
@@ -139,17 +142,26 @@ def _main(argv=None) -> int:
         from .core.layout import layout
         layout(sc)  # validates the geometry (a goal inside the environment) before anything is written
         # every check before anything is created: bad input leaves no folder behind
-        check_new_file(args.video, "--video", ".mp4")
-        check_new_file(args.snapshot, "--snapshot")
+        _check_media(args)
         gait = sc.model.gait(joints=args.joints)
         if args.out is None:
-            Path("runs").mkdir(exist_ok=True)
-        out = check_out_dir(args.out or f"runs/{sc.name}-s{sc.seed}")
-    except ScenarioError as e:
+            out = check_out_dir(f"runs/{sc.name}-s{sc.seed}", parents=True)
+        else:
+            out = check_out_dir(args.out)
+        lock = FolderLock(out)
+    except ValueError as e:  # ScenarioError too
         die(str(e))
-    except ValueError as e:
-        die(str(e))
-    return _run(sc, gait, out, args)
+    with lock:
+        return _run(sc, gait, out, args)
+
+
+def _check_media(args) -> None:
+    """The media paths: each one's folder exists and can be written, the right extension, two different files."""
+    if args.video is not None and args.snapshot is not None and args.video and args.snapshot \
+            and Path(args.video).resolve() == Path(args.snapshot).resolve():
+        raise ValueError(f"--video and --snapshot name the same file, {args.video}")
+    check_new_file(args.video, "--video", ".mp4")
+    check_new_file(args.snapshot, "--snapshot", IMAGE_SUFFIXES)
 
 
 class _Stop:
@@ -194,6 +206,18 @@ class _Stop:
             signal.signal(s, h)
 
 
+def _write_view(sc: Scenario, out: Path) -> list[str]:
+    """``--view``: structure.glb and view.html beside the data (after it); the errors as one-line messages."""
+    from .core.layout import layout
+    from .view import write_view
+
+    try:
+        write_view(out, env=layout(sc).env)
+    except (OSError, ValueError) as e:
+        return [f"--view: {' '.join(str(e).split())}"]
+    return []
+
+
 def _complete(res) -> bool:
     """Whether ``res`` is consistent: each robot in ``rows`` joined, the truss and zones solved with it."""
     return res is not None and len(res.rows) > 0 and res.structure.n_robots == len(res.rows) == len(res.robot_info)
@@ -234,27 +258,34 @@ def _run(sc: Scenario, gait, out: Path, args) -> int:
             if bar is not None:
                 bar.close()
             code = 128 + (stop.signum or signal.SIGINT)
-            if rec is not None:
-                rec.abort()
             res = seen.get("res")
             if not _complete(res):
+                if rec is not None:
+                    rec.abort()
                 print("interrupted: nothing written", file=sys.stderr)
                 return code
             res.interrupted = True
+            res.end = "interrupted"
             res.wall_s = time.perf_counter() - t0
-            output.write(res, out)
-            print(f"interrupted: wrote the {len(res.rows)} robots finished to {out}/", file=sys.stderr)
+            output.write(res, out)  # the data first, then the media
+            msg = f"interrupted: wrote the {len(res.rows)} robots finished to {out}/"
+            if rec is not None:
+                written, errors = rec.finish()
+                if args.video and Path(args.video) in written:
+                    msg += f" and their video to {args.video}"
+                if errors:
+                    msg += f"; {errors[0]}"
+            print(msg, file=sys.stderr)
             return code
         if bar is not None:
             bar.close()
-        if rec is not None:
-            rec.close(res)
         stop.ignore()  # the run is complete: write it all
         output.write(res, out)
+        errors = rec.finish()[1] if rec is not None else []
         if args.view:
-            from .core.layout import layout
-            from .view import write_view
-            write_view(out, env=layout(sc).env)
+            errors += _write_view(sc, out)
+    if errors:
+        die(f"{errors[0]}; the run's files were written to {out}/", code=1)
     if not args.quiet:
         s = res.summary()
         line = f"{sc.name}: {s['robots']} robots, {sc.metric} {s[sc.metric]:.2f}, peak stress {s['peak_stress']:.1f}"

@@ -8,22 +8,34 @@ r"""Run a sweep: a grid of scenario runs (or a preset of the paper's matrix), re
 
 Each finished run is one file ``OUT/records/<run_id>.json``; a rerun of the
 same command skips what is recorded (``--retry-errors`` reruns runs whose
-simulation raised). ``OUT/sweep.json`` keeps the history of the commands run
-into the folder and the code's commit. Keep one folder per code version: a run
-id names the spec, not the code. Bad input: one line on stderr, exit status 2.
+simulation raised) and reruns any record file that does not parse.
+``OUT/sweep.json`` keeps the history of the commands run into the folder and
+the code's commit (two sweeps on one folder take turns to add to it). Keep one
+folder per code version: a run id names the spec, not the code.
+
+Bad input or a damaged sweep folder: one line on stderr, exit status 2.
+Ctrl-C or SIGTERM: the workers are stopped, the finished runs stay recorded,
+one line, exit status 130 (143); a worker whose driver was killed ends
+within a second. Exit status 1 when the executor lost runs (a worker died).
 """
 from __future__ import annotations
 
-import json
-import subprocess
-import sys
-import time
-from pathlib import Path
+if __name__ == "__main__":  # Ctrl-C during the imports below: one line, no traceback
+    from rb_bullet.startup import quiet_start_up
+    quiet_start_up()
 
-from rb_bullet.cli import Parser, die, nonneg_int, pos_float, pos_int
-from rb_bullet.core.checks import number
-from rb_bullet.core.config import ScenarioError, parse_readings
-from rb_bullet.experiments import sweep
+import json  # noqa: E402
+import signal  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+from rb_bullet.cli import FolderLock, Parser, check_out_dir, die, nonneg_int, pos_float, pos_int  # noqa: E402
+from rb_bullet.core.checks import number  # noqa: E402
+from rb_bullet.core.config import MAX_SEED, ScenarioError, parse_readings  # noqa: E402
+from rb_bullet.experiments import sweep  # noqa: E402
+from rb_bullet.startup import start  # noqa: E402
 
 
 def _list(kind, name):
@@ -76,6 +88,9 @@ def parser() -> Parser:
 
 
 def specs_from_args(args) -> list[sweep.RunSpec]:
+    if args.seeds and args.seed_start + args.seeds - 1 > MAX_SEED:
+        raise ScenarioError(f"--seed-start {args.seed_start} with --seeds {args.seeds} runs past the largest "
+                            f"seed, 2**63-1")
     seeds = range(args.seed_start, args.seed_start + args.seeds)
     if args.preset and args.scenario:
         raise ScenarioError("give --scenario or --preset, not both")
@@ -106,19 +121,77 @@ def _git_rev() -> str | None:
 
 
 def _note(path: Path, entry: dict) -> None:
-    """Append this command to the folder's history (``{"history": [...]}``, written atomically)."""
+    """Append this command to the folder's history (``{"history": [...]}``, written atomically).
+
+    Under a lock on the folder: two sweeps starting together both add their entry.
+    """
     from rb_bullet.core.atomic import atomic_write
 
-    history = []
+    with FolderLock(path.parent, wait=True):
+        history = _history(path)
+        atomic_write(path, json.dumps({"history": history + [entry]}, indent=1) + "\n")
+
+
+def _history(path: Path) -> list:
+    """The history entries in ``path`` (none when it is missing); SweepFolderError when it is not one."""
+    if not path.exists():
+        return []
+    if not path.is_file():
+        raise sweep.SweepFolderError(f"{path} is not a file: this is not a sweep folder")
     try:
         old = json.loads(path.read_text())
-        history = old.get("history", [old] if "argv" in old else [])
-    except (OSError, ValueError, AttributeError):
-        pass
-    atomic_write(path, json.dumps({"history": history + [entry]}, indent=1) + "\n")
+    except OSError as e:
+        raise sweep.SweepFolderError(f"cannot read {path}: {e.strerror or e}") from None
+    except (ValueError, RecursionError):
+        raise sweep.SweepFolderError(f"{path} is not a sweep history (not JSON): move it away to rerun") from None
+    if isinstance(old, dict) and isinstance(old.get("history"), list):
+        return old["history"]
+    if isinstance(old, dict) and "argv" in old:  # the single-entry form of older versions
+        return [old]
+    raise sweep.SweepFolderError(f"{path} is not a sweep history: move it away to rerun")
+
+
+def _check_folder(out: Path) -> None:
+    """The sweep folder's own entries: ``records`` a folder, ``sweep.json`` a readable history."""
+    rec = out / "records"
+    if rec.exists() and not rec.is_dir():
+        raise sweep.SweepFolderError(f"{rec} exists and is not a folder: this is not a sweep folder")
+    _history(out / "sweep.json")
+
+
+class _Stop:
+    """SIGTERM as Ctrl-C: the loop stops, the workers are stopped, the finished runs stay recorded."""
+
+    def __init__(self):
+        self.signum = None
+
+    def __enter__(self):
+        def handle(signum, frame):
+            if self.signum is None:
+                self.signum = signum
+                raise KeyboardInterrupt
+        self._old = {s: signal.signal(s, handle) for s in (signal.SIGINT, signal.SIGTERM)}
+        return self
+
+    def ignore(self) -> None:
+        for s in self._old:
+            signal.signal(s, signal.SIG_IGN)
+
+    def __exit__(self, *exc):
+        for s, h in self._old.items():
+            signal.signal(s, h)
 
 
 def main(argv=None) -> int:
+    start()
+    try:
+        return _main(argv)
+    except KeyboardInterrupt:  # before the sweep started
+        print("interrupted: nothing run", file=sys.stderr)
+        return 130
+
+
+def _main(argv=None) -> int:
     args = parser().parse_args(argv)
     if args.list_presets:
         for name, cells in sweep.PRESETS.items():
@@ -132,11 +205,15 @@ def main(argv=None) -> int:
             return 0
         if args.out is None:
             raise ScenarioError("--out DIR is required")
+        if args.out == "":
+            raise ScenarioError("--out needs a folder name, got an empty one")
         out = Path(args.out)
         if out.exists() and not out.is_dir():
             raise ScenarioError(f"--out {out} exists and is not a folder")
         if not out.resolve().parent.is_dir():
             raise ScenarioError(f"--out {out}: parent folder {out.resolve().parent} does not exist")
+        if out.is_dir():
+            _check_folder(out)
     except (ScenarioError, ValueError) as e:
         die(str(e))
     client = None
@@ -146,25 +223,43 @@ def main(argv=None) -> int:
             client = Client(args.scheduler, timeout="20s")
         except Exception as e:  # noqa: BLE001 - one line, whatever went wrong
             die(f"cannot connect to the Dask scheduler {args.scheduler}: {' '.join(str(e).split())}")
-    store = sweep.RecordStore(out)
-    _note(out / "sweep.json", {"argv": sys.argv[1:] if argv is None else list(argv), "code": _git_rev(),
-                               "runs": len(specs), "started": time.strftime("%Y-%m-%dT%H:%M:%S")})
     try:
-        if client is not None:
-            executor = sweep.dask_executor(client)
-        elif args.workers > 1:
-            executor = sweep.local_executor(args.workers)
-        else:
-            executor = sweep.SerialExecutor()
-        with executor:
-            rep = sweep.execute(specs, executor, store, progress=sweep.progress_bar(args.quiet),
-                                retry_errors=args.retry_errors)
-    except KeyboardInterrupt:
-        print("interrupted: finished runs are recorded; rerun the command to resume", file=sys.stderr)
-        return 130
-    finally:
-        if client is not None:
-            client.close()
+        check_out_dir(str(out))
+        store = sweep.RecordStore(out)
+        check_out_dir(str(store.dir), flag="--out records")
+        _note(out / "sweep.json", {"argv": sys.argv[1:] if argv is None else list(argv), "code": _git_rev(),
+                                   "runs": len(specs), "started": time.strftime("%Y-%m-%dT%H:%M:%S")})
+        _, corrupt = store.scan()
+    except ValueError as e:  # SweepFolderError too
+        die(str(e))
+    except OSError as e:
+        die(f"--out {out}: {e.strerror or e}")
+    if corrupt and not args.quiet:
+        names = ", ".join(f"{c}.json" for c in corrupt[:3]) + (", ..." if len(corrupt) > 3 else "")
+        print(f"warning: {len(corrupt)} record(s) in {store.dir} did not parse and are run again: {names}",
+              file=sys.stderr)
+    with _Stop() as stop:
+        try:
+            if client is not None:
+                executor = sweep.dask_executor(client)
+            elif args.workers > 1:
+                executor = sweep.local_executor(args.workers)
+            else:
+                executor = sweep.SerialExecutor()
+            with executor:
+                rep = sweep.execute(specs, executor, store, progress=sweep.progress_bar(args.quiet),
+                                    retry_errors=args.retry_errors)
+        except KeyboardInterrupt:
+            stop.ignore()
+            print("interrupted: finished runs are recorded; rerun the command to resume", file=sys.stderr)
+            return 128 + (stop.signum or signal.SIGINT)
+        except sweep.SweepFolderError as e:
+            die(str(e))
+        except OSError as e:  # a record that cannot be written (a full disk, a folder gone)
+            die(f"cannot write a record in {store.dir}: {e.strerror or e}", code=1)
+        finally:
+            if client is not None:
+                client.close()
     if not args.quiet:
         print(f"{rep.total} runs: {rep.ran} ran ({rep.errors} raised, recorded), {rep.skipped} already done, "
               f"{rep.lost} lost; {rep.wall_s:.1f} s; records in {store.dir}/")

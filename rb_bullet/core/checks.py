@@ -6,20 +6,47 @@ names a subclass, such as ``config.ScenarioError``) with one message that
 names the parameter, the rule and the value, e.g. ``"F must be > 0, got
 0"``. A command passes no ``name`` (argparse names the option itself) and
 ``shown``, the text as it was typed, so the message quotes the user.
+
+A value in a message is quoted by ``brief``: bounded in depth and cut to
+``MAX_SHOWN`` characters, since a value from a file or a command line can be
+huge (a 200,000-element list, a 10,000-digit integer, an array nested
+thousands deep); the message names it without repeating it.
 """
 from __future__ import annotations
 
 import math
 import numbers
+import reprlib
 from typing import Any, Sequence
 
 import numpy as np
+
+#: Values quoted in error messages are cut to this many characters.
+MAX_SHOWN = 80
+
+_REPR = reprlib.Repr()
+_REPR.maxlevel, _REPR.maxlist, _REPR.maxtuple, _REPR.maxdict = 3, 6, 6, 4
+_REPR.maxstring, _REPR.maxother, _REPR.maxlong = MAX_SHOWN, MAX_SHOWN, MAX_SHOWN
+
+
+def cut(text: str, limit: int = MAX_SHOWN) -> str:
+    """``text`` cut to ``limit`` characters (an ellipsis marks the cut)."""
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+def brief(value: Any, limit: int = MAX_SHOWN) -> str:
+    """``repr(value)`` for an error message: bounded in depth and length (at most ``limit`` characters)."""
+    try:
+        text = _REPR.repr(value)
+    except (RecursionError, ValueError):  # ValueError: an int too large to convert to text
+        text = f"<{type(value).__name__}>"
+    return cut(text, limit)
 
 
 def _message(name: str, rule: str, why: str | None, got: Any) -> str:
     """``"<name> must be <rule> (<why>), got <got>"``, without the parts that are empty."""
     reason = f" ({why})" if why else ""
-    return f"{name} must be {rule}{reason}, got {got}".lstrip()
+    return f"{name} must be {rule}{reason}, got {cut(str(got))}".lstrip()
 
 
 def number(value: Any, name: str = "", *, lo: float | None = None, hi: float | None = None,
@@ -42,8 +69,11 @@ def number(value: Any, name: str = "", *, lo: float | None = None, hi: float | N
         error: a non-number, a NaN or infinity, or a value outside the bounds.
     """
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise error(_message(name, "a number", None, repr(value)))
-    v = float(value)
+        raise error(_message(name, "a number", None, brief(value)))
+    try:
+        v = float(value)
+    except OverflowError:  # an integer beyond float's range
+        raise error(_message(name, "finite", None, brief(value))) from None
     if not math.isfinite(v):
         raise error(_message(name, "finite", None, repr(v)))
     got = f"{v:g}" if shown is None else shown
@@ -83,10 +113,10 @@ def integer(value: Any, name: str = "", *, lo: int | None = None, hi: int | None
     integral = isinstance(value, numbers.Integral) or (isinstance(value, numbers.Real)
                                                         and float(value).is_integer())
     if isinstance(value, bool) or not integral:
-        raise error(_message(name, "an integer", None, repr(value)))
+        raise error(_message(name, "an integer", None, brief(value)))
     v = int(value)
     if (lo is not None and v < lo) or (hi is not None and v > hi):
-        raise error(_message(name, _integer_rule(lo, hi), None, v if shown is None else shown))
+        raise error(_message(name, _integer_rule(lo, hi), None, brief(v) if shown is None else shown))
     return v
 
 
@@ -100,11 +130,11 @@ def vector(value: Any, shape: tuple[int, ...], name: str = "", *,
     try:
         arr = np.array(value, dtype=float)
     except (TypeError, ValueError):
-        raise error(f"{name} must be numbers of shape {shape}, got {value!r}".lstrip()) from None
+        raise error(f"{name} must be numbers of shape {shape}, got {brief(value)}".lstrip()) from None
     if arr.shape != shape:
-        raise error(f"{name} must have shape {shape}, got shape {arr.shape}: {value!r}".lstrip())
+        raise error(f"{name} must have shape {shape}, got shape {arr.shape}: {brief(value)}".lstrip())
     if not np.all(np.isfinite(arr)):
-        raise error(f"{name} must be finite, got {value!r}".lstrip())
+        raise error(f"{name} must be finite, got {brief(value)}".lstrip())
     return arr
 
 
@@ -115,5 +145,5 @@ def choice(value: Any, allowed: Sequence[str], name: str = "", *, error: type[Va
         error: anything else; the message lists what is allowed.
     """
     if not isinstance(value, str) or value not in allowed:
-        raise error(_message(name, f"one of {', '.join(allowed)}", None, repr(value)))
+        raise error(_message(name, f"one of {', '.join(allowed)}", None, brief(value)))
     return value

@@ -14,7 +14,9 @@ radians.
 from __future__ import annotations
 
 import dataclasses
+import os
 import re
+import stat
 import sys
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -23,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from . import robot
-from .checks import choice, integer, number
+from .checks import brief, choice, cut, integer, number
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -57,6 +59,16 @@ MAX_ROBOTS = 5000
 #: Largest J accepted: recruit values are int64 and J must be exact in float64.
 MAX_J = 2**53
 MAX_GAP = 200.0
+#: Seeds are numpy SeedSequence entropy, kept within int64.
+MAX_SEED = 2**63 - 1
+#: F's range: below MIN_F the forces' ratios to F overflow (a subnormal F), above MAX_F nothing is recruited.
+MIN_F, MAX_F = 1e-6, 1e6
+#: Largest B: B**(force/F - 1) must stay a float for forces just above F.
+MAX_B = 1e6
+#: Goal coordinates, in sphere radii: |x| <= MAX_COORD (beyond, distances and their squares overflow).
+MAX_COORD = 1e6
+#: A scenario file is a small TOML text: at most this many bytes are read.
+MAX_FILE_BYTES = 1 << 20
 _NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
 
 
@@ -73,9 +85,12 @@ class Params:
     J: int = 5
 
     def __post_init__(self):
-        object.__setattr__(self, "F", number(self.F, "F", lo=0.0, lo_open=True, error=ScenarioError))
-        object.__setattr__(self, "B", number(self.B, "B", lo=1.0, lo_open=True, error=ScenarioError,
-                                             why="with B <= 1 the recruit value never grows past 1"))
+        F = number(self.F, "F", lo=0.0, lo_open=True, error=ScenarioError)
+        object.__setattr__(self, "F", number(F, "F", lo=MIN_F, hi=MAX_F, error=ScenarioError,
+                                             why="a threshold force, in sphere weights"))
+        B = number(self.B, "B", lo=1.0, lo_open=True, error=ScenarioError,
+                   why="with B <= 1 the recruit value never grows past 1")
+        object.__setattr__(self, "B", number(B, "B", hi=MAX_B, error=ScenarioError))
         object.__setattr__(self, "J", integer(self.J, "J", lo=1, hi=MAX_J, error=ScenarioError))
 
 
@@ -208,17 +223,19 @@ class Scenario:
         # the name becomes part of the default output folder: no paths, no odd characters
         if not isinstance(self.name, str) or not _NAME.fullmatch(self.name):
             raise ScenarioError(f"scenario.name must be letters, digits, '_', '-' or '.' (starting with a letter "
-                                f"or digit, at most 64), got {self.name!r}")
+                                f"or digit, at most 64), got {brief(self.name)}")
         choice(self.structure, STRUCTURES, "scenario.structure", error=ScenarioError)
         object.__setattr__(self, "robots", integer(self.robots, "robots", lo=1, hi=MAX_ROBOTS, error=ScenarioError))
-        object.__setattr__(self, "seed", integer(self.seed, "seed", lo=0, hi=2**63 - 1, error=ScenarioError))
+        object.__setattr__(self, "seed", integer(self.seed, "seed", lo=0, hi=MAX_SEED, error=ScenarioError))
         g = self.goal
         if not isinstance(g, (list, tuple)) or len(g) != 3:
-            raise ScenarioError(f"goal.point must be three numbers, got {g!r}")
-        object.__setattr__(self, "goal", tuple(number(x, "goal.point", error=ScenarioError) for x in g))
+            raise ScenarioError(f"goal.point must be three numbers, got {brief(g)}")
+        object.__setattr__(self, "goal", tuple(number(x, "goal.point", lo=-MAX_COORD, hi=MAX_COORD,
+                                                      error=ScenarioError) for x in g))
         need = {"tower": "plane", "chain": "ledge", "cantilever": "ledge", "bridge": "gap"}[self.structure]
         if self.environment.kind != need:
-            raise ScenarioError(f"a {self.structure} needs environment.kind = {need!r}, got {self.environment.kind!r}")
+            raise ScenarioError(f"a {self.structure} needs environment.kind = {need!r}, "
+                                f"got {brief(self.environment.kind)}")
         if self.structure == "tower" and self.goal[2] <= 1.0:
             raise ScenarioError(f"the tower's goal must lie above the plane (z > 1), got z = {self.goal[2]:g}")
 
@@ -322,12 +339,13 @@ def parse(data: dict, source: str = "<scenario>") -> Scenario:
     """A Scenario from parsed TOML ``data``; unknown sections and keys are errors naming them."""
     for sec, body in data.items():
         if sec not in _SECTIONS:
-            raise ScenarioError(f"{source}: unknown section [{sec}] (allowed: {', '.join(_SECTIONS)})")
+            raise ScenarioError(f"{source}: unknown section [{cut(sec)}] (allowed: {', '.join(_SECTIONS)})")
         if not isinstance(body, dict):
             raise ScenarioError(f"{source}: [{sec}] must be a table")
         for key in body:
             if key not in _SECTIONS[sec]:
-                raise ScenarioError(f"{source}: unknown key {sec}.{key} (allowed: {', '.join(sorted(_SECTIONS[sec]))})")
+                raise ScenarioError(f"{source}: unknown key {sec}.{cut(key)} "
+                                    f"(allowed: {', '.join(sorted(_SECTIONS[sec]))})")
     sc = dict(data.get("scenario", {}))
     sc.pop("description", None)
     if "structure" not in sc:
@@ -335,7 +353,7 @@ def parse(data: dict, source: str = "<scenario>") -> Scenario:
     sc.setdefault("name", sc["structure"])
     point = data.get("goal", {}).get("point", (0.0, 0.0, 65.0))
     if not isinstance(point, (list, tuple)):
-        raise ScenarioError(f"{source}: goal.point must be three numbers, got {point!r}")
+        raise ScenarioError(f"{source}: goal.point must be three numbers, got {brief(point)}")
     try:
         return Scenario(params=Params(**data.get("params", {})), environment=EnvSpec(**data.get("environment", {})),
                         goal=tuple(point),
@@ -344,20 +362,50 @@ def parse(data: dict, source: str = "<scenario>") -> Scenario:
         raise ScenarioError(f"{source}: {e}") from None
 
 
-def load(path: str | Path) -> Scenario:
-    """Load and validate a scenario file."""
+def read_text(path: str | Path, what: str = "scenario file", limit: int = MAX_FILE_BYTES) -> str:
+    """The text of a small regular file (at most ``limit`` bytes, UTF-8).
+
+    Raises:
+        ScenarioError: not a regular file (a folder, a device, a pipe), larger
+            than ``limit`` bytes, unreadable, or not UTF-8.
+    """
     p = Path(path)
     try:
-        text = p.read_text()
+        # stat first: opening a FIFO would block, reading /dev/zero would never end
+        st = os.stat(p)
+        if not stat.S_ISREG(st.st_mode):
+            raise ScenarioError(f"{what} {p} is not a regular file")
+        if st.st_size > limit:
+            raise ScenarioError(f"{what} {p} is {st.st_size} bytes; at most {limit} are read")
+        fd = os.open(p, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+        with os.fdopen(fd, "rb") as f:
+            if not stat.S_ISREG(os.fstat(f.fileno()).st_mode):  # replaced since the stat
+                raise ScenarioError(f"{what} {p} is not a regular file")
+            data = f.read(limit + 1)
     except OSError as e:
-        raise ScenarioError(f"cannot read scenario file {p}: {e.strerror}") from None
+        raise ScenarioError(f"cannot read {what} {p}: {e.strerror}") from None
+    if len(data) > limit:
+        raise ScenarioError(f"{what} {p} is over {limit} bytes")
+    try:
+        return data.decode("utf-8")
     except UnicodeDecodeError:
         raise ScenarioError(f"{p}: not a text (UTF-8) file") from None
+
+
+def load(path: str | Path) -> Scenario:
+    """Load and validate a scenario file (a regular UTF-8 file of at most ``MAX_FILE_BYTES``)."""
+    p = Path(path)
+    text = read_text(p)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
-        raise ScenarioError(f"{p}: not valid TOML: {e}") from None
-    return parse(data, str(p))
+        raise ScenarioError(f"{p}: not valid TOML: {cut(str(e), 200)}") from None
+    except RecursionError:
+        raise ScenarioError(f"{p}: cannot be read: arrays or tables nested too deeply") from None
+    try:
+        return parse(data, str(p))
+    except RecursionError:  # a deep structure reached the checks (they never recurse far, but be sure)
+        raise ScenarioError(f"{p}: values nested too deeply") from None
 
 
 # -- the bundled scenarios ----------------------------------------------------
@@ -371,7 +419,7 @@ def get(name: str) -> Scenario:
     """A bundled scenario by name."""
     reg = registry()
     if name not in reg:
-        raise ScenarioError(f"unknown scenario {name!r}; choose one of {', '.join(reg)} (or --scenario-file)")
+        raise ScenarioError(f"unknown scenario {brief(name)}; choose one of {', '.join(reg)} (or --scenario-file)")
     return load(reg[name])
 
 

@@ -15,6 +15,8 @@ import numpy as np
 
 from .atomic import atomic_write
 
+#: Still-image formats a run writes (``--snapshot``), by extension.
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
 GROWTH_COLUMNS = ("n", "{metric}", "peak_stress", "max_sensed_force", "max_recruit", "stop_reason",
                   "flips", "sim_steps", "wall_s")
 

@@ -8,13 +8,15 @@ record (Mesa's batchrunner style): identifiers and parameters, every summary
 metric, the growth lists and the final sphere centers. A run that raises
 returns a record with ``error`` set; it never takes other runs down.
 
-Every executor is a ``concurrent.futures.Executor`` and goes through the same
-``execute`` loop: ``SerialExecutor`` (in this process), ``local_executor(n)``
-(a spawn-context ``ProcessPoolExecutor``) or ``dask_executor(client)``
-(``client.get_executor()``, whose futures are ``concurrent.futures`` ones).
-Records are written by the driver, one file per run
-(``records/<run_id>.json``, temp file then rename, never replaced once
-written), so a rerun skips what is done and ``collect`` reads them all.
+Every executor (``experiments.executors``) is a ``concurrent.futures.Executor``
+and goes through the same ``execute`` loop: ``SerialExecutor`` (in this
+process), ``local_executor(n)`` (spawned worker processes that never outlive
+the driver) or ``dask_executor(client)`` (``client.get_executor()``, whose
+futures are ``concurrent.futures`` ones). Records are written by the driver,
+one file per run (``experiments.records``: ``records/<run_id>.json``, never
+replaced once written), so a rerun skips what is done and ``collect`` reads
+them all. A record that does not parse is not done: a rerun reports it and
+runs it again.
 
 This module imports neither PyBullet nor numpy at import time; ``run_one``
 imports the build loop inside the worker. It holds no analysis (see
@@ -30,30 +32,22 @@ import sys
 import time
 from dataclasses import asdict, dataclass
 from itertools import product
-from pathlib import Path
 from typing import Callable, Iterable
 
-from ..core.atomic import atomic_write
+from .executors import SerialExecutor, dask_executor, limit_threads, local_executor
+from .records import RecordStore, SweepFolderError, collect
 
-THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "VECLIB_MAXIMUM_THREADS",
-               "NUMEXPR_NUM_THREADS")
+__all__ = ["PRESETS", "RecordStore", "RunSpec", "SerialExecutor", "SweepFolderError", "SweepReport", "collect",
+           "dask_executor", "execute", "grid", "limit_threads", "local_executor", "preset", "progress_bar",
+           "run_id", "run_one", "warm_up"]
+
 PARAM_KEYS = ("F", "B", "J", "gap")
 TABLE1_ROWS = ((5.0, 3.0, 5), (10.0, 3.0, 5), (25.0, 3.0, 5), (10.0, 3.0, 2), (10.0, 3.0, 10),
                (10.0, 1.5, 5), (10.0, 6.0, 5))   # (F, B, J): the paper's Table 1, in its order
 TABLE1_GAPS = (20.0, 25.0, 30.0)
 PAPER_F = (1.0, 2.5, 5.0, 10.0, 25.0)
-
-
-def limit_threads() -> None:
-    """One BLAS/OpenMP thread per worker process, so N workers use N cores.
-
-    Effective for libraries loaded after the call (the process-pool
-    initializer runs before numpy is imported); Dask's nanny sets the same
-    variables before it starts a worker.
-    """
-    for var in THREAD_VARS:
-        os.environ[var] = "1"
-
+#: The most runs one grid may expand to (beyond, the spec list alone would not fit in memory).
+MAX_RUNS = 1_000_000
 
 def warm_up(pause_s: float = 0.0) -> int:
     """Import the build loop (and PyBullet) in a worker so that timed work excludes imports; the worker's pid."""
@@ -120,18 +114,24 @@ def grid(scenario: str, seeds: int | Iterable[int], robots: int | None = None, F
     Raises:
         ScenarioError (a ValueError) naming a bad scenario or value.
     """
-    from ..core.config import ScenarioError, get
+    from ..core.checks import brief
+    from ..core.config import MAX_SEED, ScenarioError, get
 
     base = get(scenario)
     if not (isinstance(scale, (int, float)) and scale > 0 and scale < float("inf")):
-        raise ScenarioError(f"scale must be a finite number > 0, got {scale!r}")
+        raise ScenarioError(f"scale must be a finite number > 0, got {brief(scale)}")
     if isinstance(seeds, int):
         if seeds < 0:
             raise ScenarioError(f"seeds must be >= 0, got {seeds}")
         seeds = range(seeds)
+    if isinstance(seeds, range):  # checked before it is expanded
+        if len(seeds) > MAX_RUNS:
+            raise ScenarioError(f"at most {MAX_RUNS} seeds, got {len(seeds)}")
+        if len(seeds) and (min(seeds[0], seeds[-1]) < 0 or max(seeds[0], seeds[-1]) > MAX_SEED):
+            raise ScenarioError(f"seeds must lie in [0, 2**63-1], got {seeds[0]} .. {seeds[-1]}")
     seeds = list(seeds)
-    if any((not isinstance(s, int)) or s < 0 for s in seeds):
-        raise ScenarioError(f"seeds must be non-negative integers, got {seeds!r}")
+    if any(isinstance(s, bool) or not isinstance(s, int) or s < 0 or s > MAX_SEED for s in seeds):
+        raise ScenarioError(f"seeds must be integers in [0, 2**63-1], got {brief(seeds)}")
     if gap is not None and base.structure != "bridge":
         raise ScenarioError(f"gap applies to a bridge only, not a {base.structure}")
     cells = []
@@ -140,6 +140,8 @@ def grid(scenario: str, seeds: int | Iterable[int], robots: int | None = None, F
             f = (base.params.F if f is None else f) * scale
         sc = base.with_overrides(robots=robots, F=f, B=b, J=j, gap=g, model=model or {})  # validates all
         cells.append(sc)
+    if len(seeds) * len(cells) > MAX_RUNS:
+        raise ScenarioError(f"a grid of at most {MAX_RUNS} runs, got {len(seeds) * len(cells)}")
     specs = []
     for s in seeds:
         for sc in cells:
@@ -217,7 +219,7 @@ def run_one(spec: RunSpec) -> dict:
         from ..sim import build
 
         sc = get(spec.scenario).with_overrides(robots=spec.robots, seed=spec.seed, F=spec.F,
-                                                        B=spec.B, J=spec.J, gap=spec.gap, model=dict(spec.model))
+                                               B=spec.B, J=spec.J, gap=spec.gap, model=dict(spec.model))
         res = build.run(sc)
         rec.update(_metrics(res))
         rec["error"] = None
@@ -245,106 +247,23 @@ def _metrics(res) -> dict:
     return out
 
 
-# -- executors ----------------------------------------------------------------------------------------------
-
-class SerialExecutor(cf.Executor):
-    """Runs each task in this process when it is submitted (the executor for one core, and for tests)."""
-
-    def submit(self, fn, /, *args, **kwargs):
-        """Run ``fn(*args, **kwargs)`` now; its result or exception in a finished future."""
-        fut = cf.Future()
-        try:
-            fut.set_result(fn(*args, **kwargs))
-        except Exception as e:  # handed to the caller through the future, as a pool would
-            fut.set_exception(e)
-        return fut
-
-
-def local_executor(workers: int) -> cf.Executor:
-    """``workers`` local processes (spawn: no forked Bullet or BLAS state), one BLAS thread each."""
-    import multiprocessing as mp
-
-    if workers < 1:
-        raise ValueError(f"workers must be >= 1, got {workers}")
-    return cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
-                                  initializer=limit_threads)
-
-
-def dask_executor(client) -> cf.Executor:
-    """A ``concurrent.futures`` view of a ``dask.distributed.Client`` (its futures are standard ones)."""
-    client.run(limit_threads)
-    return client.get_executor(pure=False)
-
-
-# -- records on disk ----------------------------------------------------------------------------------------
-
-class RecordStore:
-    """One JSON file per finished run under ``root/records``; a written record is never replaced."""
-
-    def __init__(self, root: str | Path):
-        self.dir = Path(root) / "records"
-        self.dir.mkdir(parents=True, exist_ok=True)
-
-    def path(self, rid: str) -> Path:
-        """Where the record of run ``rid`` is (or goes)."""
-        return self.dir / f"{rid}.json"
-
-    def done(self) -> set[str]:
-        """Run ids with a record."""
-        return {p.stem for p in self.dir.glob("*.json")}
-
-    def failed(self) -> set[str]:
-        """Run ids whose record holds an error."""
-        return {r["run_id"] for r in self.collect() if r.get("error")}
-
-    def write(self, rec: dict, replace_error: bool = False) -> bool:
-        """Write ``rec`` atomically (``core.atomic``: linked into place); False if one was already there.
-
-        ``os.link`` fails when the target exists, so even two sweeps racing on
-        one folder cannot rewrite a finished record. With ``replace_error`` a
-        stored record whose ``error`` is set may be replaced (a retry).
-        """
-        final = self.path(rec["run_id"])
-        replace = replace_error and final.exists() and bool(_read(final).get("error"))
-        return atomic_write(final, json.dumps(rec, separators=(",", ":")) + "\n", replace=replace)
-
-    def collect(self) -> list[dict]:
-        """Every record in this store (``collect``)."""
-        return collect(self.dir.parent)
-
-
-def _read(p: Path) -> dict:
-    with open(p) as f:
-        return json.load(f)
-
-
-def collect(*roots: str | Path) -> list[dict]:
-    """Every record under the given sweep folders (their ``records/*.json``, or below them), by run id.
-
-    A folder may hold several sweeps (``runs/sweeps/*/records``); the same run
-    id found twice is read once.
-    """
-    recs = {}
-    for root in roots:
-        root = Path(root)
-        files = sorted(root.glob("records/*.json")) or sorted(root.glob("**/records/*.json"))
-        for p in files:
-            recs.setdefault(p.stem, p)
-    return [_read(p) for _, p in sorted(recs.items())]
-
-
 # -- the one execution loop ---------------------------------------------------------------------------------
 
 @dataclass
 class SweepReport:
-    """How a sweep went: runs asked for, skipped (recorded before), ran, raised, lost; seconds."""
+    """How a sweep went: runs asked for, skipped (recorded before), ran, raised, lost, corrupt; seconds."""
 
     total: int = 0
     skipped: int = 0
     ran: int = 0
     errors: int = 0          # runs whose simulation raised (recorded with their error)
     lost: int = 0            # tasks the executor lost (worker died): not recorded, retried on a rerun
+    corrupt: list = None     # run ids whose record file was no whole record: run again, the file replaced
     wall_s: float = 0.0
+
+    def __post_init__(self):
+        if self.corrupt is None:
+            self.corrupt = []
 
 
 def execute(specs: list[RunSpec], executor: cf.Executor, store: RecordStore, task: Callable = run_one,
@@ -359,8 +278,9 @@ def execute(specs: list[RunSpec], executor: cf.Executor, store: RecordStore, tas
     process and Dask executors).
     """
     t0 = time.perf_counter()
-    done = store.done()
-    redo = store.failed() if retry_errors else set()
+    records, corrupt = store.scan()
+    done = set(records)
+    redo = {rid for rid, r in records.items() if r.get("error")} if retry_errors else set()
     todo, seen = [], set()
     for s in specs:
         rid = s.run_id
@@ -369,7 +289,8 @@ def execute(specs: list[RunSpec], executor: cf.Executor, store: RecordStore, tas
         seen.add(rid)
         todo.append(s)
     total = len({s.run_id for s in specs})
-    rep = SweepReport(total=total, skipped=total - len(todo))
+    rep = SweepReport(total=total, skipped=total - len(todo), corrupt=sorted(set(corrupt) & seen))
+    bad = set(rep.corrupt)
     window = window or _window(executor)
     pending: dict[cf.Future, RunSpec] = {}
     queue = iter(todo)
@@ -381,7 +302,7 @@ def execute(specs: list[RunSpec], executor: cf.Executor, store: RecordStore, tas
         except Exception:  # the executor lost the task (a worker died): unrecorded, a rerun retries it
             rep.lost += 1
         else:
-            store.write(rec, replace_error=spec.run_id in redo)
+            store.write(rec, replace_error=spec.run_id in redo, replace=spec.run_id in bad)
             rep.ran += 1
             rep.errors += bool(rec.get("error"))
         rep.wall_s = time.perf_counter() - t0
@@ -404,8 +325,12 @@ def execute(specs: list[RunSpec], executor: cf.Executor, store: RecordStore, tas
             for fut in finished:
                 handle(fut)
     except KeyboardInterrupt:
-        for fut in pending:
-            fut.cancel()
+        terminate = getattr(executor, "terminate", None)
+        if terminate is not None:  # the runs in flight are lost anyway: stop them now (it fails their futures)
+            terminate()
+        else:
+            for fut in pending:
+                fut.cancel()
         raise
     rep.wall_s = time.perf_counter() - t0
     return rep

@@ -20,8 +20,9 @@ import cv2
 import numpy as np
 
 from ..core import robot
-from ..core.atomic import AtomicFile
+from ..core.atomic import atomic_write
 from ..core.checks import integer, number
+from ..core.output import IMAGE_SUFFIXES
 from ..sim.world import pb  # world imports pybullet with its C banner silenced
 from .camera import Camera, CameraSpec
 from .colors import CLIMBER_COLOR, _lut, color_for
@@ -179,11 +180,27 @@ class Legend:
         return img
 
 
+def write_image(path, img: np.ndarray) -> Path:
+    """Write ``img`` (H, W, 3) uint8 RGB at ``path`` atomically, in the format its extension names.
+
+    ``.png`` or ``.jpg``/``.jpeg`` (``core.output.IMAGE_SUFFIXES``); another
+    extension is a ValueError (nothing is written).
+    """
+    path = Path(path)
+    ext = path.suffix.lower()
+    if ext not in IMAGE_SUFFIXES:
+        raise ValueError(f"an image must be {', '.join(IMAGE_SUFFIXES)}, got {path.name}")
+    params = [cv2.IMWRITE_JPEG_QUALITY, 92] if ext != ".png" else []
+    ok, buf = cv2.imencode(ext, np.ascontiguousarray(img[..., ::-1]), params)
+    if not ok:
+        raise ValueError(f"could not encode {path.name}")
+    atomic_write(path, buf.tobytes())
+    return path
+
+
 def snapshot(world, path, camera, caption: str | None = None, points=None, legend: Legend | None = None) -> Path:
-    """Render one frame and write it as a PNG at ``path``, atomically; returns the path."""
+    """Render one frame and write it at ``path`` (PNG or JPEG, by its extension), atomically; returns the path."""
     path = Path(path)
     img = render_frame(world, points, camera, caption, legend)
-    with AtomicFile(path, ".png", parents=True) as target:
-        if not cv2.imwrite(str(target.tmp), img[..., ::-1]):
-            raise OSError(f"could not write PNG {path}")
-    return path
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return write_image(path, img)

@@ -75,9 +75,9 @@ class FlipTrace:
     lands: int
     partner: str
     sim_steps: int
-    peak_torque: float
-    drift: float
-    penetration: float
+    peak_torque: float | None   # None: not measured (the peak needs the per-step monitor)
+    drift: float | None
+    penetration: float | None
     distance: float
     wall_s: float
 
@@ -86,11 +86,17 @@ class FlipTrace:
         return asdict(self)
 
     def line(self) -> str:
-        """The trace as one printable line."""
+        """The trace as one printable line; a quantity that was not measured (None) reads ``n/a``."""
         return (f"pivot {self.pivot}  dir ({self.direction[0]:+.2f},{self.direction[1]:+.2f})  "
                 f"turn {np.degrees(self.angle):6.1f} deg  lands {self.lands} on {self.partner:<9s} "
-                f"steps {self.sim_steps:4d}  torque {self.peak_torque:6.2f}  drift {self.drift:.1e}  "
-                f"pen {self.penetration:.1e}  dist {self.distance:7.2f}")
+                f"steps {self.sim_steps:4d}  torque {_fmt(self.peak_torque, '6.2f')}  "
+                f"drift {_fmt(self.drift, '.1e')}  pen {_fmt(self.penetration, '.1e')}  dist {self.distance:7.2f}")
+
+
+def _fmt(v, spec: str) -> str:
+    if v is None:
+        return "n/a".rjust(len(format(0.0, spec)))
+    return format(v, spec)
 
 
 def _partner_name(partner) -> str:

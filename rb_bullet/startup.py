@@ -1,0 +1,54 @@
+"""What every command does first: quiet Ctrl-C during start-up, and printing that never raises.
+
+A command's module calls ``quiet_start_up()`` under ``if __name__ ==
+"__main__"`` before its heavy imports (importing a module must not change
+signal handling), and ``start()`` first thing in ``main``. This module
+imports only ``os``, ``signal`` and ``sys``, so it is in place within
+milliseconds of the interpreter starting.
+"""
+from __future__ import annotations
+
+import os
+import signal
+import sys
+
+
+def quiet_start_up() -> None:
+    """Ctrl-C while a command is still importing: one line and exit status 130, no traceback.
+
+    Call it from the command's module before anything heavy is imported
+    (under ``if __name__ == "__main__"``: importing a module must not change
+    signal handling). Nothing has been written that early, so the handler
+    exits at once; ``start()`` puts Python's own handler back.
+    """
+    try:
+        signal.signal(signal.SIGINT, _exit_quietly)
+    except ValueError:  # not the main thread
+        pass
+
+
+def _exit_quietly(signum, frame):
+    try:
+        os.write(2, b"interrupted: nothing written\n")
+    finally:
+        os._exit(128 + signum)
+
+
+def start() -> None:
+    """The first step of every command's ``main``.
+
+    Printing never raises on a terminal that cannot show a character (a
+    non-UTF-8 locale, ``PYTHONIOENCODING=ascii``): such characters are
+    written as backslash escapes. Ctrl-C raises KeyboardInterrupt again
+    (after ``quiet_start_up``), which ``main`` turns into one line.
+    """
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.reconfigure(errors="backslashreplace")
+        except (AttributeError, ValueError):  # not a TextIOWrapper (captured by a test)
+            pass
+    try:
+        if signal.getsignal(signal.SIGINT) is _exit_quietly:
+            signal.signal(signal.SIGINT, signal.default_int_handler)
+    except ValueError:  # not the main thread
+        pass
