@@ -117,7 +117,10 @@ def _main(argv=None) -> int:
     on_flip = None
     if snap_dir is not None or args.video:
         from .media.recording import GaitRecorder
-        recorder = GaitRecorder(snap_dir=snap_dir, video=args.video)
+        try:
+            recorder = GaitRecorder(snap_dir=snap_dir, video=args.video)
+        except (OSError, RuntimeError) as e:  # the folder changed since the check, or no ffmpeg
+            die(f"--video {args.video}: cannot start the video: {' '.join(str(e).split())}", code=1)
         on_flip = recorder.frame
     gait = GaitParams(policy=args.policy, joints=args.joints)
     exe = ExecParams(monitor=args.monitor)

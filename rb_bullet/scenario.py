@@ -230,7 +230,10 @@ def _run(sc: Scenario, gait, out: Path, args) -> int:
     rec = None
     if args.video or args.snapshot:
         from .media.recording import BuildRecorder
-        rec = BuildRecorder(video=args.video, snapshot=args.snapshot, scenario=sc, size=args.video_size)
+        try:
+            rec = BuildRecorder(video=args.video, snapshot=args.snapshot, scenario=sc, size=args.video_size)
+        except (OSError, RuntimeError) as e:  # the folder changed since the check, or no ffmpeg
+            die(f"--video {args.video}: cannot start the video: {' '.join(str(e).split())}", code=1)
     seen = {}
     t0 = time.perf_counter()
     bar = _progress_bar(args.quiet, sc.robots)

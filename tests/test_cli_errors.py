@@ -82,7 +82,7 @@ GAIT_ROWS = [
     (["gait", "--world", "moon"], "invalid choice: 'moon'"),
     (["gait", "--flips", "0"], "--flips: must be a positive integer"),
     (["gait", "--seed", "-1"], "--seed: must be a non-negative integer"),
-    (["gait", "--snapshots", "no_such_dir/snaps"], "--snapshots: parent folder no_such_dir does not exist"),
+    (["gait", "--snapshots", "no_such_dir/snaps"], "--snapshots no_such_dir/snaps: parent folder no_such_dir does not exist"),
     (["gait", "--snapshots", "a_file"], "--snapshots a_file exists and is not a folder"),
     (["gait", "--video", "no_such_dir/w.mp4"], "--video no_such_dir/w.mp4: parent folder"),
     (["gait", "--video", "w.avi"], "--video must name a .mp4 file"),
