@@ -41,6 +41,8 @@ FILES = {
                                 '[-0.6, -1.04, 1]], "recruit": 0, "sensed_force": 0.5, "stop_reason": "reversal"}], '
                                 '"bonds": []}'),
     "good_run/summary.json": '{"scenario": "tower", "structure": "tower", "seed": 0, "params": {"J": 5}}',
+    "huge_j.toml": '[scenario]\nstructure = "tower"\n[params]\nJ = 9007199254740993\n',
+    "far_goal.toml": '[scenario]\nstructure = "tower"\n[goal]\npoint = [0.0, 0.0, 1e308]\n',
 }
 
 SCENARIO_ROWS = [
@@ -76,6 +78,16 @@ SCENARIO_ROWS = [
     (["scenario", "tower", "--video", "no_such_dir/v.mp4"], "--video no_such_dir/v.mp4: parent folder"),
     (["scenario", "tower", "--video", "v.avi"], "--video must name a .mp4 file"),
     (["scenario", "tower", "--snapshot", "no_such_dir/s.png"], "--snapshot no_such_dir/s.png: parent folder"),
+    # issue 20: every value in a sane range up front, every output path checked, nothing else read
+    (["scenario", "tower", "--J", "1" + "0" * 30], "J must be an integer in [1, 9007199254740992]"),
+    (["scenario", "--scenario-file", "huge_j.toml"], "J must be an integer in [1, 9007199254740992]"),
+    (["scenario", "tower", "--F", "5e-324"], "F must be >= 1e-06"),
+    (["scenario", "--scenario-file", "far_goal.toml"], "goal.point must be <= 1e+06, got 1e+308"),
+    (["scenario", "--scenario-file", "/dev/zero"], "scenario file /dev/zero is not a regular file"),
+    (["scenario", "--scenario-file", "."], "scenario file . is not a regular file"),
+    (["scenario", "tower", "--out", ""], "--out needs a folder name, got an empty one"),
+    (["scenario", "tower", "--snapshot", "s.gif"], "--snapshot must name a .png, .jpg or .jpeg file"),
+    (["scenario", "tower", "--video", "x.mp4", "--snapshot", "x.mp4"], "--video and --snapshot name the same file"),
 ]
 
 GAIT_ROWS = [
@@ -86,6 +98,7 @@ GAIT_ROWS = [
     (["gait", "--snapshots", "a_file"], "--snapshots a_file exists and is not a folder"),
     (["gait", "--video", "no_such_dir/w.mp4"], "--video no_such_dir/w.mp4: parent folder"),
     (["gait", "--video", "w.avi"], "--video must name a .mp4 file"),
+    (["gait", "--snapshots", ""], "--snapshots needs a folder name, got an empty one"),
 ]
 
 VIEW_ROWS = [
@@ -116,6 +129,12 @@ SWEEP_ROWS: list = [
     (["tools/sweep.py", "--preset", "moon", "--out", "sweep"], "unknown preset 'moon'"),
     (["tools/sweep.py", "--scenario", "tower", "--F", "0", "--out", "sweep"], "--F: must be > 0"),
     (["tools/sweep.py", "--scenario", "tower", "--F", "10", "--out", "no_such_dir/sweep"], "does not exist"),
+    # issue 20: J and the seed range checked before any run (they were error records, exit 0)
+    (["tools/sweep.py", "--scenario", "tower", "--J", "1" + "0" * 30, "--out", "sweep"],
+     "J must be an integer in [1, 9007199254740992]"),
+    (["tools/sweep.py", "--scenario", "tower", "--seed-start", str(2**63 - 1), "--seeds", "2", "--out", "sweep"],
+     "runs past the largest seed"),
+    (["tools/sweep.py", "--scenario", "tower", "--out", ""], "--out needs a folder name"),
 ]
 FIGURES_ROWS: list = [  # figures read records and take no F: bad record folders and output paths instead
     (["tools/figures.py", "--records", "no_such_dir", "--out", "figs"], "--records no_such_dir: not a folder"),
