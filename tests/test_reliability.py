@@ -14,7 +14,6 @@ import time
 from pathlib import Path
 
 import pytest
-
 from _procs import command, env, maps, one_line, open_dir, read_only_dir, unprivileged, wait_for
 
 T = 180  # a command's timeout, in seconds

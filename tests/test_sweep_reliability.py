@@ -14,7 +14,6 @@ import time
 from pathlib import Path
 
 import pytest
-
 from _procs import REPO, command, env, one_line, session, wait_for
 
 T = 180
