@@ -2,7 +2,8 @@
 
 A command's module calls ``quiet_start_up()`` under ``if __name__ ==
 "__main__"`` before its heavy imports (importing a module must not change
-signal handling), and ``start()`` first thing in ``main``. This module
+signal handling), and ``start()`` first thing in ``main``; the installed
+console script enters through ``rb_bullet.console``, which does the same. This module
 imports only ``os``, ``signal`` and ``sys``, so it is in place within
 milliseconds of the interpreter starting.
 """
@@ -52,3 +53,4 @@ def start() -> None:
             signal.signal(signal.SIGINT, signal.default_int_handler)
     except ValueError:  # not the main thread
         pass
+

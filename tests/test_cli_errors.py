@@ -121,6 +121,9 @@ SOAK_ROWS = [
     (["tools/soak.py", "--seeds", "0"], "--seeds: must be a positive integer"),
     (["tools/soak.py", "--scenarios", "moon"], "unknown scenario 'moon'"),
     (["tools/soak.py", "--json", "no_such_dir/soak.json"], "--json no_such_dir/soak.json: parent folder"),
+    (["tools/soak.py", "--interrupt", "2"], "--interrupt must be a probability in [0, 1], got 2"),
+    (["tools/soak.py", "--signals", "HUP"], "--signals: choose from INT, TERM, KILL, got HUP"),
+    (["tools/soak.py", "--robots-max", "5"], "--robots-max needs --robots"),
 ]
 
 # ---- rows for tools/sweep.py and tools/figures.py (owned by another engineer: add more here) ----
@@ -136,6 +139,8 @@ SWEEP_ROWS: list = [
     (["tools/sweep.py", "--scenario", "tower", "--seed-start", str(2**63 - 1), "--seeds", "2", "--out", "sweep"],
      "runs past the largest seed"),
     (["tools/sweep.py", "--scenario", "tower", "--out", ""], "--out needs a folder name"),
+    (["tools/sweep.py", "--scenario", "tower", "--workers", "100000", "--out", "sweep"],
+     "--workers must be at most 256"),
 ]
 FIGURES_ROWS: list = [  # figures read records and take no F: bad record folders and output paths instead
     (["tools/figures.py", "--records", "no_such_dir", "--out", "figs"], "--records no_such_dir: not a folder"),

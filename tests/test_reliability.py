@@ -10,6 +10,7 @@ import json
 import os
 import signal
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -184,6 +185,18 @@ def test_ctrl_c_while_importing(tmp_path, argv, library):
     assert "Traceback" not in err, err
     assert p.returncode == 130, err
     assert err.strip().startswith("interrupted") and len(err.strip().splitlines()) == 1, err
+
+
+def test_ctrl_c_while_the_console_script_imports(tmp_path):
+    """Case 13 for the installed ``rb-bullet`` script (its wrapper imports the entry point, then calls it)."""
+    wrapper = ("import sys; sys.argv = ['rb-bullet', 'tower', '--robots', '3', '--out', 'r']\n"
+               "from rb_bullet.console import scenario\nsys.exit(scenario())\n")
+    p = subprocess.Popen([sys.executable, "-c", wrapper], cwd=tmp_path, env=env(), stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True)
+    assert wait_for(lambda: "_multiarray_umath" in maps(p.pid) or p.poll() is not None, 60, step=0.002)
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=T)
+    assert "Traceback" not in err and p.returncode == 130, err
 
 
 # -- 14: a terminal that is not UTF-8 --------------------------------------------------------------------------

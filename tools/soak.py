@@ -3,16 +3,27 @@
     python tools/soak.py                        # 20 seeds of each scenario, default robots (long)
     python tools/soak.py --seeds 3 --robots 10  # a quick check
     python tools/soak.py --scenarios tower bridge --jobs 2 --json soak.json
+    python tools/soak.py --seeds 20 --robots 5 --robots-max 20 --interrupt 0.6 --media 0.3 --jobs 2
 
 Each run is ``python -m rb_bullet.scenario NAME --seed S --out TMP --quiet``
-in its own process (a crash in Bullet cannot take the soak down with it). A
-run's problems are tallied: ``crash`` (non-zero exit, a traceback, a missing
-or unreadable file, or the per-run timeout), ``nan`` (a NaN or inf in
+in its own process and session (a crash in Bullet cannot take the soak down
+with it, and what the run leaves running is found). With ``--interrupt P``
+a run is, with probability P, sent SIGINT, SIGTERM or SIGKILL (``--signals``)
+at a random moment of its first ``--interrupt-max`` seconds, start-up
+included; with ``--media P`` it also records a video and a still. The
+soak's own choices (robots, signals, moments) come from ``--soak-seed``.
+
+A run's problems are tallied: ``crash`` (an exit status the run's fate does
+not explain, a traceback, the per-run timeout), ``half`` (a file under a
+final name that does not read whole, a set without its summary that claims
+robots, a temporary file left by a run that was not SIGKILLed, a video that
+does not play, an interrupted summary not marked so), ``stray`` (a process of
+the run's session alive 3 s after it ended), ``nan`` (a NaN or inf in
 summary.json, growth.csv or structure.json), ``lost`` (robots unaccounted for:
 the stop reasons, growth rows, joined robots and structure robots disagree
 with the robots added), ``unknown`` (a stop reason outside
-``sim.climber.STOP_REASONS``). Prints a table per scenario (problems, stop reasons,
-wall time) and exits 1 on any problem, 0 otherwise.
+``sim.climber.STOP_REASONS``). Prints a table per scenario (problems, stop
+reasons, signals, wall time) and exits 1 on any problem, 0 otherwise.
 """
 from __future__ import annotations
 
@@ -20,6 +31,9 @@ import csv
 import io
 import json
 import math
+import os
+import random
+import signal
 import statistics
 import subprocess
 import sys
@@ -29,12 +43,20 @@ from collections import Counter
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-from rb_bullet.cli import Parser, die, nonneg_int, pos_int
+import rb_bullet
+from rb_bullet.cli import Parser, die, finite_float, nonneg_int, pos_int
 from rb_bullet.core.atomic import atomic_write
 from rb_bullet.core.config import registry
 from rb_bullet.sim.climber import STOP_REASONS
 
-PROBLEMS = ("crash", "nan", "lost", "unknown")
+#: The runs in progress (each in its own session: a Ctrl-C to the soak is passed on to them).
+LIVE: set = set()
+PROBLEMS = ("crash", "half", "stray", "nan", "lost", "unknown")
+SIGNALS = {"INT": signal.SIGINT, "TERM": signal.SIGTERM, "KILL": signal.SIGKILL}
+FINAL = ("summary.json", "growth.csv", "structure.json")
+#: The package's folder on the children's path, so a checkout soaks as well as an installed package.
+ENV = dict(os.environ, PYTHONPATH=os.pathsep.join([str(Path(rb_bullet.__file__).resolve().parent.parent),
+                                                   os.environ.get("PYTHONPATH", "")]))
 
 
 def _finite(obj) -> bool:
@@ -76,27 +98,136 @@ def check(out: Path) -> tuple[dict, list[str]]:
     return s, problems
 
 
-def run_one(name: str, seed: int, robots: int | None, timeout: float) -> dict:
-    """One run in a subprocess; a record of what it did and what went wrong."""
+def whole(out: Path, killed: bool) -> list[str]:
+    """What is half-written in a run's folder (empty: nothing); ``killed``: the run got SIGKILL."""
+    problems = []
+    names = {p.name for p in out.iterdir()} if out.is_dir() else set()
+    for name in sorted(set(FINAL) & names):
+        try:
+            text = (out / name).read_text()
+            json.loads(text) if name.endswith(".json") else list(csv.DictReader(io.StringIO(text)))
+        except (OSError, ValueError) as e:
+            problems.append(f"half: {name} does not read whole ({e})")
+    if "summary.json" not in names and "growth.csv" in names and not killed:
+        # only a SIGKILL between the files may leave a set without its summary (written last)
+        problems.append("half: growth.csv without summary.json")
+    temps = sorted(n for n in names if n.startswith("."))
+    if temps and not killed:
+        problems.append(f"half: temporary files left: {', '.join(temps)}")
+    return problems
+
+
+def _media_problems(tmp: Path, killed: bool) -> list[str]:
+    problems = []
+    names = {p.name for p in tmp.iterdir()}
+    if "v.mp4" in names:
+        from rb_bullet.media.video import probe_video
+
+        try:
+            if probe_video(tmp / "v.mp4")["frames"] < 1:
+                problems.append("half: v.mp4 has no frames")
+        except Exception as e:  # noqa: BLE001 - whatever ffmpeg says, the video does not play
+            problems.append(f"half: v.mp4 does not play ({' '.join(str(e).split())[:80]})")
+    if "s.png" in names:
+        data = (tmp / "s.png").read_bytes()
+        if not data.startswith(b"\x89PNG") or not data.rstrip().endswith(b"IEND\xaeB`\x82"):
+            problems.append("half: s.png is not a whole PNG")
+    temps = sorted(n for n in names if n.startswith(".v.mp4") or n.startswith(".s.png"))
+    if temps and not killed:
+        problems.append(f"half: temporary media left: {', '.join(temps)}")
+    return problems
+
+
+def _session(sid: int) -> list[int]:
+    """The live processes of session ``sid``."""
+    pids = []
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                stat = Path(f"/proc/{d}/stat").read_text()
+            except OSError:
+                continue
+            fields = stat[stat.rindex(")") + 2:].split()
+            if fields[0] != "Z" and int(fields[3]) == sid:
+                pids.append(int(d))
+    return pids
+
+
+def _strays(sid: int, wait_s: float = 3.0) -> list[int]:
+    """Processes of the run's session still alive ``wait_s`` after it ended (then killed)."""
+    t0 = time.monotonic()
+    while (left := _session(sid)) and time.monotonic() - t0 < wait_s:
+        time.sleep(0.05)
+    for pid in left:
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except OSError:
+            pass
+    return left
+
+
+def run_one(name: str, seed: int, robots: int | None, timeout: float, sig: int | None = None,
+            delay: float = 0.0, media: bool = False) -> dict:
+    """One run in a subprocess (signalled ``sig`` after ``delay`` s); a record of what it did and what went wrong."""
+    fate = {None: "none", signal.SIGINT: "INT", signal.SIGTERM: "TERM", signal.SIGKILL: "KILL"}[sig]
+    rec = {"scenario": name, "seed": seed, "signal": fate, "problems": [], "robots": 0, "stop_reasons": {}}
     with tempfile.TemporaryDirectory(prefix=f"soak-{name}-{seed}-") as tmp:
-        out = Path(tmp) / "run"
+        tmp = Path(tmp)
+        out = tmp / "run"
         cmd = [sys.executable, "-m", "rb_bullet.scenario", name, "--seed", str(seed), "--out", str(out), "--quiet"]
         if robots is not None:
             cmd += ["--robots", str(robots)]
+        if media:
+            cmd += ["--video", str(tmp / "v.mp4"), "--snapshot", str(tmp / "s.png")]
         t0 = time.perf_counter()
+        p = subprocess.Popen(cmd, cwd=tmp, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                             start_new_session=True)
+        LIVE.add(p)
         try:
-            p = subprocess.run(cmd, cwd=tmp, capture_output=True, text=True, timeout=timeout)
+            if sig is not None:
+                try:
+                    p.communicate(timeout=delay)
+                    fate = rec["signal"] = "late"  # it ended before the signal was due
+                except subprocess.TimeoutExpired:
+                    p.send_signal(sig)
+            _, err = p.communicate(timeout=timeout)
         except subprocess.TimeoutExpired:
-            return {"scenario": name, "seed": seed, "problems": [f"crash: timeout after {timeout:g} s"],
-                    "wall_s": time.perf_counter() - t0, "robots": 0, "stop_reasons": {}}
-        wall = time.perf_counter() - t0
-        if p.returncode != 0 or "Traceback" in p.stderr:
-            last = (p.stderr.strip().splitlines() or ["(no stderr)"])[-1]
-            return {"scenario": name, "seed": seed, "problems": [f"crash: exit {p.returncode}: {last}"],
-                    "wall_s": wall, "robots": 0, "stop_reasons": {}}
-        s, problems = check(out)
-    return {"scenario": name, "seed": seed, "problems": problems, "wall_s": wall, "robots": s.get("robots", 0),
-            "stop_reasons": s.get("stop_reasons", {}), "metric": s.get(_metric_key(s)), "crossed": s.get("crossed")}
+            p.kill()
+            p.communicate()
+            rec["problems"].append(f"crash: timeout after {timeout:g} s")
+            err = ""
+        finally:
+            LIVE.discard(p)
+        rec["wall_s"] = time.perf_counter() - t0
+        strays = _strays(p.pid)
+        if strays:
+            rec["problems"].append(f"stray: {len(strays)} process(es) left: {strays}")
+        if rec["problems"]:
+            return rec
+        # a signal before the command's handlers are in place (the interpreter starting) ends it by the signal
+        expected = {"none": {0}, "late": {0}, "INT": {0, 130, -signal.SIGINT}, "TERM": {0, 143, -signal.SIGTERM},
+                    "KILL": {0, -signal.SIGKILL}}[fate]
+        if p.returncode not in expected or "Traceback" in err:
+            last = (err.strip().splitlines() or ["(no stderr)"])[-1]
+            rec["problems"].append(f"crash: exit {p.returncode} after signal {fate}: {last}")
+            return rec
+        killed = fate == "KILL"
+        rec["problems"] += whole(out, killed)
+        if media:
+            rec["problems"] += _media_problems(tmp, killed)
+        if p.returncode == 0 and media and not {"v.mp4", "s.png"} <= {q.name for q in tmp.iterdir()}:
+            rec["problems"].append("half: a finished run without its video or still")
+        if (out / "summary.json").exists() and not rec["problems"]:
+            s, problems = check(out)
+            rec["problems"] += problems
+            if p.returncode in (130, 143) and not (s.get("interrupted") and s.get("end") == "interrupted"):
+                rec["problems"].append("half: an interrupted run's summary is not marked interrupted")
+            rec.update({"robots": s.get("robots", 0), "stop_reasons": s.get("stop_reasons", {}),
+                        "metric": s.get(_metric_key(s)), "crossed": s.get("crossed")})
+        elif p.returncode == 0 and not rec["problems"]:
+            rec["problems"].append("crash: exit 0 without summary.json")
+    rec["code"] = p.returncode
+    return rec
 
 
 def _metric_key(s: dict) -> str:
@@ -105,7 +236,9 @@ def _metric_key(s: dict) -> str:
 
 def table(records: list[dict], names: list[str]) -> str:
     reasons = [r for r in STOP_REASONS if any(r in x["stop_reasons"] for x in records)]
-    head = ["scenario", "runs", *PROBLEMS, "robots", *reasons, "wall med s", "wall max s"]
+    fates = [f for f in ("INT", "TERM", "KILL", "late") if any(x.get("signal") == f for x in records)]
+    head = ["scenario", "runs", *PROBLEMS, "robots", *reasons, *(f"sig {f}" for f in fates), "wall med s",
+            "wall max s"]
     lines = []
     for name in names:
         rs = [r for r in records if r["scenario"] == name]
@@ -116,8 +249,10 @@ def table(records: list[dict], names: list[str]) -> str:
         for r in rs:
             stops.update(r["stop_reasons"])
         walls = [r["wall_s"] for r in rs]
+        sigs = Counter(r.get("signal") for r in rs)
         lines.append([name, len(rs), *(kinds.get(k, 0) for k in PROBLEMS), sum(r["robots"] for r in rs),
-                      *(stops.get(k, 0) for k in reasons), f"{statistics.median(walls):.1f}", f"{max(walls):.1f}"])
+                      *(stops.get(k, 0) for k in reasons), *(sigs.get(f, 0) for f in fates),
+                      f"{statistics.median(walls):.1f}", f"{max(walls):.1f}"])
     rows = [head] + [[str(c) for c in ln] for ln in lines]
     widths = [max(len(r[i]) for r in rows) for i in range(len(head))]
     return "\n".join("  ".join(c.rjust(w) if i else c.ljust(w) for i, (c, w) in enumerate(zip(r, widths)))
@@ -133,7 +268,26 @@ def main(argv=None) -> int:
     ap.add_argument("--jobs", type=pos_int, default=1, help="runs at once (default 1)")
     ap.add_argument("--timeout", type=pos_int, default=3600, help="seconds before a run counts as a crash")
     ap.add_argument("--json", metavar="PATH", help="also write every run's record as JSON")
+    ap.add_argument("--robots-max", type=pos_int, help="draw each run's robots from --robots .. this")
+    ap.add_argument("--interrupt", type=finite_float, default=0.0, metavar="P",
+                    help="probability that a run is sent a signal (default 0)")
+    ap.add_argument("--signals", default="INT,TERM,KILL", help="signals to draw from (default INT,TERM,KILL)")
+    ap.add_argument("--interrupt-max", type=finite_float, default=3.0, metavar="S",
+                    help="a signal comes within the run's first S seconds (default 3)")
+    ap.add_argument("--media", type=finite_float, default=0.0, metavar="P",
+                    help="probability that a run also records a video and a still (default 0)")
+    ap.add_argument("--soak-seed", type=nonneg_int, default=0, help="seed of the soak's own choices (default 0)")
     args = ap.parse_args(argv)
+    sigs = [s.strip().upper().removeprefix("SIG") for s in args.signals.split(",")]
+    if any(s not in SIGNALS for s in sigs):
+        die(f"--signals: choose from {', '.join(SIGNALS)}, got {args.signals}")
+    for flag, v in (("--interrupt", args.interrupt), ("--media", args.media)):
+        if not 0.0 <= v <= 1.0:
+            die(f"{flag} must be a probability in [0, 1], got {v:g}")
+    if args.interrupt_max <= 0:
+        die(f"--interrupt-max must be > 0, got {args.interrupt_max:g}")
+    if args.robots_max is not None and (args.robots is None or args.robots_max < args.robots):
+        die("--robots-max needs --robots, and at least as many")
     reg = registry()
     names = args.scenarios or list(reg)
     bad = [n for n in names if n not in reg]
@@ -141,23 +295,34 @@ def main(argv=None) -> int:
         die(f"unknown scenario {bad[0]!r}; choose from {', '.join(reg)}")
     if args.json and not Path(args.json).resolve().parent.is_dir():
         die(f"--json {args.json}: parent folder does not exist")
-    jobs = [(n, s) for n in names for s in range(args.first_seed, args.first_seed + args.seeds)]
+    rng = random.Random(args.soak_seed)
+    jobs = []
+    for s in range(args.first_seed, args.first_seed + args.seeds):
+        for n in names:
+            robots = args.robots if args.robots_max is None else rng.randint(args.robots, args.robots_max)
+            sig = SIGNALS[rng.choice(sigs)] if rng.random() < args.interrupt else None
+            delay = rng.uniform(0.0, args.interrupt_max)
+            jobs.append((n, s, robots, sig, delay, rng.random() < args.media))
     records: list[dict] = []
     t0 = time.perf_counter()
     interrupted = False
     pool = ThreadPoolExecutor(max_workers=args.jobs)
     try:
-        futures = [pool.submit(run_one, n, s, args.robots, args.timeout) for n, s in jobs]
+        futures = [pool.submit(run_one, n, s, robots, args.timeout, sig, delay, media)
+                   for n, s, robots, sig, delay, media in jobs]
         for i, f in enumerate(futures, 1):
             r = f.result()
             records.append(r)
             flag = "; ".join(r["problems"]) or "ok"
             print(f"[{i}/{len(jobs)}] {r['scenario']} seed {r['seed']}: {r['robots']} robots, "
-                  f"{r['wall_s']:.1f} s, {flag}", file=sys.stderr, flush=True)
+                  f"signal {r['signal']}, exit {r.get('code')}, {r['wall_s']:.1f} s, {flag}", file=sys.stderr,
+                  flush=True)
     except KeyboardInterrupt:
-        # the runs themselves got the Ctrl-C too (same process group) and stop; start no more
+        # the runs are in sessions of their own: pass the Ctrl-C on, and start no more
         interrupted = True
         pool.shutdown(wait=False, cancel_futures=True)
+        for q in list(LIVE):
+            q.send_signal(signal.SIGINT)
         print("interrupted: the table covers the runs finished", file=sys.stderr)
     else:
         pool.shutdown()

@@ -35,6 +35,7 @@ from rb_bullet.cli import FolderLock, Parser, check_out_dir, die, nonneg_int, po
 from rb_bullet.core.checks import number  # noqa: E402
 from rb_bullet.core.config import MAX_SEED, ScenarioError, parse_readings  # noqa: E402
 from rb_bullet.experiments import sweep  # noqa: E402
+from rb_bullet.experiments.executors import MAX_WORKERS  # noqa: E402
 from rb_bullet.startup import start  # noqa: E402
 
 
@@ -198,6 +199,8 @@ def _main(argv=None) -> int:
             print(f"{name:14s} " + "; ".join(", ".join(f"{k}={v}" for k, v in c.items()) for c in cells))
         return 0
     try:
+        if args.workers > MAX_WORKERS:
+            raise ScenarioError(f"--workers must be at most {MAX_WORKERS}, got {args.workers}")
         specs = specs_from_args(args)
         if args.dry_run:
             for s in specs:

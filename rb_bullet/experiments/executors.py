@@ -19,6 +19,8 @@ THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "VE
                "NUMEXPR_NUM_THREADS")
 #: How often a local worker checks that its driver is alive, in seconds.
 PARENT_POLL_S = 0.2
+#: The most local workers (each is a process with its own Bullet and BLAS).
+MAX_WORKERS = 256
 
 
 def limit_threads() -> None:
@@ -109,8 +111,8 @@ def _watch_parent(parent: int) -> None:
 
 def local_executor(workers: int) -> LocalExecutor:
     """``workers`` local processes (spawn: no forked Bullet or BLAS state), one BLAS thread each."""
-    if workers < 1:
-        raise ValueError(f"workers must be >= 1, got {workers}")
+    if not 1 <= workers <= MAX_WORKERS:
+        raise ValueError(f"workers must be in [1, {MAX_WORKERS}], got {workers}")
     return LocalExecutor(workers)
 
 
