@@ -64,7 +64,6 @@ def test_media_failure_after_the_run_keeps_the_data(tmp_path, flag, name):
     media.chmod(0o555)
     out, err = p.communicate(timeout=T)
     media.chmod(0o777)
-    assert p.poll() is None or True  # finished
     assert p.returncode == 1, err
     line = one_line(subprocess.CompletedProcess(p.args, p.returncode, out, err))
     assert flag in line and "the run's files were written to r/" in line
@@ -130,6 +129,22 @@ def test_gait_outputs_in_an_unwritable_folder(tmp_path, flag, name):
             preexec_fn=preexec)
     assert p.returncode == 2
     assert flag in one_line(p)
+
+
+def test_gait_video_failing_after_the_walk_keeps_the_trace(tmp_path):
+    """Case 8: the video's folder turns read-only during the walk: the trace is printed, one line, exit 1."""
+    preexec = unprivileged()
+    media = open_dir(tmp_path / "media")
+    p = start(["gait", "--world", "pile", "--flips", "30", "--video", str(media / "w.mp4")], open_dir(tmp_path / "w"),
+              preexec_fn=preexec)
+    assert wait_for(lambda: any(n.endswith(".part.mp4") for n in _files(media)) or p.poll() is not None, 60)
+    media.chmod(0o555)
+    out, err = p.communicate(timeout=T)
+    media.chmod(0o777)
+    assert p.returncode == 1, err
+    assert "--video" in one_line(subprocess.CompletedProcess(p.args, p.returncode, out, err))
+    assert "stop:" in out and sum("pivot" in ln for ln in out.splitlines()) >= 1
+    assert not (media / "w.mp4").exists()
 
 
 def test_gait_gui_without_a_display(tmp_path):
