@@ -166,11 +166,23 @@ def _strays(sid: int, wait_s: float = 3.0) -> list[int]:
     return left
 
 
+def _before_any_code(err: str) -> bool:
+    """Whether a KeyboardInterrupt traceback lies wholly in the interpreter's own start-up.
+
+    A SIGINT in the first milliseconds, while Python itself starts (``site``,
+    ``runpy``, their frozen modules), comes before any file of the package
+    runs, so no handler of the package can be in place yet.
+    """
+    files = [ln.split('"')[1] for ln in err.splitlines() if ln.strip().startswith('File "')]
+    return err.strip().endswith("KeyboardInterrupt") and bool(files) and all(f.startswith("<frozen ") for f in files)
+
+
 def run_one(name: str, seed: int, robots: int | None, timeout: float, sig: int | None = None,
             delay: float = 0.0, media: bool = False) -> dict:
     """One run in a subprocess (signalled ``sig`` after ``delay`` s); a record of what it did and what went wrong."""
     fate = {None: "none", signal.SIGINT: "INT", signal.SIGTERM: "TERM", signal.SIGKILL: "KILL"}[sig]
-    rec = {"scenario": name, "seed": seed, "signal": fate, "problems": [], "robots": 0, "stop_reasons": {}}
+    rec = {"scenario": name, "seed": seed, "signal": fate, "media": media, "problems": [], "robots": 0,
+           "stop_reasons": {}}
     with tempfile.TemporaryDirectory(prefix=f"soak-{name}-{seed}-") as tmp:
         tmp = Path(tmp)
         out = tmp / "run"
@@ -207,6 +219,10 @@ def run_one(name: str, seed: int, robots: int | None, timeout: float, sig: int |
         # a signal before the command's handlers are in place (the interpreter starting) ends it by the signal
         expected = {"none": {0}, "late": {0}, "INT": {0, 130, -signal.SIGINT}, "TERM": {0, 143, -signal.SIGTERM},
                     "KILL": {0, -signal.SIGKILL}}[fate]
+        if fate == "INT" and _before_any_code(err):
+            rec["prestart"] = True  # counted apart: no code of the package had run yet
+            rec["code"] = p.returncode
+            return rec
         if p.returncode not in expected or "Traceback" in err:
             last = (err.strip().splitlines() or ["(no stderr)"])[-1]
             rec["problems"].append(f"crash: exit {p.returncode} after signal {fate}: {last}")
@@ -313,7 +329,8 @@ def main(argv=None) -> int:
         for i, f in enumerate(futures, 1):
             r = f.result()
             records.append(r)
-            flag = "; ".join(r["problems"]) or "ok"
+            flag = "; ".join(r["problems"]) or ("ok (SIGINT during Python's own start-up)" if r.get("prestart")
+                                                 else "ok")
             print(f"[{i}/{len(jobs)}] {r['scenario']} seed {r['seed']}: {r['robots']} robots, "
                   f"signal {r['signal']}, exit {r.get('code')}, {r['wall_s']:.1f} s, {flag}", file=sys.stderr,
                   flush=True)
@@ -330,7 +347,15 @@ def main(argv=None) -> int:
     problems = [(r["scenario"], r["seed"], p) for r in records for p in r["problems"]]
     for name, seed, p in problems:
         print(f"problem: {name} seed {seed}: {p}")
-    print(f"{len(records)} runs, {len(problems)} problems, {time.perf_counter() - t0:.1f} s")
+    early = [r for r in records if r.get("prestart")]
+    for r in early:
+        print(f"note: {r['scenario']} seed {r['seed']}: the SIGINT came while the interpreter itself started "
+              f"(a KeyboardInterrupt in Python's start-up, before any file of the package ran)")
+    sent = Counter(r["signal"] for r in records if r["signal"] not in ("none", "late"))
+    print(f"signals that came mid-run: {dict(sorted(sent.items()))}; runs with a video and a still: "
+          f"{sum(r['media'] for r in records)}")
+    print(f"{len(records)} runs, {len(problems)} problems, {len(early)} interrupted before any package code, "
+          f"{time.perf_counter() - t0:.1f} s")
     if args.json:
         atomic_write(Path(args.json), json.dumps({"robots": args.robots, "records": records}, indent=1) + "\n")
     if interrupted:
