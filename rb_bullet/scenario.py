@@ -157,8 +157,7 @@ def _main(argv=None) -> int:
 
 def _check_media(args) -> None:
     """The media paths: each one's folder exists and can be written, the right extension, two different files."""
-    if args.video is not None and args.snapshot is not None and args.video and args.snapshot \
-            and Path(args.video).resolve() == Path(args.snapshot).resolve():
+    if args.video and args.snapshot and Path(args.video).resolve() == Path(args.snapshot).resolve():
         raise ValueError(f"--video and --snapshot name the same file, {args.video}")
     check_new_file(args.video, "--video", ".mp4")
     check_new_file(args.snapshot, "--snapshot", IMAGE_SUFFIXES)
@@ -218,6 +217,16 @@ def _write_view(sc: Scenario, out: Path) -> list[str]:
     return []
 
 
+def _write(output, res, out: Path, rec) -> None:
+    """Write the run's files; a folder that can no longer be written (a full disk, removed) is one line, exit 1."""
+    try:
+        output.write(res, out)
+    except OSError as e:
+        if rec is not None:
+            rec.abort()
+        die(f"cannot write the run's files in {out}/: {e.strerror or e}", code=1)
+
+
 def _complete(res) -> bool:
     """Whether ``res`` is consistent: each robot in ``rows`` joined, the truss and zones solved with it."""
     return res is not None and len(res.rows) > 0 and res.structure.n_robots == len(res.rows) == len(res.robot_info)
@@ -270,7 +279,7 @@ def _run(sc: Scenario, gait, out: Path, args) -> int:
             res.interrupted = True
             res.end = "interrupted"
             res.wall_s = time.perf_counter() - t0
-            output.write(res, out)  # the data first, then the media
+            _write(output, res, out, rec)  # the data first, then the media
             msg = f"interrupted: wrote the {len(res.rows)} robots finished to {out}/"
             if rec is not None:
                 written, errors = rec.finish()
@@ -283,7 +292,7 @@ def _run(sc: Scenario, gait, out: Path, args) -> int:
         if bar is not None:
             bar.close()
         stop.ignore()  # the run is complete: write it all
-        output.write(res, out)
+        _write(output, res, out, rec)
         errors = rec.finish()[1] if rec is not None else []
         if args.view:
             errors += _write_view(sc, out)

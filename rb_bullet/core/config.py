@@ -61,9 +61,10 @@ MAX_J = 2**53
 MAX_GAP = 200.0
 #: Seeds are numpy SeedSequence entropy, kept within int64.
 MAX_SEED = 2**63 - 1
-#: F's range: below MIN_F the forces' ratios to F overflow (a subnormal F), above MAX_F nothing is recruited.
+#: A scenario's F range: below MIN_F the forces' ratios to F overflow (a subnormal F), above MAX_F nothing is
+#: recruited.
 MIN_F, MAX_F = 1e-6, 1e6
-#: Largest B: B**(force/F - 1) must stay a float for forces just above F.
+#: A scenario's largest B: B**(force/F - 1) must stay a float for forces just above F.
 MAX_B = 1e6
 #: Goal coordinates, in sphere radii: |x| <= MAX_COORD (beyond, distances and their squares overflow).
 MAX_COORD = 1e6
@@ -85,12 +86,9 @@ class Params:
     J: int = 5
 
     def __post_init__(self):
-        F = number(self.F, "F", lo=0.0, lo_open=True, error=ScenarioError)
-        object.__setattr__(self, "F", number(F, "F", lo=MIN_F, hi=MAX_F, error=ScenarioError,
-                                             why="a threshold force, in sphere weights"))
-        B = number(self.B, "B", lo=1.0, lo_open=True, error=ScenarioError,
-                   why="with B <= 1 the recruit value never grows past 1")
-        object.__setattr__(self, "B", number(B, "B", hi=MAX_B, error=ScenarioError))
+        object.__setattr__(self, "F", number(self.F, "F", lo=0.0, lo_open=True, error=ScenarioError))
+        object.__setattr__(self, "B", number(self.B, "B", lo=1.0, lo_open=True, error=ScenarioError,
+                                             why="with B <= 1 the recruit value never grows past 1"))
         object.__setattr__(self, "J", integer(self.J, "J", lo=1, hi=MAX_J, error=ScenarioError))
 
 
@@ -227,6 +225,9 @@ class Scenario:
         choice(self.structure, STRUCTURES, "scenario.structure", error=ScenarioError)
         object.__setattr__(self, "robots", integer(self.robots, "robots", lo=1, hi=MAX_ROBOTS, error=ScenarioError))
         object.__setattr__(self, "seed", integer(self.seed, "seed", lo=0, hi=MAX_SEED, error=ScenarioError))
+        # a scenario's F and B in a sane range (the recruitment math itself takes any F > 0, B > 1)
+        number(self.params.F, "F", lo=MIN_F, hi=MAX_F, error=ScenarioError, why="a threshold force, in sphere weights")
+        number(self.params.B, "B", hi=MAX_B, error=ScenarioError)
         g = self.goal
         if not isinstance(g, (list, tuple)) or len(g) != 3:
             raise ScenarioError(f"goal.point must be three numbers, got {brief(g)}")
