@@ -279,3 +279,18 @@ def test_second_run_on_the_same_folder_is_refused(tmp_path):
     # the lock goes with the process: the folder can be used again
     q = run(["scenario", "tower", "--robots", "2", "--out", "r", "--quiet"], tmp_path)
     assert q.returncode == 0, q.stderr
+
+
+def test_ctrl_c_while_bullet_is_silenced_comes_after_the_descriptors_are_back():
+    """A SIGINT while Bullet's banner is silenced (stdout and stderr on /dev/null) is held until they are back."""
+    from rb_bullet.sim.world import _quiet_stdio
+
+    before = [os.fstat(fd).st_ino for fd in (1, 2)]
+    inside = []
+    with pytest.raises(KeyboardInterrupt):
+        with _quiet_stdio():
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.05)  # a signal not held would raise here
+            inside.append([os.fstat(fd).st_ino for fd in (1, 2)])
+    assert inside and inside[0] != before, "the descriptors were not silenced"
+    assert [os.fstat(fd).st_ino for fd in (1, 2)] == before

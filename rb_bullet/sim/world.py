@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import signal
 
 import numpy as np
 
@@ -37,25 +38,57 @@ def _c_fflush() -> None:
         pass
 
 
+#: Signals held back while stdout and stderr are silenced.
+_HELD = (signal.SIGINT, signal.SIGTERM)
+
+
+@contextlib.contextmanager
+def _held_signals():
+    """Hold SIGINT and SIGTERM back (recorded, not acted on) and replay them at the end.
+
+    Only the main thread can set handlers; elsewhere nothing is held.
+    """
+    caught: list[int] = []
+    old = {}
+    try:
+        for sig in _HELD:
+            old[sig] = signal.signal(sig, lambda signum, frame: caught.append(signum))
+    except ValueError:  # not the main thread
+        pass
+    try:
+        yield
+    finally:
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
+        for sig in dict.fromkeys(caught):  # each signal once, in the order it came
+            signal.raise_signal(sig)
+
+
 @contextlib.contextmanager
 def _quiet_stdio():
-    """Silence what Bullet's C code prints on import and connect (a build-time banner)."""
+    """Silence what Bullet's C code prints on import and connect (a build-time banner).
+
+    SIGINT and SIGTERM are held back meanwhile and replayed once the
+    descriptors are back: a Ctrl-C in between would otherwise print its one
+    line into the void, or cut the restoring short and leave them silenced.
+    """
     try:
         saved = [os.dup(1), os.dup(2)]
     except OSError:  # no real file descriptors (embedded interpreters): print as is
         yield
         return
-    null = os.open(os.devnull, os.O_WRONLY)
-    try:
-        os.dup2(null, 1)
-        os.dup2(null, 2)
-        yield
-    finally:
-        _c_fflush()
-        os.dup2(saved[0], 1)
-        os.dup2(saved[1], 2)
-        for fd in saved + [null]:
-            os.close(fd)
+    with _held_signals():
+        null = os.open(os.devnull, os.O_WRONLY)
+        try:
+            os.dup2(null, 1)
+            os.dup2(null, 2)
+            yield
+        finally:
+            _c_fflush()
+            os.dup2(saved[0], 1)
+            os.dup2(saved[1], 2)
+            for fd in saved + [null]:
+                os.close(fd)
 
 
 with _quiet_stdio():
