@@ -33,12 +33,15 @@ def die(msg: str, code: int = 2):
 
 def _writable_dir(folder: Path) -> str | None:
     """None when a file can be created in ``folder``, else why not (a probe file is made and removed)."""
+    probe = None
     try:
         fd, probe = tempfile.mkstemp(prefix=".write-test.", dir=str(folder))
+        os.close(fd)
     except OSError as e:
         return e.strerror or str(e)
-    os.close(fd)
-    os.unlink(probe)
+    finally:
+        if probe is not None:
+            os.unlink(probe)
     return None
 
 

@@ -21,7 +21,7 @@ import socket  # noqa: E402
 import sys  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-from .startup import start  # noqa: E402
+from .startup import interruptible, start  # noqa: E402
 
 #: The trace's fields that only ``--monitor`` measures (None without it).
 MONITORED = ("peak_torque", "drift", "penetration")
@@ -106,6 +106,9 @@ def _main(argv=None) -> int:
     ap.add_argument("--video", metavar="MP4", help="record an H.264 MP4 of the walk")
     ap.add_argument("--gui", action="store_true", help="open Bullet's GUI (needs a display)")
     args = ap.parse_args(argv)
+    if args.snapshots is not None or args.video:
+        from .media import recording  # noqa: F401  (imported while Ctrl-C still ends the command at once)
+    interruptible()
     try:
         check_new_file(args.video, "--video", ".mp4")
         if args.gui and (why := display_problem()) is not None:
@@ -124,8 +127,13 @@ def _main(argv=None) -> int:
         on_flip = recorder.frame
     gait = GaitParams(policy=args.policy, joints=args.joints)
     exe = ExecParams(monitor=args.monitor)
-    c, gw = worlds.walk(args.world, args.seed, gait, exe, args.flips, gui=args.gui, on_flip=on_flip,
-                        visual=recorder is not None)
+    try:
+        c, gw = worlds.walk(args.world, args.seed, gait, exe, args.flips, gui=args.gui, on_flip=on_flip,
+                            visual=recorder is not None)
+    except KeyboardInterrupt:
+        if recorder is not None:
+            recorder.abort()
+        raise
     errors = []
     try:
         print(f"world {gw.name}  seed {args.seed}  policy {args.policy}  joints {args.joints}  "

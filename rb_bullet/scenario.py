@@ -23,6 +23,7 @@ if __name__ == "__main__":  # Ctrl-C during the imports below: one line, no trac
     quiet_start_up()
 
 import argparse  # noqa: E402
+import importlib  # noqa: E402
 import logging  # noqa: E402
 import signal  # noqa: E402
 import sys  # noqa: E402
@@ -53,7 +54,7 @@ from .core.config import (  # noqa: E402
     registry,
 )
 from .core.output import IMAGE_SUFFIXES  # noqa: E402
-from .startup import start  # noqa: E402
+from .startup import interruptible, start  # noqa: E402
 
 
 def _progress_bar(quiet: bool, total: int):
@@ -144,6 +145,10 @@ def _main(argv=None) -> int:
         # every check before anything is created: bad input leaves no folder behind
         _check_media(args)
         gait = sc.model.gait(joints=args.joints)
+        # what the run needs, imported while Ctrl-C still ends the command at once (nothing is created yet)
+        for name in (".core.output", ".sim.build") + ((".media.recording",) if args.video or args.snapshot else ()):
+            importlib.import_module(name, __package__)
+        interruptible()
         if args.out is None:
             out = check_out_dir(f"runs/{sc.name}-s{sc.seed}", parents=True)
         else:
@@ -152,7 +157,7 @@ def _main(argv=None) -> int:
     except ValueError as e:  # ScenarioError too
         die(str(e))
     with lock:
-        return _run(sc, gait, out, args)
+        return _run(sc, gait, out, args, exiting=argv is None)
 
 
 def _check_media(args) -> None:
@@ -169,13 +174,18 @@ class _Stop:
     The first signal only sets ``signum``; the build's hooks call ``check`` at
     points where the result is consistent (every robot in ``rows`` has joined
     and been solved), so what was finished can still be written. A second
-    signal stops at once.
+    signal stops at once. Once ``ignore`` was called (the results are being
+    written), ``keep_ignoring`` leaves the signals ignored after the block:
+    the command only reports and exits then, and a Ctrl-C must not turn a
+    written run into an "interrupted: nothing written".
     """
 
     SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
-    def __init__(self):
+    def __init__(self, keep_ignoring: bool = False):
         self.signum: int | None = None
+        self.keep_ignoring = keep_ignoring
+        self._ignored = False
         self._old: dict = {}
 
     def _handle(self, signum, frame):
@@ -199,8 +209,11 @@ class _Stop:
         """No more signals (while the results are written)."""
         for s in self._old:
             signal.signal(s, signal.SIG_IGN)
+        self._ignored = True
 
     def __exit__(self, *exc) -> None:
+        if self._ignored and self.keep_ignoring:
+            return
         for s, h in self._old.items():
             signal.signal(s, h)
 
@@ -232,22 +245,24 @@ def _complete(res) -> bool:
     return res is not None and len(res.rows) > 0 and res.structure.n_robots == len(res.rows) == len(res.robot_info)
 
 
-def _run(sc: Scenario, gait, out: Path, args) -> int:
+def _run(sc: Scenario, gait, out: Path, args, exiting: bool = False) -> int:
+    """Run, write the data, then the media; ``exiting``: the process ends after (the command itself)."""
     from .core import output
     from .sim import build
 
     rec = None
-    if args.video or args.snapshot:
-        from .media.recording import BuildRecorder
-        try:
-            rec = BuildRecorder(video=args.video, snapshot=args.snapshot, scenario=sc, size=args.video_size)
-        except (OSError, RuntimeError) as e:  # the folder changed since the check, or no ffmpeg
-            die(f"--video {args.video}: cannot start the video: {' '.join(str(e).split())}", code=1)
     seen = {}
     t0 = time.perf_counter()
-    bar = _progress_bar(args.quiet, sc.robots)
-    progress = None if bar is None else (lambda done, total: bar.update(done - bar.n))
-    with _Stop() as stop:
+    with _Stop(keep_ignoring=exiting) as stop:  # a signal only asks to stop: the recorder's files are cleaned up
+        if args.video or args.snapshot:
+            from .media.recording import BuildRecorder
+            try:
+                rec = BuildRecorder(video=args.video, snapshot=args.snapshot, scenario=sc, size=args.video_size)
+            except (OSError, RuntimeError) as e:  # the folder changed since the check, or no ffmpeg
+                die(f"--video {args.video}: cannot start the video: {' '.join(str(e).split())}", code=1)
+        bar = _progress_bar(args.quiet, sc.robots)
+        progress = None if bar is None else (lambda done, total: bar.update(done - bar.n))
+
         def on_flip(c, res, world):
             seen["res"] = res
             if rec is not None:

@@ -2,8 +2,13 @@
 
 A command's module calls ``quiet_start_up()`` under ``if __name__ ==
 "__main__"`` before its heavy imports (importing a module must not change
-signal handling), and ``start()`` first thing in ``main``; the installed
-console script enters through ``rb_bullet.console``, which does the same. This module
+signal handling), ``start()`` first thing in ``main``, and
+``interruptible()`` once its imports are done and before it creates
+anything; the installed console script enters through ``rb_bullet.console``,
+which does the same. Until ``interruptible()``, Ctrl-C ends the command at
+once with one line: a KeyboardInterrupt raised inside the import machinery
+can be swallowed ("Exception ignored in ... _get_module_lock") or end the
+interpreter by the signal after the command has printed its line. This module
 imports only ``os``, ``signal`` and ``sys``, so it is in place within
 milliseconds of the interpreter starting.
 """
@@ -20,7 +25,7 @@ def quiet_start_up() -> None:
     Call it from the command's module before anything heavy is imported
     (under ``if __name__ == "__main__"``: importing a module must not change
     signal handling). Nothing has been written that early, so the handler
-    exits at once; ``start()`` puts Python's own handler back.
+    exits at once; ``interruptible()`` puts Python's own handler back.
     """
     try:
         signal.signal(signal.SIGINT, _exit_quietly)
@@ -40,14 +45,20 @@ def start() -> None:
 
     Printing never raises on a terminal that cannot show a character (a
     non-UTF-8 locale, ``PYTHONIOENCODING=ascii``): such characters are
-    written as backslash escapes. Ctrl-C raises KeyboardInterrupt again
-    (after ``quiet_start_up``), which ``main`` turns into one line.
+    written as backslash escapes.
     """
     for stream in (sys.stdout, sys.stderr):
         try:
             stream.reconfigure(errors="backslashreplace")
         except (AttributeError, ValueError):  # not a TextIOWrapper (captured by a test)
             pass
+
+
+def interruptible() -> None:
+    """Ctrl-C raises KeyboardInterrupt again (after ``quiet_start_up``), which ``main`` turns into one line.
+
+    Call it once the command's imports are done, before it creates a file or folder.
+    """
     try:
         if signal.getsignal(signal.SIGINT) is _exit_quietly:
             signal.signal(signal.SIGINT, signal.default_int_handler)

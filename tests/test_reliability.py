@@ -294,3 +294,20 @@ def test_ctrl_c_while_bullet_is_silenced_comes_after_the_descriptors_are_back():
             inside.append([os.fstat(fd).st_ino for fd in (1, 2)])
     assert inside and inside[0] != before, "the descriptors were not silenced"
     assert [os.fstat(fd).st_ino for fd in (1, 2)] == before
+
+
+def test_a_signal_once_the_files_are_written_is_ignored():
+    """After a run's files are written the command only reports and exits: a Ctrl-C then changes nothing."""
+    from rb_bullet.scenario import _Stop
+
+    before = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        with _Stop(keep_ignoring=True) as stop:
+            stop.ignore()
+        assert all(signal.getsignal(s) is signal.SIG_IGN for s in before)
+    finally:
+        for s, h in before.items():
+            signal.signal(s, h)
+    with _Stop() as stop:  # a caller that goes on (not the command) gets its handlers back
+        stop.ignore()
+    assert {s: signal.getsignal(s) for s in before} == before

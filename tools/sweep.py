@@ -36,7 +36,7 @@ from rb_bullet.core.checks import number  # noqa: E402
 from rb_bullet.core.config import MAX_SEED, ScenarioError, parse_readings  # noqa: E402
 from rb_bullet.experiments import sweep  # noqa: E402
 from rb_bullet.experiments.executors import MAX_WORKERS  # noqa: E402
-from rb_bullet.startup import start  # noqa: E402
+from rb_bullet.startup import interruptible, start  # noqa: E402
 
 
 def _list(kind, name):
@@ -161,10 +161,15 @@ def _check_folder(out: Path) -> None:
 
 
 class _Stop:
-    """SIGTERM as Ctrl-C: the loop stops, the workers are stopped, the finished runs stay recorded."""
+    """SIGTERM as Ctrl-C: the loop stops, the workers are stopped, the finished runs stay recorded.
+
+    After ``ignore`` (the sweep is over, only its report is left) the signals
+    stay ignored: the command exits next.
+    """
 
     def __init__(self):
         self.signum = None
+        self._ignored = False
 
     def __enter__(self):
         def handle(signum, frame):
@@ -177,10 +182,12 @@ class _Stop:
     def ignore(self) -> None:
         for s in self._old:
             signal.signal(s, signal.SIG_IGN)
+        self._ignored = True
 
     def __exit__(self, *exc):
-        for s, h in self._old.items():
-            signal.signal(s, h)
+        if not self._ignored:
+            for s, h in self._old.items():
+                signal.signal(s, h)
 
 
 def main(argv=None) -> int:
@@ -194,6 +201,9 @@ def main(argv=None) -> int:
 
 def _main(argv=None) -> int:
     args = parser().parse_args(argv)
+    if args.scheduler:
+        import dask.distributed  # noqa: F401  (imported while Ctrl-C still ends the command at once)
+    interruptible()
     if args.list_presets:
         for name, cells in sweep.PRESETS.items():
             print(f"{name:14s} " + "; ".join(", ".join(f"{k}={v}" for k, v in c.items()) for c in cells))
@@ -252,6 +262,7 @@ def _main(argv=None) -> int:
             with executor:
                 rep = sweep.execute(specs, executor, store, progress=sweep.progress_bar(args.quiet),
                                     retry_errors=args.retry_errors)
+            stop.ignore()  # done: a signal now must not turn the report into "interrupted"
         except KeyboardInterrupt:
             stop.ignore()
             print("interrupted: finished runs are recorded; rerun the command to resume", file=sys.stderr)

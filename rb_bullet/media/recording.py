@@ -238,6 +238,12 @@ class GaitRecorder:
         self.writer = None
         return errors
 
+    def abort(self) -> None:
+        """Drop the partial video (an interrupted walk); the stills written stay."""
+        if self.writer is not None:
+            self.writer.abort()
+            self.writer = None
+
     def close(self, climber=None) -> None:
         """Finish the video; a media failure raises (``finish`` reports it instead)."""
         errors = self.finish()
