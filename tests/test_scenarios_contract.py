@@ -40,7 +40,7 @@ NAMES = sorted(registry())
 SUMMARY_KEYS = ["scenario", "structure", "seed", "params", "model", "robots", "joined", "stop_reasons",
                 "peak_stress", "max_sensed_force", "{metric}", "end", "sim_steps", "wall_s", "interrupted", "version"]
 BRIDGE_KEYS = ["crossed", "robots_to_cross"]
-ENDS = ["robots", "crossed", "no_start"]
+ENDS = ["robots", "crossed", "no_start", "interrupted"]
 GROWTH_COLUMNS = ["n", "{metric}", "peak_stress", "max_sensed_force", "max_recruit", "stop_reason", "flips",
                   "sim_steps", "wall_s"]
 ROBOT_KEYS = ["id", "center", "spheres", "sensed_force", "recruit", "zones", "stop_reason"]

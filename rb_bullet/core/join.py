@@ -68,7 +68,8 @@ class BuildResult:
         timing: seconds spent climbing (``gait_s``), in the truss (``fem_s``)
             and in recruitment (``recruit_s``).
         interrupted: stopped early (Ctrl-C); ``rows`` holds the robots finished.
-        end: why the run ended: ``robots`` (the budget), ``crossed`` or ``no_start``.
+        end: why the run ended: ``robots`` (the budget), ``crossed``, ``no_start``, or
+            ``interrupted`` (set by the command that stopped it).
     """
 
     scenario: Scenario
