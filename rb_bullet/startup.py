@@ -20,15 +20,16 @@ import sys
 
 
 def quiet_start_up() -> None:
-    """Ctrl-C while a command is still importing: one line and exit status 130, no traceback.
+    """Ctrl-C (or SIGTERM) while a command is still importing: one line and exit status 130 (143), no traceback.
 
     Call it from the command's module before anything heavy is imported
     (under ``if __name__ == "__main__"``: importing a module must not change
     signal handling). Nothing has been written that early, so the handler
-    exits at once; ``interruptible()`` puts Python's own handler back.
+    exits at once; ``interruptible()`` puts Python's own handlers back.
     """
     try:
-        signal.signal(signal.SIGINT, _exit_quietly)
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, _exit_quietly)
     except ValueError:  # not the main thread
         pass
 
@@ -62,6 +63,8 @@ def interruptible() -> None:
     try:
         if signal.getsignal(signal.SIGINT) is _exit_quietly:
             signal.signal(signal.SIGINT, signal.default_int_handler)
+        if signal.getsignal(signal.SIGTERM) is _exit_quietly:
+            signal.signal(signal.SIGTERM, signal.SIG_DFL)
     except ValueError:  # not the main thread
         pass
 

@@ -202,6 +202,16 @@ def test_ctrl_c_while_importing(tmp_path, argv, library):
     assert err.strip().startswith("interrupted") and len(err.strip().splitlines()) == 1, err
 
 
+def test_sigterm_while_importing(tmp_path):
+    """SIGTERM while the run command imports: the same one line, exit 143 (it was a silent death by the signal)."""
+    p = start(["scenario", "tower", "--robots", "3", "--out", "r"], tmp_path)
+    assert wait_for(lambda: "_multiarray_umath" in maps(p.pid) or p.poll() is not None, 60, step=0.002)
+    p.send_signal(signal.SIGTERM)
+    _, err = p.communicate(timeout=T)
+    assert p.returncode == 143, err
+    assert err.strip() == "interrupted: nothing written"
+
+
 def test_ctrl_c_while_the_console_script_imports(tmp_path):
     """Case 13 for the installed ``rb-bullet`` script (its wrapper imports the entry point, then calls it)."""
     wrapper = ("import sys; sys.argv = ['rb-bullet', 'tower', '--robots', '3', '--out', 'r']\n"
