@@ -8,14 +8,21 @@ environment, colors and each robot's values as node extras) and
 ``view.html`` (a page that opens offline: orbit controls, the color legend,
 a slider through the growth). Bad input (no such folder, no or a malformed
 ``structure.json``, an unknown ``--color``) gets one line on stderr and exit
-status 2; nothing is written then.
+status 2; nothing is written then. A folder that cannot be written is one
+line and exit status 1; Ctrl-C one line and 130.
 """
 from __future__ import annotations
 
-from pathlib import Path
+if __name__ == "__main__":  # Ctrl-C during the imports below: one line, no traceback
+    from .startup import quiet_start_up
+    quiet_start_up()
 
-from .cli import Parser, die
-from .media.scene import COLOR_BY
+import sys  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+from .cli import Parser, die  # noqa: E402
+from .media.scene import COLOR_BY  # noqa: E402
+from .startup import interruptible, start  # noqa: E402
 
 FILES = ("structure.glb", "view.html")
 
@@ -63,12 +70,26 @@ def parser() -> Parser:
 
 
 def main(argv=None) -> int:
-    """Run the command; returns the exit status (0; 2 for bad input)."""
+    """Run the command; returns the exit status (0; 1 when the files cannot be written; 2 for bad input)."""
+    start()
+    try:
+        return _main(argv)
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+def _main(argv=None) -> int:
     args = parser().parse_args(argv)
+    from .media import gltf, page  # noqa: F401  (imported while Ctrl-C still ends the command at once)
+
+    interruptible()
     try:
         paths = write_view(args.run_dir, args.out, args.color)
     except ValueError as e:
         die(str(e))
+    except OSError as e:
+        die(f"cannot write the view: {e.strerror or e}", code=1)
     print(f"wrote {paths[0]} and {paths[1]}")
     return 0
 

@@ -189,7 +189,8 @@ def test_gait_trace_data_is_none_when_not_measured():
     (["scenario", "tower", "--robots", "3", "--out", "r"], "pybullet"),            # importing PyBullet
     (["gait", "--world", "wall", "--flips", "2"], "_multiarray_umath"),
     (["tools/sweep.py", "--scenario", "tower", "--seeds", "1", "--robots", "2", "--out", "sw"], "_multiarray_umath"),
-], ids=["scenario-numpy", "scenario-pybullet", "gait-numpy", "sweep-numpy"])
+    (["view", "no_such_run"], "_multiarray_umath"),
+], ids=["scenario-numpy", "scenario-pybullet", "gait-numpy", "sweep-numpy", "view-numpy"])
 def test_ctrl_c_while_importing(tmp_path, argv, library):
     """Case 13: SIGINT while the command is still importing: one line, exit 130, no traceback."""
     p = start(argv, tmp_path)
