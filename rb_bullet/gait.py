@@ -21,7 +21,7 @@ import socket  # noqa: E402
 import sys  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-from .startup import interruptible, start  # noqa: E402
+from .startup import interruptible, run_main  # noqa: E402
 
 #: The trace's fields that only ``--monitor`` measures (None without it).
 MONITORED = ("peak_torque", "drift", "penetration")
@@ -78,12 +78,7 @@ def _snapshot_dir(text: str | None) -> Path | None:
 
 def main(argv=None) -> int:
     """``python -m rb_bullet.gait``: walk one robot in a test world and print the per-flip trace."""
-    start()
-    try:
-        return _main(argv)
-    except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        return 130
+    return run_main(_main, argv)
 
 
 def _main(argv=None) -> int:

@@ -54,7 +54,7 @@ from .core.config import (  # noqa: E402
     registry,
 )
 from .core.output import IMAGE_SUFFIXES  # noqa: E402
-from .startup import interruptible, start  # noqa: E402
+from .startup import interruptible, run_main  # noqa: E402
 
 
 def _progress_bar(quiet: bool, total: int):
@@ -109,12 +109,8 @@ def parser() -> Parser:
 
 def main(argv=None) -> int:
     """Run the command; returns the exit status (0; 1 when media failed; 2 for bad input; 130 or 143 interrupted)."""
-    start()
-    try:
-        return _main(argv)
-    except KeyboardInterrupt:  # before the build started (or a second Ctrl-C while writing nothing)
-        print("interrupted: nothing written", file=sys.stderr)
-        return 130
+    # a Ctrl-C that reaches here came before the build started (or is a second one while writing nothing)
+    return run_main(_main, argv, "interrupted: nothing written")
 
 
 def _main(argv=None) -> int:

@@ -55,6 +55,19 @@ def start() -> None:
             pass
 
 
+def run_main(body, argv=None, interrupted: str = "interrupted") -> int:
+    """A command's ``main``: ``start()``, then ``body(argv)``; a Ctrl-C that reaches here is one line and 130.
+
+    ``interrupted`` is that line (the scenario command says what it wrote).
+    """
+    start()
+    try:
+        return body(argv)
+    except KeyboardInterrupt:
+        print(interrupted, file=sys.stderr)
+        return 130
+
+
 def interruptible() -> None:
     """Ctrl-C raises KeyboardInterrupt again (after ``quiet_start_up``), which ``main`` turns into one line.
 

@@ -17,12 +17,11 @@ if __name__ == "__main__":  # Ctrl-C during the imports below: one line, no trac
     from .startup import quiet_start_up
     quiet_start_up()
 
-import sys  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 from .cli import Parser, die  # noqa: E402
 from .media.scene import COLOR_BY  # noqa: E402
-from .startup import interruptible, start  # noqa: E402
+from .startup import interruptible, run_main  # noqa: E402
 
 FILES = ("structure.glb", "view.html")
 
@@ -71,12 +70,7 @@ def parser() -> Parser:
 
 def main(argv=None) -> int:
     """Run the command; returns the exit status (0; 1 when the files cannot be written; 2 for bad input)."""
-    start()
-    try:
-        return _main(argv)
-    except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        return 130
+    return run_main(_main, argv)
 
 
 def _main(argv=None) -> int:

@@ -36,7 +36,7 @@ from rb_bullet.core.checks import number  # noqa: E402
 from rb_bullet.core.config import MAX_SEED, ScenarioError, parse_readings  # noqa: E402
 from rb_bullet.experiments import sweep  # noqa: E402
 from rb_bullet.experiments.executors import MAX_WORKERS  # noqa: E402
-from rb_bullet.startup import interruptible, start  # noqa: E402
+from rb_bullet.startup import interruptible, run_main  # noqa: E402
 
 
 def _list(kind, name):
@@ -191,12 +191,7 @@ class _Stop:
 
 
 def main(argv=None) -> int:
-    start()
-    try:
-        return _main(argv)
-    except KeyboardInterrupt:  # before the sweep started
-        print("interrupted: nothing run", file=sys.stderr)
-        return 130
+    return run_main(_main, argv, "interrupted: nothing run")  # a Ctrl-C before the sweep started
 
 
 def _main(argv=None) -> int:
