@@ -133,6 +133,9 @@ def _main(argv=None) -> int:
             raise ScenarioError("name a scenario (tower, chain, cantilever, bridge) or use --scenario-file or --list")
         readings = parse_readings(args.model)
         if args.policy is not None:
+            if readings.get("policy", args.policy) != args.policy:
+                raise ScenarioError(f"--policy {args.policy} and --model policy={readings['policy']} disagree: "
+                                    "give one")
             readings["policy"] = args.policy
         sc = sc.with_overrides(robots=args.robots, F=args.F, B=args.B, J=args.J, gap=args.gap, seed=args.seed,
                                model=readings)

@@ -61,3 +61,19 @@ def test_fidelity_renders_the_stored_screen(tmp_path):
     rows = [line for line in text.splitlines() if line.startswith("| default |")]
     assert rows and "0/3" in rows[0]                        # the default reading crosses no gap-25 bridge at F=10
     assert "| force_unit=robot |" in text and "| reversal=undo |" in text
+
+
+def test_a_truncated_pack_and_mixed_readings_are_one_line(tmp_path):
+    packed = tmp_path / "p.jsonl.gz"
+    archive.pack(_recs(), packed)
+    bad = tmp_path / "bad.jsonl.gz"
+    bad.write_bytes(packed.read_bytes()[:-12])
+    mixed = tmp_path / "mixed.jsonl.gz"
+    archive.pack(_recs() + [{"run_id": "f" * 12, "model": {"force_unit": "robot"}, "error": None}], mixed)
+    env = {"PYTHONPATH": str(REPO), "PATH": "/usr/bin:/bin"}
+    for records, msg in ((bad, "cannot read the records"), (mixed, "2 readings of the paper")):
+        p = subprocess.run([sys.executable, "tools/results.py", "--records", str(records), "--out",
+                            str(tmp_path / "r.md")], cwd=REPO, capture_output=True, text=True, env=env, timeout=120)
+        assert p.returncode == 2 and msg in p.stderr and "Traceback" not in p.stderr, p.stderr
+    assert not (tmp_path / "r.md").exists()
+    assert len(archive.load_checked([mixed])) == 4       # fidelity.py reads several readings

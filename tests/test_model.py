@@ -161,3 +161,11 @@ def test_cli_model_reaches_the_summary(tmp_path):
                           "--out", str(tmp_path / "bad")], capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and "model.force_unit must be one of" in bad.stderr
     assert "Traceback" not in bad.stderr and not (tmp_path / "bad").exists()
+
+
+def test_unknown_reading_in_overrides_and_disagreeing_policy(tmp_path):
+    with pytest.raises(ScenarioError, match="unknown model reading 'unit'"):
+        config.get("tower").with_overrides(model={"unit": "robot"})
+    p = subprocess.run([sys.executable, "-m", "rb_bullet.scenario", "tower", "--policy", "greedy", "--model",
+                        "policy=naive", "--out", str(tmp_path / "r")], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 2 and "disagree" in p.stderr and not (tmp_path / "r").exists()

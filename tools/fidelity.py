@@ -22,21 +22,16 @@ import time
 from pathlib import Path
 
 import numpy as np
-from results import scorecard
+from results import cell_reproduces, scorecard, shape_profile
 
 from rb_bullet.cli import Parser, die
 from rb_bullet.experiments import analysis as an
 from rb_bullet.experiments import table1 as t1
+from rb_bullet.experiments.archive import reading
 
 #: The screen's cells: (label, scenario, F, robots, gap).
 SCREEN = (("tower", "tower", 10.0, 100, None), ("chain", "chain", 10.0, 100, None),
           ("cantilever", "cantilever", 5.0, 60, None), ("bridge", "bridge", 10.0, 60, 25.0))
-
-
-def reading(rec: dict) -> str:
-    """A record's reading as text: ``key=value`` of each non-default choice, or ``default``."""
-    m = rec.get("model") or {}
-    return ", ".join(f"{k}={v}" for k, v in sorted(m.items())) or "default"
 
 
 def by_reading(records: list[dict]) -> dict[str, list[dict]]:
@@ -54,10 +49,8 @@ def reversal_share(rs: list[dict]) -> float:
 
 
 def shape(rs: list[dict], structure: str) -> float:
-    """The profile exponent (the tower from its top, the chain below the edge from its tip)."""
-    d, c, dc = an.profile(rs, from_top=True) if structure == "tower" else an.profile(rs, from_top=False,
-                                                                                      z_limit=0.0)
-    return an.profile_fit(d, c, dc)["p"]
+    """The profile exponent the scorecard fits (``results.shape_profile``)."""
+    return an.profile_fit(*shape_profile(rs, structure))["p"]
 
 
 def screen_row(rs: list[dict]) -> list[str] | None:
@@ -87,10 +80,7 @@ def score_row(rs: list[dict], paper_rows: list[dict]) -> list[str] | None:
     v = {c["claim"]: c for c in cards}
     count = {k: sum(c["verdict"] == k for c in run) for k in ("reproduces", "partly", "does not")}
     done = [r for r in rows if r["ours"]]
-    good = sum(abs(r["ours"]["success_rate"] - r["paper"]["success_rate"]) <= 0.15 and (
-        (r["paper"]["median"] is None and r["ours"]["median"] is None) or (
-            r["paper"]["median"] is not None and r["ours"]["median"] is not None
-            and abs(r["ours"]["median"] - r["paper"]["median"]) <= 0.3 * r["paper"]["median"])) for r in done)
+    good = sum(cell_reproduces(r) for r in done)
     fam = {s: {F: an.select(rs, structure=s, F=F, B=3.0, J=5) for F in (1.0, 2.5, 5.0, 10.0, 25.0)}
            for s in ("tower", "chain", "cantilever")}
     shapes = {s: [shape(f, s) for F, f in fam[s].items() if f and F > 1.0] for s in ("tower", "chain")}
@@ -116,8 +106,9 @@ def render(records: list[dict], note: str | None, command: str) -> str:
           "Four cells of the paper's matrix at its own F, for every reading tried: the tower (F=10, 100 robots), "
           "the chain (F=10, 100 robots), the cantilever (F=5, 60 robots) and the bridge (F=10, gap 25, within 60 "
           "robots); B=3, J=5. Tower: mean height, shape exponent (spheres near a height against the distance from "
-          "the top; the paper: 2), percent of robots stopped by reversal. Chain: mean depth, shape exponent below "
-          "the edge (the paper: 1.75), reversal percent, mean depth gained after N=25. Cantilever: median stall N "
+          "the top; the paper: 2), percent of robots stopped by reversal. Chain: mean depth, shape exponent from "
+          "the tip, the part above z = -3 left out as the scorecard does (the paper: 1.75), reversal percent, "
+          "mean depth gained after N=25. Cantilever: median stall N "
           "(the paper: about 20). Bridge: runs crossed, and at which N (the paper: 100% within 100, median 17.8).",
           "", "| reading | tower height | tower shape | tower rev % | chain depth | chain shape | chain rev % | "
           "chain gain after 25 | cantilever stall N | bridge crossed | seeds |",
@@ -163,7 +154,10 @@ def main(argv=None) -> int:
     if not an.ok(records):
         die(f"no finished records under {', '.join(args.records)}")
     command = "python tools/fidelity.py " + " ".join(sys.argv[1:] if argv is None else argv)
-    atomic_write(out, render(records, note, command))
+    try:
+        atomic_write(out, render(records, note, command))
+    except OSError as e:
+        die(f"--out {out}: cannot write it: {e.strerror or e}")
     print(f"wrote {out}")
     return 0
 

@@ -223,7 +223,7 @@ def main(argv=None) -> int:
     if not out.resolve().parent.is_dir():
         die(f"--out {out}: parent folder {out.resolve().parent} does not exist")
     try:
-        records = load_checked(args.records)
+        records = load_checked(args.records, one_reading=True)
     except ValueError as e:
         die(str(e))
     if not an.ok(records):

@@ -123,16 +123,32 @@ def late_growth(recs, structure, field, target, kind, paper_r2, text, scale, n0=
     return claim(structure, text, paper, ours, _runs(f), verdict)
 
 
+def shape_profile(rs, structure):
+    """The profile the shape claims fit: ``analysis.profile`` as the scorecard takes it.
+
+    The tower from its top; the chain from its tip (its lowest center),
+    ignoring the part near the edge (above z = -3).
+    """
+    if structure == "tower":
+        return an.profile(rs, from_top=True)
+    return an.profile(rs, from_top=False, z_limit=-3.0)
+
+
+def cell_reproduces(row) -> bool:
+    """A Table 1 cell reproduces: success rate within 15 points, median within 30% (or both '-')."""
+    p, o = row["paper"], row["ours"]
+    med_ok = (p["median"] is None and o["median"] is None) or (
+        p["median"] is not None and o["median"] is not None and abs(o["median"] - p["median"]) <= 0.3 * p["median"])
+    return abs(o["success_rate"] - p["success_rate"]) <= 0.15 and med_ok
+
+
 def profile_claim(recs, structure, target, paper_r2, text, scale):
     f = fam(recs, structure, scale)
     if not f:
         return claim(structure, text, f"~d^{target:g} (mean R^2 {paper_r2})", "-", "none", "not run")
     fits = []
     for F, rs in f.items():
-        if structure == "tower":
-            d, c, dc = an.profile(rs, from_top=True)
-        else:   # the chain: from its tip (lowest center), ignoring the part near the edge (above z = -3)
-            d, c, dc = an.profile(rs, from_top=False, z_limit=-3.0)
+        d, c, dc = shape_profile(rs, structure)
         fit = an.profile_fit(d, c, dc)
         if np.isfinite(fit["p"]):
             fits.append((F, fit["p"], fit["r2"], an.fixed_power_r2(d[(d >= 1) & (d <= dc)],
@@ -235,14 +251,8 @@ def bridge_claims(recs, scale, paper_rows):
     out = []
     if not done:
         return [claim("bridge", "Table 1", "21 cells", "-", "none", "not run")], rows
-    good = part = 0
-    for r in done:
-        p, o = r["paper"], r["ours"]
-        d_sr = abs(o["success_rate"] - p["success_rate"])
-        med_ok = (p["median"] is None and o["median"] is None) or (
-            p["median"] is not None and o["median"] is not None and abs(o["median"] - p["median"]) <= 0.3 * p["median"])
-        good += d_sr <= 0.15 and med_ok
-        part += d_sr <= 0.30
+    good = sum(cell_reproduces(r) for r in done)
+    part = sum(abs(r["ours"]["success_rate"] - r["paper"]["success_rate"]) <= 0.30 for r in done)
     n = len(done)
     out.append(claim("bridge", "Table 1 cells (median, variance, SR)", f"{len(rows)} cells",
                      f"{good} of {n} cells run reproduce, {part} within 30 SR points",
@@ -499,7 +509,7 @@ def main(argv=None) -> int:
     if not out.resolve().parent.is_dir():
         die(f"--out {out}: parent folder does not exist")
     try:
-        records = load_checked(args.records)
+        records = load_checked(args.records, one_reading=True)
     except ValueError as e:
         die(str(e))
     if not records:

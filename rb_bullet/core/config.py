@@ -149,7 +149,10 @@ class Model:
             ``progress`` (no flip gets closer to the goal than the robot's
             best by the margin, or the best returns to a pose it has been
             in) or ``undo`` (only the latter: the best next flip, closer or
-            not, returns it to a pose it has been in).
+            not, returns it to a pose it has been in). It applies to
+            ``lookahead``, ``greedy`` and ``search`` (which also stops when
+            its search reaches nothing closer); ``naive`` has its own rule
+            (the same pivot twice).
         recruit_contacts: which structure zones a climber asks for
             recruitment: the one each sphere touches most closely
             (``nearest``) or ``all`` it touches.
@@ -252,6 +255,9 @@ class Scenario:
         """
         kw = {k: v for k, v in kw.items() if v is not None}
         if "model" in kw:
+            unknown = sorted(set(kw["model"]) - set(READINGS))
+            if unknown:
+                raise ScenarioError(f"unknown model reading {unknown[0]!r}; choose from {', '.join(READINGS)}")
             kw["model"] = dataclasses.replace(self.model, **kw["model"])
         params = dataclasses.replace(self.params, **{k: kw.pop(k) for k in ("F", "B", "J") if k in kw})
         env = self.environment

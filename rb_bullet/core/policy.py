@@ -144,7 +144,7 @@ def search(pose: Pose, bonded, obs: Obstacles, goal: np.ndarray, params: GaitPar
     goal = np.asarray(goal, dtype=float)
 
     def key(p: Pose):
-        return tuple(np.round(p.p / 0.05).astype(int)) + tuple(np.round(p.normal() / 0.05).astype(int))
+        return pose_key(p, tol=0.05)
 
     start_d = _dist(pose, goal, params.measure)
     heap = [(start_d, 0, pose, tuple(bonded), None)]

@@ -54,19 +54,31 @@ def load(*paths: str | Path) -> list[dict]:
     return [by_id[k] for k in sorted(by_id)]
 
 
-def load_checked(paths) -> list[dict]:
+def reading(rec: dict) -> str:
+    """A record's reading of the paper as text: ``key=value`` of each non-default choice, or ``default``."""
+    m = rec.get("model") or {}
+    return ", ".join(f"{k}={v}" for k, v in sorted(m.items())) or "default"
+
+
+def load_checked(paths, one_reading: bool = False) -> list[dict]:
     """``load`` for a command's ``--records``, every failure a ``ValueError`` with the one line to show.
 
-    A path that is neither a folder nor a packed file, or records that
-    cannot be read, raise it.
+    A path that is neither a folder nor a packed file, records that cannot
+    be read, or (with ``one_reading``) records of several readings of the
+    paper (``config.Model``), which a scorecard would pool, raise it.
     """
     for d in paths:
         if not (Path(d).is_dir() or (Path(d).is_file() and str(d).endswith(SUFFIX))):
             raise ValueError(f"--records {d}: not a folder or a packed {SUFFIX} file")
     try:
-        return load(*paths)
-    except (OSError, ValueError, KeyError) as e:
-        raise ValueError(f"cannot read the records: {' '.join(str(e).split())}") from None
+        records = load(*paths)
+    except (OSError, EOFError, ValueError, KeyError) as e:  # a truncated .gz raises EOFError
+        raise ValueError(f"cannot read the records: {' '.join(str(e).split()) or type(e).__name__}") from None
+    readings = sorted({reading(r) for r in records})
+    if one_reading and len(readings) > 1:
+        raise ValueError(f"--records hold runs of {len(readings)} readings of the paper ({'; '.join(readings)}): "
+                         "give one reading's records (tools/fidelity.py compares readings)")
+    return records
 
 
 def main(argv=None) -> int:
@@ -77,8 +89,8 @@ def main(argv=None) -> int:
         return 2
     try:
         n = pack(load(*args[:-1]), args[-1])
-    except (OSError, ValueError, KeyError) as e:
-        print(f"error: cannot pack the records: {' '.join(str(e).split())}", file=sys.stderr)
+    except (OSError, EOFError, ValueError, KeyError) as e:
+        print(f"error: cannot pack the records: {' '.join(str(e).split()) or type(e).__name__}", file=sys.stderr)
         return 2
     print(f"wrote {args[-1]}: {n} records")
     return 0

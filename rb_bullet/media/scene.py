@@ -122,7 +122,11 @@ def read_run(run_dir: str | Path) -> tuple[dict, dict]:
         if not ok:
             raise ValueError(f"{d / 'structure.json'}: robot {i} needs a center (3 numbers) and "
                              f"{robot.N_SPHERES} spheres (3 numbers each)")
-    return st, _read_json(d / "summary.json")
+    summary = _read_json(d / "summary.json")
+    if not isinstance(summary.get("params", {}), dict):
+        raise ValueError(f"{d / 'summary.json'}: params must be a JSON object, got "
+                         f"{type(summary['params']).__name__}")
+    return st, summary
 
 
 def run_environment(summary: dict) -> Environment:

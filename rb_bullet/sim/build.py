@@ -34,7 +34,9 @@ def run(sc: Scenario, gait: GaitParams | None = None, exe: ExecParams | None = N
 
     Args:
         sc: the scenario.
-        gait, exe, fem: model parameters (defaults: the adopted ones, read as ``sc.model`` says).
+        gait, exe, fem: model parameters (defaults: the adopted ones, read as ``sc.model`` says;
+            a ``gait`` or ``fem`` given here is used as it is, and ``sc.model``'s readings of
+            policy, measure, reversal and moments do not apply to it).
         on_robot: called as ``on_robot(result, world)`` after each join.
         on_flip: called as ``on_flip(climber, result, world)`` after each flip.
         on_end: called as ``on_end(result, world)`` once the last robot has joined,
