@@ -40,6 +40,7 @@ def write_view(run_dir: str | Path, out: str | Path | None = None, color_by: str
     Raises:
         ValueError: bad input, before anything is written.
     """
+    from .cli import check_out_dir
     from .media.gltf import write_glb
     from .media.page import write_page
     from .media.scene import read_run, run_scene
@@ -48,12 +49,7 @@ def write_view(run_dir: str | Path, out: str | Path | None = None, color_by: str
         raise ValueError(f"unknown --color {color_by!r}; choose from {', '.join(COLOR_BY)}")
     structure, summary = read_run(run_dir)
     scene = run_scene(structure, summary, env)
-    out = Path(run_dir if out is None else out)
-    if out.exists() and not out.is_dir():
-        raise ValueError(f"--out {out} exists and is not a folder")
-    if not out.parent.is_dir():
-        raise ValueError(f"--out {out}: parent folder {out.parent} does not exist")
-    out.mkdir(exist_ok=True)
+    out = check_out_dir(str(run_dir if out is None else out))  # created if missing, and writable
     return [write_glb(scene, out / FILES[0], color_by), write_page(scene, out / FILES[1], color_by)]
 
 
