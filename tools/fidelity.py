@@ -120,12 +120,14 @@ def render(records: list[dict], note: str | None, command: str) -> str:
     L += ["", "## The scorecard at the paper's F", "",
           "`tools/results.py`'s rules (see `docs/results.md`) on the F cells of the matrix: towers, chains "
           "and cantilevers at F = 1, 2.5, 5, 10, 25 (B=3, J=5; cantilevers of 60 robots) and Table 1's F rows "
-          "(F = 5, 10, 25 over gaps 20, 25, 30, within 100 robots). The B and J cells were not run for these "
-          "readings, so their claims read 'not run' and are not counted. Claims: reproduce / partly / do not, "
+          "(F = 5, 10, 25 over gaps 20, 25, 30, within 100 robots). The B and J cells were not run for the "
+          "readings but F in robot weights, so their claims read 'not run' and are not counted. "
+          "Claims: reproduce / partly / do not, "
           "of the claims run. Shapes at F = 2.5, 5, 10, 25 (the paper: tower 2, chain 1.75); cantilever stall "
           "N at F = 1, 2.5, 5, 10, 25 (the paper: about 5, 17, 20, then still lengthening).", "",
-          "| reading | claims | Table 1 F cells | tower shape | chain shape | cantilever stall N | "
-          "rev % tower / chain | F=10, 25 keep lengthening | seeds |", "|---|---|---|---|---|---|---|---|---|"]
+          "| reading | claims | Table 1 cells | tower shape | chain shape | cantilever stall N | "
+          "rev % tower / chain | F=10, 25 keep lengthening | seeds (fewest in a cell) |",
+          "|---|---|---|---|---|---|---|---|---|"]
     for name, rs in groups.items():
         row = score_row(rs, paper_rows)
         if row:
