@@ -52,6 +52,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .checks import choice, number, vector
+from .config import READINGS
 from .robot import N_SPHERES
 from .structure import Structure
 from .truss_solver import StructureError, assemble, solve_free
@@ -115,8 +116,8 @@ class TrussParams:
         for name in ("k_sphere", "k_bond", "k_arm", "node_load", "contact_radius", "moment_unit"):
             number(getattr(self, name), f"TrussParams.{name}", lo=0.0, lo_open=True)
         number(self.tet_radius, "TrussParams.tet_radius", lo=0.0, lo_open=True, hi=0.5, hi_open=True)
-        choice(self.moment_about, ("center", "sphere"), "TrussParams.moment_about")
-        choice(self.axial, ("magnitude", "signed"), "TrussParams.axial")
+        choice(self.moment_about, READINGS["moment_about"], "TrussParams.moment_about")
+        choice(self.axial, READINGS["axial"], "TrussParams.axial")
         try:
             g = vector(self.gravity, (3,), "TrussParams.gravity")
         except ValueError:
