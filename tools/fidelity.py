@@ -22,7 +22,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from results import cell_reproduces, scorecard, shape_profile
+from results import cell_reproduces, fam, scorecard, shape_profile
 
 from rb_bullet.cli import Parser, die
 from rb_bullet.experiments import analysis as an
@@ -81,11 +81,10 @@ def score_row(rs: list[dict], paper_rows: list[dict]) -> list[str] | None:
     count = {k: sum(c["verdict"] == k for c in run) for k in ("reproduces", "partly", "does not")}
     done = [r for r in rows if r["ours"]]
     good = sum(cell_reproduces(r) for r in done)
-    fam = {s: {F: an.select(rs, structure=s, F=F, B=3.0, J=5) for F in (1.0, 2.5, 5.0, 10.0, 25.0)}
-           for s in ("tower", "chain", "cantilever")}
-    shapes = {s: [shape(f, s) for F, f in fam[s].items() if f and F > 1.0] for s in ("tower", "chain")}
-    stall = [np.median([an.stall_n(r["growth"]["value"]) for r in f]) for F, f in fam["cantilever"].items() if f]
-    rev = [reversal_share([r for f in fam[s].values() for r in f]) for s in ("tower", "chain")]
+    fams = {s: fam(rs, s) for s in ("tower", "chain", "cantilever")}  # the scorecard's F families
+    shapes = {s: [shape(f, s) for F, f in fams[s].items() if F > 1.0] for s in ("tower", "chain")}
+    stall = [np.median([an.stall_n(r["growth"]["value"]) for r in f]) for f in fams["cantilever"].values()]
+    rev = [reversal_share([r for f in fams[s].values() for r in f]) for s in ("tower", "chain")]
     return [f"{count['reproduces']} / {count['partly']} / {count['does not']} of {len(run)}",
             f"{good} of {len(done)}",
             ", ".join(f"{p:.2f}" for p in shapes["tower"]), ", ".join(f"{p:.2f}" for p in shapes["chain"]),
