@@ -59,6 +59,8 @@ def run_main(body, argv=None, interrupted: str = "interrupted") -> int:
     """A command's ``main``: ``start()``, then ``body(argv)``; a Ctrl-C that reaches here is one line and 130.
 
     ``interrupted`` is that line (the scenario command says what it wrote).
+    A reader that closes standard output early (``rb-bullet --list | head -1``)
+    ends the command quietly with 141, as a shell tool killed by SIGPIPE.
     """
     start()
     try:
@@ -66,6 +68,18 @@ def run_main(body, argv=None, interrupted: str = "interrupted") -> int:
     except KeyboardInterrupt:
         print(interrupted, file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        _silence_stdout()
+        return 128 + 13
+
+
+def _silence_stdout() -> None:
+    """Point standard output at the null device, so that the interpreter's final flush cannot fail again."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError, AttributeError):  # no real file descriptor (captured by a test)
+        pass
 
 
 def interruptible() -> None:

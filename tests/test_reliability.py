@@ -242,6 +242,17 @@ def test_ascii_terminal_error_line(tmp_path):
     assert "does not exist" in one_line(p)
 
 
+def test_a_reader_that_stops_early_ends_the_listing_quietly(tmp_path):
+    """``rb-bullet --list | head -1``: the closed pipe ends the command with 141 and nothing on stderr."""
+    p = subprocess.Popen(command(["scenario", "--list"]), cwd=tmp_path, env=env(), stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, bufsize=0)
+    os.close(p.stdout.fileno())  # the reader is gone before the first line
+    p.stdout = None
+    err = p.communicate(timeout=120)[1].decode()
+    assert p.returncode == 141, err
+    assert err == ""
+
+
 # -- the smaller ones ------------------------------------------------------------------------------------------
 
 def test_snapshot_jpg_is_a_jpeg(tmp_path):
