@@ -26,6 +26,7 @@ import numpy as np
 
 from . import robot
 from .checks import brief, choice, cut, integer, number
+from .crowd import ACTIVE_LOADS, check_active
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -219,8 +220,12 @@ class Scenario:
     goal: tuple = (0.0, 0.0, 65.0)
     spawn: Spawn = field(default_factory=Spawn)
     model: Model = field(default_factory=Model)
+    active: int | None = None  # robots climbing at once (core.crowd); None: the paper's loop
+    active_load: str = ACTIVE_LOADS[0]
 
     def __post_init__(self):
+        object.__setattr__(self, "active", check_active(self.active, ScenarioError))
+        choice(self.active_load, ACTIVE_LOADS, "scenario.active_load", error=ScenarioError)
         # the name becomes part of the default output folder: no paths, no odd characters
         if not isinstance(self.name, str) or not _NAME.fullmatch(self.name):
             raise ScenarioError(f"scenario.name must be letters, digits, '_', '-' or '.' (starting with a letter "
@@ -333,7 +338,7 @@ def _joint_dirs(joints: str, directions: int) -> np.ndarray:
 
 
 _SECTIONS = {
-    "scenario": {"name", "structure", "robots", "seed", "description"},
+    "scenario": {"name", "structure", "robots", "seed", "description", "active", "active_load"},
     "params": {"F", "B", "J"},
     "environment": {"kind", "cylinder_radius", "gap"},
     "goal": {"point"},

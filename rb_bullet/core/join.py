@@ -70,6 +70,10 @@ class BuildResult:
         interrupted: stopped early (Ctrl-C); ``rows`` holds the robots finished.
         end: why the run ended: ``robots`` (the budget), ``crossed``, ``no_start``, or
             ``interrupted`` (set by the command that stopped it).
+        active: robots climbing at once (``Scenario.active``); None: the paper's loop, and the
+            summary and rows leave out ``active``, ``sim_time``, ``waits`` and ``t``.
+        sim_time: simulated time from the first spawn to the last join, in tau (``sim.world``).
+        waits: flips delayed by another active robot.
     """
 
     scenario: Scenario
@@ -85,6 +89,9 @@ class BuildResult:
     timing: dict = field(default_factory=lambda: {"gait_s": 0.0, "fem_s": 0.0, "recruit_s": 0.0})
     interrupted: bool = False
     end: str = "robots"
+    active: int | None = None
+    sim_time: float = 0.0
+    waits: int = 0
 
     def metric(self) -> float:
         """The scenario's metric after the last robot (0 before any)."""
@@ -108,6 +115,8 @@ class BuildResult:
         if sc.structure == "bridge":
             out["crossed"] = self.crossed
             out["robots_to_cross"] = self.robots_to_cross
+        if self.active is not None:
+            out.update({"active": self.active, "sim_time": round(self.sim_time, 6), "waits": self.waits})
         out.update({"end": self.end, "interrupted": self.interrupted, "sim_steps": self.sim_steps,
                     "wall_s": round(self.wall_s, 3), "version": __version__})
         return out
@@ -120,7 +129,7 @@ def truss_params(model: Model, **kw) -> truss.TrussParams:
 
 
 def join(res: BuildResult, lay: Layout, robot: StoppedRobot, fem: truss.TrussParams | None = None,
-         started: float | None = None) -> dict:
+         started: float | None = None, t: float | None = None, loads: np.ndarray | None = None) -> dict:
     """Join ``robot`` to the run ``res``: bonds, truss, recruitment, metrics row.
 
     Args:
@@ -131,6 +140,8 @@ def join(res: BuildResult, lay: Layout, robot: StoppedRobot, fem: truss.TrussPar
         fem: truss parameters (default: the paper's, read as the scenario's model says).
         started: ``time.perf_counter()`` when the robot was spawned, for the
             row's ``wall_s`` (default: now, the join's own time).
+        t: the sim time of the join, in tau: the row's ``t`` (left out when None).
+        loads: (n, 3, 3) loads of active robots on the structure's spheres (``truss.solve``), in weights.
 
     Returns:
         The robot's metrics row (also appended to ``res.rows``).
@@ -140,7 +151,7 @@ def join(res: BuildResult, lay: Layout, robot: StoppedRobot, fem: truss.TrussPar
     rid = st.add_robot(robot.center, robot.spheres)
     for k, partner, point in robot.contacts:
         st.add_bond((rid, k), None if partner == "env" else tuple(partner), point)
-    res.fem = truss.solve(st, fem or truss_params(sc.model), guess=res.fem)  # the last solution starts the solver
+    res.fem = truss.solve(st, fem or truss_params(sc.model), guess=res.fem, loads=loads)  # the last solution starts the solver
     t1 = time.perf_counter()
     p = sc.params
     # sensed_force is in sphere weights; F in the model's force unit
@@ -160,5 +171,7 @@ def join(res: BuildResult, lay: Layout, robot: StoppedRobot, fem: truss.TrussPar
         "max_recruit": int(np.max(zones)) if zones.size else 0,
         "stop_reason": robot.stop_reason, "flips": robot.flips, "sim_steps": robot.sim_steps,
         "wall_s": round(time.perf_counter() - (t0 if started is None else started), 4)}
+    if t is not None:
+        row["t"] = round(float(t), 6)
     res.rows.append(row)
     return row

@@ -24,6 +24,8 @@ GROWTH_COLUMNS = ("n", "{metric}", "peak_stress", "max_sensed_force", "max_recru
 def growth_csv(result) -> str:
     """The ``growth.csv`` text: one row per robot, the columns of ``GROWTH_COLUMNS``."""
     cols = [c.format(metric=result.scenario.metric) for c in GROWTH_COLUMNS]
+    if getattr(result, "active", None) is not None:  # with --active: the join's sim time
+        cols.append("t")
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=cols, lineterminator="\n", extrasaction="ignore")
     w.writeheader()

@@ -337,7 +337,8 @@ def _empty_result(n: int, m: int, floating: tuple[int, ...]) -> TrussResult:
 
 
 def solve(structure: Structure, params: TrussParams = TrussParams(), strict: bool = False,
-          guess: "TrussResult | np.ndarray | None" = None, method: str = "auto") -> TrussResult:
+          guess: "TrussResult | np.ndarray | None" = None, method: str = "auto",
+          loads: np.ndarray | None = None) -> TrussResult:
     """Assemble and solve the truss of ``structure``.
 
     Args:
@@ -354,6 +355,8 @@ def solve(structure: Structure, params: TrussParams = TrussParams(), strict: boo
         method: ``"auto"`` (conjugate gradients, falling back to the
             direct solve; direct for very small structures) or
             ``"direct"`` (sparse LU).
+        loads: (n, 3, 3) extra loads on the spheres [robot, sphere, xyz], in weights (active robots
+            resting on them, ``core.crowd.contact_loads``), spread over the sphere's four nodes.
 
     Returns:
         A ``TrussResult`` (see there for shapes, units and signs).
@@ -405,6 +408,8 @@ def solve(structure: Structure, params: TrussParams = TrussParams(), strict: boo
     k, dblk = assemble(_tet_block(params), diag, off, rows, cols)
     f = np.zeros((len(free), 4, 3))
     f[free % _TETS_PER_ROBOT != 0] = params.load_vector          # sphere nodes only
+    if loads is not None:
+        f += np.insert(np.asarray(loads, dtype=float), 0, 0.0, axis=1).reshape(-1, 1, 3)[free] / 4.0
     u = np.zeros_like(x)
     n_arms = N_SPHERES * int(grounded.sum())       # arms come first in conn, all between free tets
     x0 = _guess_vector(guess, n, free, bond_a, bond_b, tet_a[3 * n:], tet_b[3 * n:])

@@ -21,6 +21,7 @@ from ..core.join import BuildResult, StoppedRobot, join, truss_params
 from ..core.kinematics import Pose
 from ..core.layout import Layout, NoStart, layout, spawn_pose, touches_far
 from ..core.structure import Structure
+from . import crowd
 from .climber import Climber, ExecParams
 from .world import World
 
@@ -47,6 +48,9 @@ def run(sc: Scenario, gait: GaitParams | None = None, exe: ExecParams | None = N
     Returns:
         The run's ``BuildResult`` (``end`` says why it ended).
     """
+    if sc.active is not None:  # K robots at once (K = 1 gives this loop's records, and the new fields)
+        return crowd.run(sc, gait, exe, fem, on_robot=on_robot, on_flip=on_flip, on_end=on_end,
+                         progress=progress, visual=visual)
     t_run = time.perf_counter()
     gait, exe, fem = gait or sc.model.gait(), exe or ExecParams(), fem or truss_params(sc.model)
     rng = np.random.default_rng(sc.seed)

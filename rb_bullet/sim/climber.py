@@ -12,7 +12,8 @@ truth for the next choice.
 Stop reasons: ``reversal`` (the best next step would take it back, see
 ``policy.choose``), ``recruited`` (a callback says so), ``stuck`` (no
 feasible flip, or a flip Bullet could not complete), ``budget`` (the flip
-budget).
+budget); with several robots active, ``blocked`` (``sim.crowd``: its flips
+kept meeting other active robots).
 
 Watch one robot with ``python -m rb_bullet.gait --world wall --flips 20``.
 """
@@ -31,7 +32,7 @@ from ..core.kinematics import Pose
 from ..core.policy import choose, pose_key
 from .world import World, pb
 
-STOP_REASONS = ("reversal", "recruited", "stuck", "budget", "crossed")
+STOP_REASONS = ("reversal", "recruited", "stuck", "budget", "crossed", "blocked")
 
 
 @dataclass(frozen=True)
@@ -146,7 +147,26 @@ class Climber:
 
     # -- one flip ------------------------------------------------------------
     def execute(self, flip) -> FlipTrace:
-        """Drive the pivot's joints along ``flip`` and bond the landing sphere."""
+        """Drive the pivot's joints along ``flip`` and bond the landing sphere (stepping Bullet itself)."""
+        steps = self.flip_steps(flip)
+        step, cid = pb.stepSimulation, self.world.client_id
+        try:
+            while True:
+                next(steps)
+                step(physicsClientId=cid)
+                self.world.sim_steps += 1
+        except StopIteration as done:
+            return done.value
+
+    def flip_steps(self, flip):
+        """``flip`` as a generator of sim steps: each ``next`` sets the motors for one step.
+
+        The caller steps Bullet after each ``next`` (``execute`` alone; the
+        crowd loop once for every active robot); the generator's return
+        value (``StopIteration.value``) is the flip's ``FlipTrace``, once the
+        landing sphere has bonded. Raises ``RuntimeError`` when the flip ended
+        without its predicted contact.
+        """
         t0 = time.perf_counter()
         bc, w, k = self.world.bc, self.world, flip.pivot
         for j in [j for j in self.bonds if j != k]:
@@ -171,11 +191,11 @@ class Climber:
         # the raw module functions with the client id: BulletClient's per-call wrapper costs more
         # than the step itself here
         cid, body = w.client_id, self.body
-        motor, step, mode = pb.setJointMotorControlArray, pb.stepSimulation, pb.POSITION_CONTROL
+        motor, mode = pb.setJointMotorControlArray, pb.POSITION_CONTROL
         for target in targets:
             motor(body, joints, mode, targetPositions=target, forces=forces, positionGains=gains,
                   physicsClientId=cid)
-            step(physicsClientId=cid)
+            yield  # the caller steps the simulation
             steps += 1
             if self.exe.monitor:
                 st = bc.getJointStates(self.body, [robot.roll_joint(k), robot.hinge_joint(k)])
@@ -186,7 +206,6 @@ class Climber:
             st = bc.getJointStates(self.body, [robot.roll_joint(k), robot.hinge_joint(k)])
             peak = max(abs(s[3]) for s in st)
         self.sim_steps += steps
-        w.sim_steps += steps
         self.pose = w.read_pose(self.body)
         obs = w.obstacles()
         if flip.lands >= 0:
