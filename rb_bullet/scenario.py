@@ -53,6 +53,7 @@ from .core.config import (  # noqa: E402
     parse_readings,
     registry,
 )
+from .core.crowd import ACTIVE_LOADS, MAX_ACTIVE  # noqa: E402
 from .core.output import IMAGE_SUFFIXES  # noqa: E402
 from .startup import interruptible, run_main  # noqa: E402
 
@@ -103,6 +104,12 @@ def parser() -> Parser:
                     help="a reading of the paper (repeatable): " + "; ".join(
                         f"{k} = {' | '.join(v)}" for k, v in READINGS.items()) + " (docs/fidelity.md)")
     ap.add_argument("--joints", default=JOINTS[0], choices=JOINTS, help=f"pivot joints (default {JOINTS[0]})")
+    ap.add_argument("--active", type=pos_int, metavar="K",
+                    help=f"robots climbing at once, 1..{MAX_ACTIVE} (default: one at a time, the paper's loop; "
+                    "given, the outputs gain active, sim_time, waits and t)")
+    ap.add_argument("--active-load", choices=ACTIVE_LOADS,
+                    help="active robots' weight in the truss: at their bonded contacts, or none "
+                    f"(default {ACTIVE_LOADS[0]})")
     ap.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     return ap
 
@@ -138,7 +145,7 @@ def _main(argv=None) -> int:
                                     "give one")
             readings["policy"] = args.policy
         sc = sc.with_overrides(robots=args.robots, F=args.F, B=args.B, J=args.J, gap=args.gap, seed=args.seed,
-                               model=readings)
+                               model=readings, active=args.active, active_load=args.active_load)
         from .core.layout import layout
         layout(sc)  # validates the geometry (a goal inside the environment) before anything is written
         # every check before anything is created: bad input leaves no folder behind
@@ -317,6 +324,8 @@ def _run(sc: Scenario, gait, out: Path, args, exiting: bool = False) -> int:
         line = f"{sc.name}: {s['robots']} robots, {sc.metric} {s[sc.metric]:.2f}, peak stress {s['peak_stress']:.1f}"
         if sc.structure == "bridge":
             line += f", crossed: {s['crossed']}" + (f" with {s['robots_to_cross']} robots" if s["crossed"] else "")
+        if "active" in s:
+            line += f", {s['active']} active: sim time {s['sim_time']:.1f} tau, {s['waits']} waits"
         reasons = ", ".join(f"{k} {v}" for k, v in s["stop_reasons"].items())
         print(f"{line}; stops: {reasons}; {s['wall_s']:.1f} s; wrote {out}/")
     return 0

@@ -43,6 +43,10 @@ FILES = {
     "good_run/summary.json": '{"scenario": "tower", "structure": "tower", "seed": 0, "params": {"J": 5}}',
     "huge_j.toml": '[scenario]\nstructure = "tower"\n[params]\nJ = 9007199254740993\n',
     "far_goal.toml": '[scenario]\nstructure = "tower"\n[goal]\npoint = [0.0, 0.0, 1e308]\n',
+    "active_text.toml": '[scenario]\nstructure = "tower"\nactive = "4"\n',
+    "active_half.toml": '[scenario]\nstructure = "tower"\nactive = 2.5\n',
+    "active_zero.toml": '[scenario]\nstructure = "tower"\nactive = 0\n',
+    "active_load.toml": '[scenario]\nstructure = "tower"\nactive_load = "half"\n',
 }
 
 SCENARIO_ROWS = [
@@ -59,6 +63,16 @@ SCENARIO_ROWS = [
     (["scenario", "bridge", "--gap", "-1"], "--gap: must be > 0"),
     (["scenario", "bridge", "--gap", "1e6"], "gap must be <= 200"),
     (["scenario", "tower", "--gap", "5"], "--gap applies to a bridge only, not a tower"),
+    (["scenario", "tower", "--active", "0"], "--active: must be a positive integer, got 0"),
+    (["scenario", "tower", "--active=-2"], "--active: must be a positive integer, got -2"),
+    (["scenario", "tower", "--active", "1.5"], "--active: not an integer: '1.5'"),
+    (["scenario", "tower", "--active", "four"], "--active: not an integer: 'four'"),
+    (["scenario", "tower", "--active", "65"], "active must be an integer in [1, 64], got 65"),
+    (["scenario", "tower", "--active-load", "half"], "--active-load: invalid choice: 'half'"),
+    (["scenario", "--scenario-file", "active_text.toml"], "active must be an integer, got '4'"),
+    (["scenario", "--scenario-file", "active_half.toml"], "active must be an integer, got 2.5"),
+    (["scenario", "--scenario-file", "active_zero.toml"], "active must be an integer in [1, 64], got 0"),
+    (["scenario", "--scenario-file", "active_load.toml"], "scenario.active_load must be one of contacts, none"),
     (["scenario", "tower", "--robots", "0"], "--robots: must be a positive integer"),
     (["scenario", "tower", "--robots", "-3"], "--robots: must be a positive integer"),
     (["scenario", "tower", "--seed", "-1"], "--seed: must be a non-negative integer"),

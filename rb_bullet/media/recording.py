@@ -68,6 +68,8 @@ class BuildRecorder:
         self.error: str | None = None
         self._still: np.ndarray | None = None
         self._poses: list = []
+        # several robots climbing at once: each join's frame shows them all where they are (no replay)
+        self.live = scenario is not None and (getattr(scenario, "active", None) or 1) > 1
 
     def _fail(self, what: str, e: Exception) -> None:
         if self.error is None:
@@ -81,8 +83,15 @@ class BuildRecorder:
         self.snapshot_path = None
 
     def on_flip(self, climber, res, world) -> None:
-        """Record the climber's pose after a flip (rendered when it joins)."""
-        if self.writer is not None:
+        """Record the climber's pose after a flip (rendered when it joins); live, paint it as a climber."""
+        if self.writer is None:
+            return
+        if self.live:
+            try:
+                color_climber(world, climber.body)
+            except Exception as e:  # noqa: BLE001 - a media failure must not stop the run
+                self._fail(f"--video {self.video_path}", e)
+        else:
             self._poses.append(climber.pose.copy())
 
     def on_robot(self, res, world) -> None:
