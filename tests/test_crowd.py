@@ -1,5 +1,8 @@
-"""Several robots climbing at once (sim.crowd): K = 1 is the paper's loop, determinism, no interpenetration,
-the deadlock breaker, the new output fields."""
+"""Several robots climbing at once (sim.crowd).
+
+K = 1 is the paper's loop; determinism; no interpenetration; the deadlock
+breaker; the active-load option; the new output fields.
+"""
 from __future__ import annotations
 
 import csv

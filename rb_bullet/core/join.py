@@ -151,7 +151,8 @@ def join(res: BuildResult, lay: Layout, robot: StoppedRobot, fem: truss.TrussPar
     rid = st.add_robot(robot.center, robot.spheres)
     for k, partner, point in robot.contacts:
         st.add_bond((rid, k), None if partner == "env" else tuple(partner), point)
-    res.fem = truss.solve(st, fem or truss_params(sc.model), guess=res.fem, loads=loads)  # the last solution starts the solver
+    # the last solution starts the solver
+    res.fem = truss.solve(st, fem or truss_params(sc.model), guess=res.fem, loads=loads)
     t1 = time.perf_counter()
     p = sc.params
     # sensed_force is in sphere weights; F in the model's force unit
