@@ -453,6 +453,43 @@ def bench_tower(args: argparse.Namespace) -> dict:
             "per_robot_s": {str(k): v for k, v in per.items()}, "tower_max": args.tower_max}
 
 
+@section("crowd")
+def bench_crowd(args: argparse.Namespace) -> dict:
+    """K robots climbing at once: the wall and CPU time per joined robot of a 40-robot tower, K = 1, 4, 8.
+
+    Each K runs the same ``--crowd-seeds`` seeds (``--active K``); the figure
+    is the median over seeds of (the run's time / robots joined). CPU time
+    (``time.process_time``) is printed beside the wall time: on a shared host it
+    is the steadier of the two. Target: K = 8 at most 1.5 x K = 1.
+    """
+    import dataclasses
+
+    from rb_bullet.core import config
+    from rb_bullet.sim import build
+
+    per = {}
+    for k in (1, 4, 8):
+        wall, cpu, sim = [], [], []
+        for seed in range(args.crowd_seeds):
+            sc = dataclasses.replace(config.get("tower").with_overrides(robots=40, seed=seed), active=k)
+            t0, c0 = time.perf_counter(), time.process_time()
+            res = build.run(sc)
+            wall.append((time.perf_counter() - t0) / res.structure.n_robots)
+            cpu.append((time.process_time() - c0) / res.structure.n_robots)
+            sim.append(res.sim_time)
+        per[k] = {"wall_per_robot_s": statistics.median(wall), "cpu_per_robot_s": statistics.median(cpu),
+                  "sim_time": statistics.median(sim), "wall": wall, "cpu": cpu}
+        print(f"K={k}: per joined robot {1e3 * per[k]['wall_per_robot_s']:.0f} ms wall, "
+              f"{1e3 * per[k]['cpu_per_robot_s']:.0f} ms CPU; sim time {per[k]['sim_time']:.0f} tau "
+              f"(medians over {args.crowd_seeds} seeds of a 40-robot tower)")
+    for k in (4, 8):
+        print(f"K={k} / K=1 per joined robot: wall {per[k]['wall_per_robot_s'] / per[1]['wall_per_robot_s']:.2f}, "
+              f"CPU {per[k]['cpu_per_robot_s'] / per[1]['cpu_per_robot_s']:.2f}"
+              + (" (target <= 1.5)" if k == 8 else "")
+              + f"; sim time {per[k]['sim_time'] / per[1]['sim_time']:.2f} of K=1")
+    return {str(k): v for k, v in per.items()}
+
+
 @section("video")
 def bench_video(args: argparse.Namespace) -> dict:
     """The wall time ``--video`` adds to a 30-robot tower (same seed, with and without)."""
@@ -511,6 +548,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--gait-pile", type=int, default=100, help="frozen robots in the gait section's pile")
     parser.add_argument("--tower-repeats", type=int, default=3, help="100-robot towers timed (seeds 0..)")
     parser.add_argument("--tower-max", type=int, default=200, help="robots in the growth-cost tower run")
+    parser.add_argument("--crowd-seeds", type=int, default=3, help="seeds per K in the crowd section")
     parser.add_argument("--video-repeats", type=int, default=3, help="runs per case in the video section")
     parser.add_argument("--render-robots", type=int, default=100, help="frozen robots for the render section")
     parser.add_argument("--render-size", type=int, nargs=2, default=[640, 480], metavar=("W", "H"),
