@@ -89,6 +89,9 @@ def parser() -> Parser:
     ap.add_argument("--F", type=pos_float, help="threshold force F (> 0)")
     ap.add_argument("--B", type=finite_float, help="exponent base B (> 1)")
     ap.add_argument("--J", type=pos_int, help="maximum recruit value J (integer >= 1)")
+    ap.add_argument("--bond-strength", type=pos_float, metavar="S",
+                    help="bonds whose stress exceeds S break and what they held falls (a stress, as structure.json's; "
+                         "default: unbreakable, the paper)")
     ap.add_argument("--gap", type=pos_float, help="bridge gap width, in sphere radii")
     ap.add_argument("--seed", type=nonneg_int, help="random seed (>= 0)")
     ap.add_argument("--out", metavar="DIR", help="output folder (default runs/<scenario>-s<seed>)")
@@ -145,7 +148,8 @@ def _main(argv=None) -> int:
                                     "give one")
             readings["policy"] = args.policy
         sc = sc.with_overrides(robots=args.robots, F=args.F, B=args.B, J=args.J, gap=args.gap, seed=args.seed,
-                               model=readings, active=args.active, active_load=args.active_load)
+                               model=readings, active=args.active, active_load=args.active_load,
+                               bond_strength=args.bond_strength)
         from .core.layout import layout
         layout(sc)  # validates the geometry (a goal inside the environment) before anything is written
         # every check before anything is created: bad input leaves no folder behind
@@ -248,7 +252,9 @@ def _write(output, res, out: Path, rec) -> None:
 
 def _complete(res) -> bool:
     """Whether ``res`` is consistent: each robot in ``rows`` joined, the truss and zones solved with it."""
-    return res is not None and len(res.rows) > 0 and res.structure.n_robots == len(res.rows) == len(res.robot_info)
+    return (res is not None and len(res.rows) > 0
+            and res.structure.n_robots + res.robots_lost == len(res.rows)
+            and res.structure.n_robots == len(res.robot_info))
 
 
 def _run(sc: Scenario, gait, out: Path, args, exiting: bool = False) -> int:
@@ -326,6 +332,9 @@ def _run(sc: Scenario, gait, out: Path, args, exiting: bool = False) -> int:
             line += f", crossed: {s['crossed']}" + (f" with {s['robots_to_cross']} robots" if s["crossed"] else "")
         if "active" in s:
             line += f", {s['active']} active: sim time {s['sim_time']:.1f} tau, {s['waits']} waits"
+        if "bond_strength" in s:
+            line += (f", bonds broken {s['bonds_broken']}, collapses {s['collapses']}, "
+                     f"robots lost {s['robots_lost']}")
         reasons = ", ".join(f"{k} {v}" for k, v in s["stop_reasons"].items())
         print(f"{line}; stops: {reasons}; {s['wall_s']:.1f} s; wrote {out}/")
     return 0

@@ -80,17 +80,22 @@ class ScenarioError(ValueError):
 
 @dataclass(frozen=True)
 class Params:
-    """ReactiveBuild's parameters: threshold force F, base B, jurisdiction J (paper defaults)."""
+    """ReactiveBuild's parameters: F, B, J (paper defaults), and the bond strength (None: unbreakable, ``core.bonds``)."""
 
     F: float = 10.0
     B: float = 3.0
     J: int = 5
+    bond_strength: float | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "F", number(self.F, "F", lo=0.0, lo_open=True, error=ScenarioError))
         object.__setattr__(self, "B", number(self.B, "B", lo=1.0, lo_open=True, error=ScenarioError,
                                              why="with B <= 1 the recruit value never grows past 1"))
         object.__setattr__(self, "J", integer(self.J, "J", lo=1, hi=MAX_J, error=ScenarioError))
+        if self.bond_strength is not None:  # None: unbreakable bonds, the paper
+            object.__setattr__(self, "bond_strength", number(self.bond_strength, "bond_strength", lo=0.0,
+                                                             lo_open=True, error=ScenarioError,
+                                                             why="a stress, in weight per sphere radius^2"))
 
 
 @dataclass(frozen=True)
@@ -226,6 +231,8 @@ class Scenario:
     def __post_init__(self):
         object.__setattr__(self, "active", check_active(self.active, ScenarioError))
         choice(self.active_load, ACTIVE_LOADS, "scenario.active_load", error=ScenarioError)
+        if self.active is not None and self.params.bond_strength is not None:  # falls need the paper's loop
+            raise ScenarioError("bond_strength works with robots added one at a time only, not with active")
         # the name becomes part of the default output folder: no paths, no odd characters
         if not isinstance(self.name, str) or not _NAME.fullmatch(self.name):
             raise ScenarioError(f"scenario.name must be letters, digits, '_', '-' or '.' (starting with a letter "
@@ -264,7 +271,8 @@ class Scenario:
             if unknown:
                 raise ScenarioError(f"unknown model reading {unknown[0]!r}; choose from {', '.join(READINGS)}")
             kw["model"] = dataclasses.replace(self.model, **kw["model"])
-        params = dataclasses.replace(self.params, **{k: kw.pop(k) for k in ("F", "B", "J") if k in kw})
+        params = dataclasses.replace(self.params, **{k: kw.pop(k) for k in ("F", "B", "J", "bond_strength")
+                                                    if k in kw})
         env = self.environment
         if "gap" in kw:
             if self.structure != "bridge":
@@ -339,7 +347,7 @@ def _joint_dirs(joints: str, directions: int) -> np.ndarray:
 
 _SECTIONS = {
     "scenario": {"name", "structure", "robots", "seed", "description", "active", "active_load"},
-    "params": {"F", "B", "J"},
+    "params": {"F", "B", "J", "bond_strength"},
     "environment": {"kind", "cylinder_radius", "gap"},
     "goal": {"point"},
     "spawn": {"min_distance", "spread"},

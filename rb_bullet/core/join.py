@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import __version__
-from . import recruitment, truss
+from . import bonds, recruitment, truss
 from .config import Model, Scenario
 from .layout import Layout, metric_value
 from .structure import Structure
@@ -74,6 +74,9 @@ class BuildResult:
             summary and rows leave out ``active``, ``sim_time``, ``waits`` and ``t``.
         sim_time: simulated time from the first spawn to the last join, in tau (``sim.world``).
         waits: flips delayed by another active robot.
+        bonds_broken, collapses, robots_lost: with a bond strength (``core.bonds``): bonds
+            broken, falls (one per settle that left robots without a load path), robots lost.
+        fall_penetration: the deepest overlap of two bodies at any step of any fall, in sphere radii.
     """
 
     scenario: Scenario
@@ -92,6 +95,10 @@ class BuildResult:
     active: int | None = None
     sim_time: float = 0.0
     waits: int = 0
+    bonds_broken: int = 0
+    collapses: int = 0
+    robots_lost: int = 0
+    fall_penetration: float = 0.0
 
     def metric(self) -> float:
         """The scenario's metric after the last robot (0 before any)."""
@@ -117,6 +124,10 @@ class BuildResult:
             out["robots_to_cross"] = self.robots_to_cross
         if self.active is not None:
             out.update({"active": self.active, "sim_time": round(self.sim_time, 6), "waits": self.waits})
+        if sc.params.bond_strength is not None:
+            out.update({"bond_strength": sc.params.bond_strength, "bonds_broken": self.bonds_broken,
+                        "collapses": self.collapses, "robots_lost": self.robots_lost,
+                        "fall_penetration": round(self.fall_penetration, 6)})
         out.update({"end": self.end, "interrupted": self.interrupted, "sim_steps": self.sim_steps,
                     "wall_s": round(self.wall_s, 3), "version": __version__})
         return out
@@ -129,7 +140,8 @@ def truss_params(model: Model, **kw) -> truss.TrussParams:
 
 
 def join(res: BuildResult, lay: Layout, robot: StoppedRobot, fem: truss.TrussParams | None = None,
-         started: float | None = None, t: float | None = None, loads: np.ndarray | None = None) -> dict:
+         started: float | None = None, t: float | None = None, loads: np.ndarray | None = None,
+         fall=None) -> dict:
     """Join ``robot`` to the run ``res``: bonds, truss, recruitment, metrics row.
 
     Args:
@@ -142,6 +154,7 @@ def join(res: BuildResult, lay: Layout, robot: StoppedRobot, fem: truss.TrussPar
             row's ``wall_s`` (default: now, the join's own time).
         t: the sim time of the join, in tau: the row's ``t`` (left out when None).
         loads: (n, 3, 3) loads of active robots on the structure's spheres (``truss.solve``), in weights.
+        fall: with a bond strength, what lets loose parts fall (``settle``); None: they are lost.
 
     Returns:
         The robot's metrics row (also appended to ``res.rows``).
@@ -151,8 +164,14 @@ def join(res: BuildResult, lay: Layout, robot: StoppedRobot, fem: truss.TrussPar
     rid = st.add_robot(robot.center, robot.spheres)
     for k, partner, point in robot.contacts:
         st.add_bond((rid, k), None if partner == "env" else tuple(partner), point)
-    # the last solution starts the solver
-    res.fem = truss.solve(st, fem or truss_params(sc.model), guess=res.fem, loads=loads)
+    fem = fem or truss_params(sc.model)
+    if sc.params.bond_strength is None:
+        res.fem = truss.solve(st, fem, guess=res.fem, loads=loads)  # the last solution starts the solver
+    res.robot_info.append({"stop_reason": robot.stop_reason, "side": robot.side, "flips": robot.flips,
+                           "crossed": robot.crossed})
+    if sc.params.bond_strength is not None:
+        settle(res, lay, fem, fall)
+        st = res.structure
     t1 = time.perf_counter()
     p = sc.params
     # sensed_force is in sphere weights; F in the model's force unit
@@ -162,8 +181,6 @@ def join(res: BuildResult, lay: Layout, robot: StoppedRobot, fem: truss.TrussPar
     res.timing["fem_s"] += t1 - t0
     res.timing["recruit_s"] += t2 - t1
     res.sim_steps += robot.sim_steps
-    res.robot_info.append({"stop_reason": robot.stop_reason, "side": robot.side, "flips": robot.flips,
-                           "crossed": robot.crossed})
     row = {
         "n": len(res.rows) + 1,
         sc.metric: round(metric_value(sc, lay, st.spheres, [r["side"] for r in res.robot_info]), 6),
@@ -174,5 +191,62 @@ def join(res: BuildResult, lay: Layout, robot: StoppedRobot, fem: truss.TrussPar
         "wall_s": round(time.perf_counter() - (t0 if started is None else started), 4)}
     if t is not None:
         row["t"] = round(float(t), 6)
+    if p.bond_strength is not None:
+        row["bonds_broken"] = res.bonds_broken
     res.rows.append(row)
     return row
+
+
+#: Most falls in one settle: loose robots left after them are lost.
+MAX_FALLS = 20
+#: A fall that moves no sphere further than this (sphere radii) left its part where it stood.
+STILL = 0.1
+
+
+def settle(res: BuildResult, lay: Layout, fem: truss.TrussParams, fall=None) -> None:
+    """Break overloaded bonds (``bonds.settle``), let loose parts fall, rebond them, and again, until all holds.
+
+    A part that lost its load path falls and rebonds where it comes to rest.
+    When it comes to rest where it stood (no sphere moved more than ``STILL``:
+    it stands on the same contacts, by which its bonds broke), rebonding there
+    would break the same bonds again, for ever; the part cannot be carried by
+    bonds of this strength, and its newest robot is shed (lost) instead: the
+    rest rebond in place and are solved again, until what is left holds.
+
+    Args:
+        res: the run (its structure, fem, robot_info and counts are updated).
+        lay: the scenario's layout (its environment, where fallen robots rebond).
+        fem: truss parameters.
+        fall: called as ``fall(res, parts)`` with the loose parts (robot id lists) of
+            ``res.structure``; returns ``(moved, lost, penetration)``: robot id -> rigid motion
+            ``(R, t)`` where it came to rest, the ids lost, and the deepest overlap of the fall
+            (sphere radii). None: loose robots are lost where they are.
+    """
+    strength = res.scenario.params.bond_strength
+    falls = 0
+    while True:  # ends: each pass sheds or loses robots or lets them fall; after MAX_FALLS falls it loses them
+        s = bonds.settle(res.structure, strength, fem, guess=res.fem)
+        res.structure, res.fem = s.structure, s.fem
+        res.bonds_broken += len(s.broken)
+        parts = bonds.loose_parts(res.structure)
+        if not parts:
+            return
+        loose = [i for p in parts for i in p]
+        if fall is None or falls == MAX_FALLS:
+            moved, lost = {}, loose
+        else:
+            moved, lost, depth = fall(res, parts)
+            falls += 1
+            res.collapses += 1
+            res.fall_penetration = max(res.fall_penetration, float(depth))
+            if not lost and bonds.displacement(res.structure, moved) <= STILL:
+                moved, lost = {}, [max(loose)]  # it stands where it broke: shed its newest robot
+        st, keep = bonds.rebuilt(res.structure, moved, lost)
+        bonds.rebond(st, [k for k, old in enumerate(keep) if old in loose], lay.env)
+        gone = bonds.unbonded(st)  # nothing to hold them: lost
+        if gone:
+            st, keep2 = bonds.rebuilt(st, {}, gone)
+            keep = [keep[k] for k in keep2]
+        res.robots_lost += res.structure.n_robots - st.n_robots
+        res.robot_info = [res.robot_info[i] for i in keep]
+        res.structure, res.fem = st, None  # ids changed: no warm start

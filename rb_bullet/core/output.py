@@ -26,6 +26,8 @@ def growth_csv(result) -> str:
     cols = [c.format(metric=result.scenario.metric) for c in GROWTH_COLUMNS]
     if getattr(result, "active", None) is not None:  # with --active: the join's sim time
         cols.append("t")
+    if result.scenario.params.bond_strength is not None:
+        cols.insert(cols.index("max_recruit") + 1, "bonds_broken")  # cumulative, with breakable bonds only
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=cols, lineterminator="\n", extrasaction="ignore")
     w.writeheader()

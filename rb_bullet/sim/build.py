@@ -23,14 +23,15 @@ from ..core.layout import Layout, NoStart, layout, spawn_pose, touches_far
 from ..core.structure import Structure
 from . import crowd
 from .climber import Climber, ExecParams
-from .world import World
+from .fall import FallParams, fall
+from .world import FALL_CHUNK, World
 
 log = logging.getLogger(__name__)
 
 
 def run(sc: Scenario, gait: GaitParams | None = None, exe: ExecParams | None = None,
         fem: truss.TrussParams | None = None, on_robot=None, on_flip=None, on_end=None,
-        progress=None, visual: bool = False) -> BuildResult:
+        progress=None, visual: bool = False, on_fall=None, fall_params: FallParams | None = None) -> BuildResult:
     """Run a scenario to its end.
 
     Args:
@@ -44,6 +45,10 @@ def run(sc: Scenario, gait: GaitParams | None = None, exe: ExecParams | None = N
             while the world is still open (for a final still).
         progress: called as ``progress(done, total)`` after each robot.
         visual: give frozen robots visual bodies (needed to render; slower).
+        on_fall: with a bond strength, called as ``on_fall(result, world, None)`` before a
+            loose part falls (the world as it was when its bonds broke) and as
+            ``on_fall(result, world, bodies)`` during the fall (``FallParams.frame_every``).
+        fall_params: how falls are simulated (``sim.fall``).
 
     Returns:
         The run's ``BuildResult`` (``end`` says why it ended).
@@ -70,7 +75,10 @@ def run(sc: Scenario, gait: GaitParams | None = None, exe: ExecParams | None = N
             stopped, pose = _climb(world, res, lay, side, start, gait, exe, on_flip)
             res.timing["gait_s"] += time.perf_counter() - t0
             world.add_frozen(pose)
-            join(res, lay, stopped, fem, started=t0)
+            falls = res.collapses
+            join(res, lay, stopped, fem, started=t0, fall=_faller(world, fall_params or FallParams(), on_fall))
+            if res.collapses != falls:  # the fallen robots rest elsewhere, the lost ones are gone
+                world.set_frozen([pose_of(c, s) for c, s in zip(res.structure.centers, res.structure.spheres)])
             if on_robot is not None:
                 on_robot(res, world)
             if progress is not None:
@@ -122,3 +130,27 @@ def _climb(world: World, res: BuildResult, lay: Layout, side: int, start: Pose, 
                            climber.sim_steps, crossed)
     climber.remove()
     return stopped, pose
+
+
+def pose_of(center: np.ndarray, spheres: np.ndarray) -> Pose:
+    """The frozen pose of a robot from its center (3,) and sphere centers (3, 3) (joint angles 0: unseen)."""
+    x = spheres[0] - center
+    x /= np.linalg.norm(x)
+    z = np.cross(x, spheres[1] - center)  # sphere 1 lies 120 degrees counterclockwise of sphere 0
+    z /= np.linalg.norm(z)
+    return Pose(np.array(center, dtype=float), np.column_stack([x, np.cross(z, x), z]), np.zeros(6))
+
+
+def _faller(world: World, fp: FallParams, on_fall):
+    """``join``'s ``fall``: the loose parts fall in ``world`` (``sim.fall``), the rest stays frozen."""
+    def run_fall(res: BuildResult, parts: list[list[int]]):
+        st = res.structure
+        poses = [pose_of(c, s) for c, s in zip(st.centers, st.spheres)]
+        if on_fall is not None:
+            on_fall(res, world, None)
+        loose = {i for p in parts for i in p}
+        world.set_frozen([p for i, p in enumerate(poses) if i not in loose], chunk=FALL_CHUNK)
+        step = None if on_fall is None else (lambda w, bodies: on_fall(res, w, bodies))
+        out = fall(world, {i: poses[i] for i in loose}, parts, fp, on_step=step)
+        return out.moved, out.lost, out.penetration
+    return run_fall

@@ -99,6 +99,10 @@ ENV_COLOR = (0.72, 0.72, 0.70, 1.0)
 FROZEN_COLOR = (0.55, 0.55, 0.60, 1.0)
 #: Frozen robots per merged collision body.
 CHUNK = 16
+#: Shapes of one ``createCollisionShapeArray`` body that Bullet collides with; the rest it ignores.
+MAX_SHAPES = 16
+#: Frozen robots per collision body while a part falls: every one of their spheres collides.
+FALL_CHUNK = MAX_SHAPES // robot.N_SPHERES
 #: Default time step, in tau = sqrt(radius / g).
 DT = 1.0 / 15.0
 
@@ -130,6 +134,7 @@ class World:
         self.frozen_bodies: list[int] = []   # visual bodies, one per frozen robot (visual=True)
         self.frozen_poses: list[Pose] = []
         self._chunks: list = []              # [collision body, robot ids]
+        self.chunk = CHUNK                   # robots per chunk as they are added
         self._sphere_col = None
         self._obstacles: Obstacles | None = None
         self.sim_steps = 0
@@ -170,7 +175,7 @@ class World:
         """
         self.frozen_poses.append(pose.copy())
         self._obstacles = None
-        if not self._chunks or len(self._chunks[-1][1]) >= CHUNK:
+        if not self._chunks or len(self._chunks[-1][1]) >= self.chunk:
             self._chunks.append([None, []])
         chunk = self._chunks[-1]
         chunk[1].append(len(self.frozen_poses) - 1)
@@ -202,6 +207,24 @@ class World:
         self.bc.setCollisionFilterGroupMask(body, -1, 0, 0)
         self.frozen_bodies.append(body)
         return body
+
+    def set_frozen(self, poses, chunk: int = CHUNK) -> None:
+        """Freeze exactly the robots at ``poses`` (robot i at ``poses[i]``), in place of all frozen before.
+
+        After a collapse: the robots that fell are taken out while they fall, and put back where
+        they came to rest; the lost ones are gone. ``chunk``: robots per collision body. Bullet
+        collides with at most the first ``MAX_SHAPES`` shapes of a body made by
+        ``createCollisionShapeArray`` (measured: a ball dropped onto the 17th sphere of such a
+        body falls through), so a fall uses ``FALL_CHUNK``, where every frozen sphere collides.
+        """
+        self.chunk = chunk
+        for chunk in self._chunks:
+            self.bc.removeBody(chunk[0])
+        for body in self.frozen_bodies:
+            self.bc.removeBody(body)
+        self._chunks, self.frozen_bodies, self.frozen_poses, self._obstacles = [], [], [], None
+        for pose in poses:
+            self.add_frozen(pose)
 
     def set_robot_color(self, i: int, rgba) -> None:
         """Recolor frozen robot ``i`` (all its shapes)."""
