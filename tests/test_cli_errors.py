@@ -47,6 +47,9 @@ FILES = {
     "active_half.toml": '[scenario]\nstructure = "tower"\nactive = 2.5\n',
     "active_zero.toml": '[scenario]\nstructure = "tower"\nactive = 0\n',
     "active_load.toml": '[scenario]\nstructure = "tower"\nactive_load = "half"\n',
+    "weak_bonds.toml": '[scenario]\nstructure = "tower"\n[params]\nbond_strength = -5.0\n',
+    "text_bonds.toml": '[scenario]\nstructure = "tower"\n[params]\nbond_strength = "strong"\n',
+    "inf_bonds.toml": '[scenario]\nstructure = "tower"\n[params]\nbond_strength = inf\n',
 }
 
 SCENARIO_ROWS = [
@@ -102,6 +105,16 @@ SCENARIO_ROWS = [
     (["scenario", "tower", "--out", ""], "--out needs a folder name, got an empty one"),
     (["scenario", "tower", "--snapshot", "s.gif"], "--snapshot must name a .png, .jpg or .jpeg file"),
     (["scenario", "tower", "--video", "x.mp4", "--snapshot", "x.mp4"], "--video and --snapshot name the same file"),
+    # issue 15: the bond strength
+    (["scenario", "tower", "--bond-strength", "0"], "--bond-strength: must be > 0"),
+    (["scenario", "tower", "--bond-strength", "-150"], "--bond-strength: must be > 0"),
+    (["scenario", "tower", "--bond-strength", "nan"], "--bond-strength: not a finite number: 'nan'"),
+    (["scenario", "tower", "--bond-strength", "inf"], "--bond-strength: not a finite number: 'inf'"),
+    (["scenario", "tower", "--bond-strength", "strong"], "--bond-strength: not a number: 'strong'"),
+    (["scenario", "--scenario-file", "weak_bonds.toml"], "bond_strength must be > 0"),
+    (["scenario", "--scenario-file", "text_bonds.toml"], "bond_strength must be a number, got 'strong'"),
+    (["scenario", "--scenario-file", "inf_bonds.toml"], "bond_strength must be finite"),
+    (["scenario", "tower", "--bond-strength", "150", "--active", "2"], "bond_strength works with robots added one"),
 ]
 
 GAIT_ROWS = [
