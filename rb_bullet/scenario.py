@@ -290,6 +290,7 @@ def _run(sc: Scenario, gait, out: Path, args, exiting: bool = False) -> int:
         hooks = {"on_flip": on_flip, "on_robot": on_robot}
         if rec is not None:
             hooks["on_end"] = rec.on_end
+            hooks["on_fall"] = rec.on_fall
         try:
             res = build.run(sc, gait=gait, progress=progress, visual=rec is not None, **hooks)
         except KeyboardInterrupt:

@@ -85,8 +85,11 @@ def test_a_cantilever_breaks_at_its_root_falls_to_the_floor_and_rebonds():
 
 
 def test_a_fall_lands_on_every_frozen_robot():
-    """Bullet collides with only the first 16 shapes of a compound: while a part falls the frozen
-    robots are in bodies of ``FALL_CHUNK``, so a robot dropped onto the 7th of a row lands on it."""
+    """A robot dropped onto the 7th frozen robot of a row lands on it.
+
+    Bullet collides with only the first 16 shapes of a compound: while a part falls the frozen
+    robots are in bodies of ``FALL_CHUNK``.
+    """
     env = layout(config.get("tower")).env
     world = World(env, visual=False)
     try:

@@ -80,7 +80,7 @@ class ScenarioError(ValueError):
 
 @dataclass(frozen=True)
 class Params:
-    """ReactiveBuild's parameters: F, B, J (paper defaults), and the bond strength (None: unbreakable, ``core.bonds``)."""
+    """ReactiveBuild's parameters: F, B, J (paper defaults); the bond strength (None: unbreakable; ``core.bonds``)."""
 
     F: float = 10.0
     B: float = 3.0

@@ -70,6 +70,7 @@ class BuildRecorder:
         self._poses: list = []
         # several robots climbing at once: each join's frame shows them all where they are (no replay)
         self.live = scenario is not None and (getattr(scenario, "active", None) or 1) > 1
+        self._points = np.zeros((0, 3))
 
     def _fail(self, what: str, e: Exception) -> None:
         if self.error is None:
@@ -110,28 +111,48 @@ class BuildRecorder:
             return
         n = res.structure.n_robots
         peak = float(res.fem.peak_stress) if res.fem is not None else 0.0
-        poses, self._poses = self._poses, []
-        kept = self.tl.flips_kept(len(poses))
-        if len(kept):
-            newest = world.frozen_bodies[-1]
-            bc = world.bc
-            home = bc.getBasePositionAndOrientation(newest)
-            bc.resetBasePositionAndOrientation(newest, [0, 0, -1e4], [0, 0, 0, 1])  # out of view
-            ghost = world.load_robot(poses[kept[0]])
-            color_climber(world, ghost)
-            try:
-                for i in kept:
-                    p = poses[i]
-                    bc.resetBasePositionAndOrientation(ghost, p.p.tolist(), matrix_to_quat(p.R))
-                    for j in range(6):
-                        bc.resetJointState(ghost, j, float(p.q[j]))
-                    pts = np.vstack([world.frozen_spheres()[0][:-3], p.spheres()])
-                    self.writer.write(render_frame(world, pts, self.camera, _caption(self.sc, n - 1, peak)))
-            finally:
-                bc.removeBody(ghost)
-                bc.resetBasePositionAndOrientation(newest, *home)
+        self._flips(world, n, peak)
         frame = render_frame(world, None, self.camera, _caption(self.sc, n, peak))
         self.writer.write(frame, repeat=self.tl.hold_frames_on_join)
+
+    def _flips(self, world, n: int, peak: float) -> None:
+        """Render the kept flips of the robot that joined last (the newest frozen robot), then forget them."""
+        poses, self._poses = self._poses, []
+        kept = self.tl.flips_kept(len(poses))
+        if not len(kept):
+            return
+        newest = world.frozen_bodies[-1]
+        bc = world.bc
+        home = bc.getBasePositionAndOrientation(newest)
+        bc.resetBasePositionAndOrientation(newest, [0, 0, -1e4], [0, 0, 0, 1])  # out of view
+        ghost = world.load_robot(poses[kept[0]])
+        color_climber(world, ghost)
+        try:
+            for i in kept:
+                p = poses[i]
+                bc.resetBasePositionAndOrientation(ghost, p.p.tolist(), matrix_to_quat(p.R))
+                for j in range(6):
+                    bc.resetJointState(ghost, j, float(p.q[j]))
+                pts = np.vstack([world.frozen_spheres()[0][:-3], p.spheres()])
+                self.writer.write(render_frame(world, pts, self.camera, _caption(self.sc, n - 1, peak)))
+        finally:
+            bc.removeBody(ghost)
+            bc.resetBasePositionAndOrientation(newest, *home)
+
+    def on_fall(self, res, world, bodies) -> None:
+        """Frames of a collapse: before it (``bodies`` None: the climb that led to it), then during the fall."""
+        if self.writer is None:
+            return
+        try:
+            n = res.structure.n_robots
+            caption = f"{self.sc.name}  n={n}  bonds broken {res.bonds_broken}  falling"
+            if bodies is None:
+                self._flips(world, n, float(res.fem.peak_stress) if res.fem is not None else 0.0)
+                self._points = res.structure.spheres.reshape(-1, 3)  # frame the fall as the structure stood
+                return
+            self.writer.write(render_frame(world, self._points, self.camera, caption))
+        except Exception as e:  # noqa: BLE001 - a media failure must not stop the run
+            self._fail(f"--video {self.video_path}", e)
 
     def on_end(self, res, world) -> None:
         """Render the still of the final structure (while the world is open); ``finish`` writes it."""

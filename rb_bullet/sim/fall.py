@@ -2,22 +2,24 @@
 
 When bonds break (``core.bonds``), the robots left without a load path to
 the environment fall. Each loose part (robots still held together by intact
-bonds) becomes one dynamic rigid body: its intact bonds are rigid, so the
-part moves as one body, which is the limit of stiff fixed constraints
-between its robots without their drift and without a solver fight between
-many constraints. Its mass and inertia are the sum of its robots' URDF links
-(``core.robot``: center 0.1, three knuckles 0.01 and three spheres of mass 1,
-each a solid sphere), by the parallel-axis theorem, and the body's frame is
-the part's principal frame at its center of mass. Its collision shapes are
-the robots' spheres, as the frozen robots' (``sim.world``). It collides with the environment, the grounded robots (static) and the other
-falling parts.
+bonds) becomes one dynamic multibody that stays rigid: its intact bonds are
+rigid, so the part moves as one body (the limit of stiff fixed constraints
+between its robots, without their drift). Bullet collides with only the
+first 16 shapes of one compound (``world.MAX_SHAPES``), so the part's robots
+are grouped ``world.FALL_CHUNK`` at a time: the first group is the base, each
+other group a link on a fixed joint. Each group's mass and inertia are the
+sum of its robots' URDF links (``core.robot``: center 0.1, three knuckles
+0.01 and three spheres of mass 1, each a solid sphere) by the parallel-axis
+theorem, in its principal frame at its center of mass. The collision shapes
+are the robots' spheres, as the frozen robots' (``sim.world``); a part
+collides with the environment, the grounded robots (static, regrouped
+``FALL_CHUNK`` to a body meanwhile) and the other falling parts.
 
-Parts of more than ``world.FALL_CHUNK`` robots are several groups on fixed joints (Bullet
-collides with only 16 shapes of one compound). Parts fall under gravity (1 radius / tau^2) with a time step of
+Parts fall under gravity (1 radius / tau^2) with a time step of
 ``FallParams.dt`` until every part is at rest (speed below ``rest_speed``
 and spin below ``rest_spin`` for ``rest_steps`` steps in a row) or
-``max_time`` has passed; a part whose center of mass drops below
-``lost_below`` (into a bridge's gap, off a ledge) is lost at once. The
+``max_time`` has passed; a part whose base group's center of mass drops
+below ``lost_below`` (into a bridge's gap, off a ledge) is lost at once. The
 deepest penetration between any two bodies is measured at every step.
 
 It returns where each part came to rest as a rigid motion per robot; the
@@ -109,7 +111,8 @@ def mass_properties(poses) -> tuple[float, np.ndarray, np.ndarray]:
     com = (mass[:, None] * pts).sum(axis=0) / total
     r = pts - com
     inertia = np.eye(3) * float(np.tile(i_pt, len(poses)).sum())
-    inertia += (mass[:, None, None] * ((r * r).sum(1)[:, None, None] * np.eye(3) - r[:, :, None] * r[:, None, :])).sum(0)
+    outer = r[:, :, None] * r[:, None, :]
+    inertia += (mass[:, None, None] * ((r * r).sum(1)[:, None, None] * np.eye(3) - outer)).sum(0)
     return total, com, inertia
 
 
@@ -120,11 +123,9 @@ def _group_shapes(bc, visual: bool, poses, origin: np.ndarray):
     col = bc.createCollisionShapeArray([pb.GEOM_SPHERE] * len(pos), radii=radii, collisionFramePositions=pos)
     if not visual:
         return col, -1
-    centers = [list(p.p - origin) for p in poses]
-    vis = bc.createVisualShapeArray([pb.GEOM_SPHERE] * (len(pos) + len(centers)),
-                                    radii=radii + [2 * robot.CENTER_RADIUS] * len(centers),
-                                    visualFramePositions=pos + centers,
-                                    rgbaColors=[list(FALL_COLOR)] * len(pos) + [[0.25, 0.25, 0.25, 1]] * len(centers))
+    # spheres only: a visual array, too, holds at most MAX_SHAPES (more crashed Bullet)
+    vis = bc.createVisualShapeArray([pb.GEOM_SPHERE] * len(pos), radii=radii, visualFramePositions=pos,
+                                    rgbaColors=[list(FALL_COLOR)] * len(pos))
     return col, vis
 
 
