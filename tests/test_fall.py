@@ -148,3 +148,12 @@ def test_without_a_strength_nothing_new_is_written():
     res = build.run(sc)
     assert "bond_strength" not in res.summary() and "bonds_broken" not in output.growth_csv(res)
     assert CHUNK == 16  # the frozen robots' bodies as before
+
+
+def test_bonds_too_weak_for_one_robot_lose_every_robot_and_the_run_goes_on():
+    sc = config.get("tower").with_overrides(robots=3, bond_strength=0.5, seed=1)
+    res = build.run(sc)
+    s = res.summary()
+    assert s["joined"] == 0 and s["robots_lost"] == s["robots"] == 3
+    assert output.structure_json(res) == {"robots": [], "bonds": []}
+    assert [r["height"] for r in res.rows] == [0.0, 0.0, 0.0]

@@ -103,8 +103,10 @@ def cmd_figure(args) -> int:
     for ax, (name, gap) in zip(axes[0], kinds):
         rs = [r for r in recs if r["scenario"] == name and (r["gap"] or 0) == gap]
         Fs = sorted({r["F"] for r in rs})
-        ref = [np.median([r["peak_stress"] for r in rs if r["F"] == F and r["S"] == 0] or [np.nan]) for F in Fs]
-        ax.plot(Fs, ref, "k--", lw=1, label="peak stress, unbreakable bonds (median)")
+        peaks = [[r["peak_stress"] for r in rs if r["F"] == F and r["S"] == 0] or [np.nan] for F in Fs]
+        ax.plot(Fs, [np.median(p) for p in peaks], "k--", lw=1, label="peak stress, unbreakable bonds (median)")
+        ax.fill_between(Fs, [min(p) for p in peaks], [max(p) for p in peaks], color="0.85", zorder=0,
+                        label="its range over the seeds")
         for F in Fs:
             for S in sorted({r["S"] for r in rs if r["S"] > 0}):
                 cell = [r for r in rs if r["F"] == F and r["S"] == S]
@@ -120,10 +122,10 @@ def cmd_figure(args) -> int:
         ax.set_ylabel("bond strength S (weight / radius$^2$)")
         n = rs[0]["robots"]
         ax.set_title(f"{name} ({n} robots{f', gap {gap:g}' if gap else ''}), {len({r['seed'] for r in rs})} seeds")
-        ax.legend(loc="upper left", fontsize=7)
-    fig.text(0.5, 0.005, "color: share of runs without a broken bond (green all, red none); "
-             "size and label: robots lost, % of those added", ha="center", fontsize=8)
-    fig.tight_layout(rect=(0, 0.03, 1, 1))
+        ax.legend(loc="lower right", fontsize=7)
+    fig.text(0.5, 0.005, "color: share of runs without a broken bond (green all, red none)\n"
+             "size and label: robots lost, % of those added", ha="center", fontsize=7)
+    fig.tight_layout(rect=(0, 0.06, 1, 1))
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(args.out, dpi=110)
     print(f"wrote {args.out}", file=sys.stderr)

@@ -183,9 +183,11 @@ def join(res: BuildResult, lay: Layout, robot: StoppedRobot, fem: truss.TrussPar
     res.sim_steps += robot.sim_steps
     row = {
         "n": len(res.rows) + 1,
-        sc.metric: round(metric_value(sc, lay, st.spheres, [r["side"] for r in res.robot_info]), 6),
+        # (every robot can be lost when bonds break)
+        sc.metric: round(metric_value(sc, lay, st.spheres, [r["side"] for r in res.robot_info]), 6)
+        if st.n_robots else 0.0,
         "peak_stress": round(float(res.fem.peak_stress), 6),
-        "max_sensed_force": round(float(np.max(res.fem.sensed_force)), 6),
+        "max_sensed_force": round(float(np.max(res.fem.sensed_force)), 6) if st.n_robots else 0.0,
         "max_recruit": int(np.max(zones)) if zones.size else 0,
         "stop_reason": robot.stop_reason, "flips": robot.flips, "sim_steps": robot.sim_steps,
         "wall_s": round(time.perf_counter() - (t0 if started is None else started), 4)}
