@@ -3,6 +3,7 @@ r"""Bond strength against F: which (F, S) build without a failure, and what exce
     python tools/bonds.py run --scenario tower --robots 60 --F 1,2.5,5,10,25 --S 0,75,150,300 \
         --seeds 3 --out docs/records/bonds-tower.jsonl.gz [--workers 2]
     python tools/bonds.py figure docs/records/bonds-*.jsonl.gz --out docs/figures/bonds_FS.png
+    python tools/bonds.py table docs/records/bonds-*.jsonl.gz       # the table of docs/bonds.md
 
 ``run`` runs every (F, S, seed) of the grid (S = 0: unbreakable, the paper's
 bonds, whose peak stress is the reference) and packs one record per run
@@ -132,6 +133,27 @@ def cmd_figure(args) -> int:
     return 0
 
 
+def cmd_table(args) -> int:
+    """A markdown table of the records, one row per (scenario, F, S)."""
+    from rb_bullet.experiments import archive
+
+    recs = [r for p in args.records for r in archive.read(p)]
+    print("| scenario | F | S | runs | with breaks | bonds broken (median) | robots lost (mean) | "
+          "metric (median) | largest final bond stress | closest sphere centers | deepest overlap in a fall |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    keys = sorted({(r["scenario"], r["gap"] or 0, r["F"], r["S"]) for r in recs})
+    for name, gap, F, S in keys:
+        c = [r for r in recs if (r["scenario"], r["gap"] or 0, r["F"], r["S"]) == (name, gap, F, S)]
+        label = f"{name} gap {gap:g}" if gap else name
+        print(f"| {label} | {F:g} | {'unbreakable' if S == 0 else f'{S:g}'} | {len(c)} | "
+              f"{sum(r['bonds_broken'] > 0 for r in c)} | {np.median([r['bonds_broken'] for r in c]):g} | "
+              f"{np.mean([r['robots_lost'] for r in c]):.1f} of {c[0]['added']} | "
+              f"{c[0]['metric_name']} {np.median([r['metric'] for r in c]):.1f} | "
+              f"{max(r['max_bond_stress'] for r in c):.1f} | {min(r['min_center_distance'] or 9 for r in c):.3f} | "
+              f"{max(r['fall_penetration'] for r in c):.3f} |")
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="tools/bonds.py", description=__doc__.split("\n\n")[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -148,8 +170,10 @@ def main(argv=None) -> int:
     f = sub.add_parser("figure", help="draw the F-S figure from packed records")
     f.add_argument("records", nargs="+")
     f.add_argument("--out", required=True)
+    t = sub.add_parser("table", help="print a markdown table of packed records")
+    t.add_argument("records", nargs="+")
     args = ap.parse_args(argv)
-    return cmd_run(args) if args.cmd == "run" else cmd_figure(args)
+    return {"run": cmd_run, "figure": cmd_figure, "table": cmd_table}[args.cmd](args)
 
 
 if __name__ == "__main__":
