@@ -27,6 +27,9 @@ import numpy as np
 from . import robot
 from .checks import brief, choice, cut, integer, number
 from .crowd import ACTIVE_LOADS, check_active
+# the [environment] and [spawn] sections (MAX_COORD also bounds the goal: beyond, distances and their squares
+# overflow)
+from .envspec import ENVIRONMENTS, MAX_COORD, MAX_GAP, EnvSpec, ScenarioError, Spawn, resolve_path  # noqa: F401
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -34,7 +37,6 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 STRUCTURES = ("tower", "chain", "cantilever", "bridge")
-ENVIRONMENTS = ("plane", "ledge", "gap")
 METRICS = {"tower": "height", "chain": "depth", "cantilever": "reach", "bridge": "reach"}
 #: Flip-choice policies (``core.policy``), the default first.
 POLICIES = ("lookahead", "greedy", "naive", "search")
@@ -59,7 +61,6 @@ LENGTH_UNITS = {"radius": 1.0, "diameter": 2.0}
 MAX_ROBOTS = 5000
 #: Largest J accepted: recruit values are int64 and J must be exact in float64.
 MAX_J = 2**53
-MAX_GAP = 200.0
 #: Seeds are numpy SeedSequence entropy, kept within int64.
 MAX_SEED = 2**63 - 1
 #: A scenario's F range: below MIN_F the forces' ratios to F overflow (a subnormal F), above MAX_F nothing is
@@ -67,15 +68,9 @@ MAX_SEED = 2**63 - 1
 MIN_F, MAX_F = 1e-6, 1e6
 #: A scenario's largest B: B**(force/F - 1) must stay a float for forces just above F.
 MAX_B = 1e6
-#: Goal coordinates, in sphere radii: |x| <= MAX_COORD (beyond, distances and their squares overflow).
-MAX_COORD = 1e6
 #: A scenario file is a small TOML text: at most this many bytes are read.
 MAX_FILE_BYTES = 1 << 20
 _NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
-
-
-class ScenarioError(ValueError):
-    """A scenario file or value that cannot be used."""
 
 
 @dataclass(frozen=True)
@@ -96,36 +91,6 @@ class Params:
             object.__setattr__(self, "bond_strength", number(self.bond_strength, "bond_strength", lo=0.0,
                                                              lo_open=True, error=ScenarioError,
                                                              why="a stress, in weight per sphere radius^2"))
-
-
-@dataclass(frozen=True)
-class EnvSpec:
-    """The environment: a ``plane``, a ``ledge`` ending in a cylinder, or a ``gap`` between two ledges."""
-
-    kind: str = "plane"
-    cylinder_radius: float = 1.0
-    gap: float = 25.0
-
-    def __post_init__(self):
-        choice(self.kind, ENVIRONMENTS, "environment.kind", error=ScenarioError)
-        object.__setattr__(self, "cylinder_radius", number(self.cylinder_radius, "environment.cylinder_radius",
-                                                           lo=0.0, lo_open=True, hi=50.0, error=ScenarioError))
-        object.__setattr__(self, "gap", number(self.gap, "gap", lo=0.0, lo_open=True, hi=MAX_GAP,
-                                               error=ScenarioError))
-
-
-@dataclass(frozen=True)
-class Spawn:
-    """Where new robots start: ``min_distance`` + U(0, ``spread``) outside the structure."""
-
-    min_distance: float = 3.0
-    spread: float = 5.0
-
-    def __post_init__(self):
-        object.__setattr__(self, "min_distance", number(self.min_distance, "spawn.min_distance", lo=0.0,
-                                                        hi=100.0, error=ScenarioError))
-        object.__setattr__(self, "spread", number(self.spread, "spawn.spread", lo=0.0, hi=100.0,
-                                                  error=ScenarioError))
 
 
 @dataclass(frozen=True)
@@ -249,6 +214,10 @@ class Scenario:
         object.__setattr__(self, "goal", tuple(number(x, "goal.point", lo=-MAX_COORD, hi=MAX_COORD,
                                                       error=ScenarioError) for x in g))
         need = {"tower": "plane", "chain": "ledge", "cantilever": "ledge", "bridge": "gap"}[self.structure]
+        if self.environment.kind == "mesh":  # any structure may stand on a mesh; its robots start in an area
+            if self.spawn.area is None:
+                raise ScenarioError("environment.kind = 'mesh' needs spawn.area = [[xmin, ymin], [xmax, ymax]]")
+            return
         if self.environment.kind != need:
             raise ScenarioError(f"a {self.structure} needs environment.kind = {need!r}, "
                                 f"got {brief(self.environment.kind)}")
@@ -348,9 +317,9 @@ def _joint_dirs(joints: str, directions: int) -> np.ndarray:
 _SECTIONS = {
     "scenario": {"name", "structure", "robots", "seed", "description", "active", "active_load"},
     "params": {"F", "B", "J", "bond_strength"},
-    "environment": {"kind", "cylinder_radius", "gap"},
+    "environment": {"kind", "cylinder_radius", "gap", "path", "scale", "offset"},
     "goal": {"point"},
-    "spawn": {"min_distance", "spread"},
+    "spawn": {"min_distance", "spread", "area"},
     "model": set(READINGS),
 }
 
@@ -375,7 +344,8 @@ def parse(data: dict, source: str = "<scenario>") -> Scenario:
     if not isinstance(point, (list, tuple)):
         raise ScenarioError(f"{source}: goal.point must be three numbers, got {brief(point)}")
     try:
-        return Scenario(params=Params(**data.get("params", {})), environment=EnvSpec(**data.get("environment", {})),
+        env = EnvSpec(**resolve_path(data.get("environment", {}), source))
+        return Scenario(params=Params(**data.get("params", {})), environment=env,
                         goal=tuple(point),
                         spawn=Spawn(**data.get("spawn", {})), model=Model(**data.get("model", {})), **sc)
     except ScenarioError as e:

@@ -16,6 +16,7 @@ from .config import Scenario, ScenarioError
 from .env import Environment, Plane, ledge
 from .flips import Obstacles
 from .kinematics import Pose, flat_pose
+from .spawn import area_pose, bounds, check_area
 from .structure import Structure
 
 
@@ -43,16 +44,23 @@ def layout(sc: Scenario) -> Layout:
     * bridge: two such ledges facing each other, their cylinders' outer faces
       ``gap`` apart (edges at x = -/+(gap/2 + r)); robots from each side target the
       far ledge's top, the goal's x measured beyond the far edge.
+    * a ``mesh`` environment replaces the plane or ledges by the mesh and keeps
+      the rest: the goals and edges are where they would be (a chain's depth and
+      a cantilever's reach measured from x = 0, z = 0; a bridge's sides from
+      x = -/+(gap/2 + r)), so a mesh is placed (``offset``) with its edge there.
+
+    A spawn area with no surface under it is refused here.
     """
     r = sc.environment.cylinder_radius
     g = np.asarray(sc.goal, dtype=float)
+    mesh = (sc.environment.mesh(),) if sc.environment.kind == "mesh" else None
     if sc.structure == "tower":
-        lay = Layout(Environment((Plane(0.0),)), [g], [])
+        lay = Layout(Environment(mesh or (Plane(0.0),)), [g], [])
     elif sc.structure in ("chain", "cantilever"):
-        lay = Layout(Environment(ledge(0.0, +1, r)), [g], [0.0], radius=r)
+        lay = Layout(Environment(mesh or ledge(0.0, +1, r)), [g], [0.0], radius=r)
     else:
         half = sc.environment.gap / 2.0 + r
-        env = Environment(ledge(-half, +1, r) + ledge(+half, -1, r))
+        env = Environment(mesh or ledge(-half, +1, r) + ledge(+half, -1, r))
         goal_l = np.array([half + g[0], g[1], g[2]])
         goal_r = np.array([-half - g[0], g[1], g[2]])
         lay = Layout(env, [goal_l, goal_r], [-half, +half], sides=2, radius=r)
@@ -60,6 +68,11 @@ def layout(sc: Scenario) -> Layout:
         if float(lay.env.sdf(goal)) < robot.SPHERE_RADIUS - 1e-9:
             raise ScenarioError(f"the goal {np.round(goal, 3).tolist()} lies inside the environment "
                                 f"(a robot's center cannot be there)")
+    if sc.spawn.area is not None:
+        try:
+            check_area(lay.env, sc.spawn.area, lay.sides)
+        except ValueError as e:
+            raise ScenarioError(str(e)) from None
     return lay
 
 
@@ -105,6 +118,8 @@ def spawn_pose(sc: Scenario, lay: Layout, side: int, st: Structure, obs: Obstacl
         NoStart: no free position after 100 tries.
     """
     sp = sc.spawn
+    if sp.area is not None:
+        return _area_start(sc, lay, side, st, obs, rng)
     for attempt in range(100):
         yaw = rng.uniform(0, 2 * np.pi)
         extra = sp.min_distance + rng.uniform(0, sp.spread)
@@ -132,6 +147,21 @@ def spawn_pose(sc: Scenario, lay: Layout, side: int, st: Structure, obs: Obstacl
             if len(near) == 0:
                 return pose
     raise NoStart("could not find a free start position for a new robot")
+
+
+def _area_start(sc: Scenario, lay: Layout, side: int, st: Structure, obs: Obstacles,
+                rng: np.random.Generator) -> Pose:
+    """A start in ``[spawn] area``: lowered onto the top surface, clear of the structure (its spheres and their
+    neighborhood, as the structure's own rule asks)."""
+    top = bounds(lay.env)[1]
+
+    def clear(pose: Pose) -> bool:
+        return len(obs.near(pose.p, robot.ARM + 2 * robot.SPHERE_RADIUS + 0.05)) == 0
+
+    pose = area_pose(lay.env, sc.spawn.area, side, rng, clear, top)
+    if pose is None:
+        raise NoStart("could not find a free start position in the spawn area")
+    return pose
 
 
 def touches_far(contacts, lay: Layout, side: int) -> bool:

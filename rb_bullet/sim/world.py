@@ -26,6 +26,7 @@ from ..core.checks import number
 from ..core.env import Box, Cylinder, Environment, Plane
 from ..core.flips import Obstacles
 from ..core.kinematics import Pose, matrix_to_quat, quat_to_matrix
+from ..core.mesh import TriMesh
 
 
 def _c_fflush() -> None:
@@ -159,9 +160,27 @@ class World:
             # Bullet's cylinder lies along its local z; turn it onto x or y
             orn = bc.getQuaternionFromEuler([np.pi / 2, 0, 0] if prim.axis == "y" else [0, np.pi / 2, 0])
             pos = prim.center
-        else:  # pragma: no cover - Environment only holds the three kinds
+        elif isinstance(prim, TriMesh):
+            return self._add_mesh(prim)
+        else:  # pragma: no cover - Environment only holds these kinds
             raise TypeError(f"unknown primitive {prim!r}")
         return bc.createMultiBody(0, col, vis, basePosition=list(pos), baseOrientation=orn)
+
+    def _add_mesh(self, mesh: TriMesh) -> int:
+        """A static concave triangle mesh (Bullet's BVH triangle mesh shape), drawn as it is.
+
+        The collision margin is set to 0 (Bullet's default for a triangle mesh, 0.04 here, would hold
+        spheres that far off the surface the planner predicts them to touch).
+        """
+        bc = self.bc
+        verts = mesh.vertices.tolist()
+        idx = mesh.faces.ravel().tolist()
+        col = bc.createCollisionShape(pb.GEOM_MESH, vertices=verts, indices=idx,
+                                      flags=pb.GEOM_FORCE_CONCAVE_TRIMESH)
+        vis = bc.createVisualShape(pb.GEOM_MESH, vertices=verts, indices=idx, rgbaColor=ENV_COLOR)
+        body = bc.createMultiBody(0, col, vis)
+        bc.changeDynamics(body, -1, collisionMargin=0.0)
+        return body
 
     # -- frozen robots ----------------------------------------------------
     def add_frozen(self, pose: Pose, color=FROZEN_COLOR) -> int | None:

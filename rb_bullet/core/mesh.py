@@ -1,0 +1,329 @@
+"""A triangle mesh as an environment primitive: exact signed distances and closest points, many at once.
+
+``TriMesh`` answers the same two questions as the other primitives of
+``core.env`` (``sdf`` and ``closest``) for a static triangle mesh, exactly
+(float64), for arrays of points. The flip planner asks them for thousands
+of points per flip, so the search is culled by a uniform grid built once:
+
+* each grid cell of side ``h`` within ``band`` of the mesh keeps the
+  triangles that can hold the closest point of some point of the cell: with
+  ``d(x, t)`` the distance of the cell's center ``x`` to triangle ``t`` and
+  ``r`` the cell's half diagonal, every point of the cell is within ``r`` of
+  ``x``, so its closest triangle has ``d(x, t) <= min_t' d(x, t') + 2 r``;
+* a query looks up its cell and measures only that cell's triangles
+  (Ericson's closest point on a triangle, vectorized over point-triangle
+  pairs); a point outside every kept cell (further than about ``band`` from
+  the mesh) is measured against all triangles.
+
+The sign: negative inside the solid, by the angle-weighted pseudo-normal of
+the closest feature (face, edge or vertex; Baerentzen and Aanaes, "Signed
+distance computation using the angle weighted pseudonormal", IEEE TVCG
+2005), which is exact for a closed, consistently outward-oriented mesh. An
+open mesh (a terrain sheet) is signed by its triangles' orientation: the
+side its normals point to is outside.
+
+Loading files (OBJ, STL, PLY, glTF/GLB) is ``load_mesh``'s, through trimesh.
+Lengths in sphere radii.
+"""
+from __future__ import annotations
+
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+#: Mesh file suffixes read (trimesh's loaders).
+SUFFIXES = (".obj", ".stl", ".ply", ".gltf", ".glb")
+#: Most triangles a mesh may have (the grid is built in memory).
+MAX_TRIANGLES = 200_000
+#: Largest mesh file read, in bytes.
+MAX_MESH_BYTES = 64 << 20
+#: Most grid cells (the cell side grows until the grid fits).
+MAX_CELLS = 2_000_000
+
+
+class MeshError(ValueError):
+    """A mesh file or mesh that cannot be used."""
+
+
+def closest_on_triangles(p: np.ndarray, a: np.ndarray, ab: np.ndarray, ac: np.ndarray):
+    """Closest points on triangles ``(a, a + ab, a + ac)`` to points ``p``, each (n, 3), pair by pair.
+
+    Ericson, "Real-Time Collision Detection" (2005), section 5.1.5, with every
+    branch computed for all pairs and the first region that holds chosen; the
+    answer as ``q = a + s ab + t ac``.
+
+    Returns:
+        ``(q, feature)``: closest points (n, 3), and the feature (n,) they lie
+        on: 0, 1, 2 the vertices a, b, c; 3 edge ab, 4 edge ac, 5 edge bc; 6 the face.
+    """
+    ap = p - a
+    abx, aby, abz = ab[:, 0], ab[:, 1], ab[:, 2]
+    acx, acy, acz = ac[:, 0], ac[:, 1], ac[:, 2]
+    px, py, pz = ap[:, 0], ap[:, 1], ap[:, 2]
+    d1 = abx * px + aby * py + abz * pz
+    d2 = acx * px + acy * py + acz * pz
+    aa = abx * abx + aby * aby + abz * abz
+    cc = acx * acx + acy * acy + acz * acz
+    ac_ab = abx * acx + aby * acy + abz * acz
+    # with p - b = ap - ab and p - c = ap - ac, the other four products follow
+    d3, d4 = d1 - aa, d2 - ac_ab
+    d5, d6 = d1 - ac_ab, d2 - cc
+    va, vb, vc = d3 * d6 - d5 * d4, d5 * d2 - d1 * d6, d1 * d4 - d3 * d2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        den = va + vb + vc
+        s, t = vb / den, vc / den
+        feature = np.full(len(p), 6, dtype=np.int8)
+        # the regions in reverse of Ericson's order, so that the first that holds is the last written
+        e43, e56 = d4 - d3, d5 - d6
+        m = (va <= 0) & (e43 >= 0) & (e56 >= 0)
+        u = e43 / (e43 + e56)
+        s, t = np.where(m, 1.0 - u, s), np.where(m, u, t)
+        feature[m] = 5
+        m = (vb <= 0) & (d2 >= 0) & (d6 <= 0)
+        s, t = np.where(m, 0.0, s), np.where(m, d2 / (d2 - d6), t)
+        feature[m] = 4
+        m = (d6 >= 0) & (d5 <= d6)
+        s, t = np.where(m, 0.0, s), np.where(m, 1.0, t)
+        feature[m] = 2
+        m = (vc <= 0) & (d1 >= 0) & (d3 <= 0)
+        s, t = np.where(m, d1 / (d1 - d3), s), np.where(m, 0.0, t)
+        feature[m] = 3
+        m = (d3 >= 0) & (d4 <= d3)
+        s, t = np.where(m, 1.0, s), np.where(m, 0.0, t)
+        feature[m] = 1
+        m = (d1 <= 0) & (d2 <= 0)
+        s, t = np.where(m, 0.0, s), np.where(m, 0.0, t)
+        feature[m] = 0
+    q = a + ab * s[:, None] + ac * t[:, None]
+    return q, feature
+
+
+class TriMesh:
+    """A static triangle mesh: ``vertices`` (n, 3) and ``faces`` (m, 3), in sphere radii.
+
+    Args:
+        vertices: vertex positions (n, 3), finite.
+        faces: vertex indices (m, 3) of each triangle; degenerate triangles are dropped.
+        band: the grid covers points within about this distance of the mesh (sphere radii);
+            the planner's queries lie within a robot's reach of a surface.
+        cell: the grid's cell side (sphere radii; grown when the grid would pass ``MAX_CELLS``).
+        source: what the mesh came from (for messages and the renderer).
+    """
+
+    def __init__(self, vertices, faces, band: float = 8.0, cell: float = 1.0, source: str = "<mesh>"):
+        v = np.asarray(vertices, dtype=float).reshape(-1, 3)
+        f = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+        if len(v) == 0 or len(f) == 0:
+            raise MeshError(f"{source}: the mesh is empty (no triangles)")
+        if not np.all(np.isfinite(v)):
+            raise MeshError(f"{source}: the mesh has non-finite vertices")
+        if f.min() < 0 or f.max() >= len(v):
+            raise MeshError(f"{source}: a face refers to a vertex that does not exist")
+        n = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+        area2 = np.linalg.norm(n, axis=1)
+        keep = area2 > 1e-12 * max(1.0, float(np.ptp(v, axis=0).max()) ** 2)
+        if not keep.any():
+            raise MeshError(f"{source}: the mesh is empty (every triangle has zero area)")
+        if len(f) > MAX_TRIANGLES:
+            raise MeshError(f"{source}: {len(f)} triangles; at most {MAX_TRIANGLES} are used")
+        self.source = source
+        self.vertices, self.faces = v, f[keep]
+        self.face_normals = n[keep] / area2[keep, None]
+        self.lo, self.hi = v.min(axis=0), v.max(axis=0)
+        self._a, self._b, self._c = (v[self.faces[:, i]] for i in range(3))
+        self._ab, self._ac = self._b - self._a, self._c - self._a
+        self._abc = np.ascontiguousarray(np.hstack([self._a, self._ab, self._ac]))  # one gather per query
+        self._pseudo = self._pseudo_normals()
+        self._build_grid(float(band), float(cell))
+
+    @property
+    def n_triangles(self) -> int:
+        """How many triangles the mesh has (degenerate ones dropped)."""
+        return len(self.faces)
+
+    @property
+    def top(self) -> float:
+        """The highest vertex's z."""
+        return float(self.hi[2])
+
+    # -- signs ------------------------------------------------------------
+    def _pseudo_normals(self) -> np.ndarray:
+        """Per triangle and feature (m, 7, 3): the angle-weighted pseudo-normals of its vertices, edges, face."""
+        f, fn = self.faces, self.face_normals
+        v = self.vertices
+        vn = np.zeros_like(v)
+        for i in range(3):  # the angle of each triangle at each of its corners
+            e1 = v[f[:, (i + 1) % 3]] - v[f[:, i]]
+            e2 = v[f[:, (i + 2) % 3]] - v[f[:, i]]
+            cos = np.einsum("ij,ij->i", e1, e2) / (np.linalg.norm(e1, axis=1) * np.linalg.norm(e2, axis=1))
+            np.add.at(vn, f[:, i], np.arccos(np.clip(cos, -1.0, 1.0))[:, None] * fn)
+        # edges: the sum of the normals of the faces that share them (one face on an open border)
+        pairs = np.concatenate([np.sort(f[:, [0, 1]], axis=1), np.sort(f[:, [0, 2]], axis=1),
+                                np.sort(f[:, [1, 2]], axis=1)])                    # ab, ac, bc per face
+        keys, inv = np.unique(pairs, axis=0, return_inverse=True)
+        en = np.zeros((len(keys), 3))
+        np.add.at(en, inv.ravel(), np.tile(fn, (3, 1)))
+        m = len(f)
+        e = inv.ravel()
+        out = np.stack([vn[f[:, 0]], vn[f[:, 1]], vn[f[:, 2]], en[e[:m]], en[e[m:2 * m]], en[e[2 * m:]], fn], axis=1)
+        return out
+
+    # -- the grid ---------------------------------------------------------
+    def _build_grid(self, band: float, cell: float) -> None:
+        lo, hi = self.lo - band, self.hi + band
+        h = cell
+        while np.prod(np.ceil((hi - lo) / h) + 1) > MAX_CELLS:
+            h *= 1.25
+        self._h, self._lo = h, lo
+        self._dims = dims = (np.ceil((hi - lo) / h).astype(np.int64) + 1)
+        r = 0.5 * h * np.sqrt(3.0)
+        # (cell, triangle) pairs: the cells whose centers lie in each triangle's box grown by the band
+        tlo = np.minimum(np.minimum(self._a, self._b), self._c) - band
+        thi = np.maximum(np.maximum(self._a, self._b), self._c) + band
+        ilo = np.clip(np.floor((tlo - lo) / h - 0.5).astype(np.int64), 0, dims - 1)
+        ihi = np.clip(np.ceil((thi - lo) / h - 0.5).astype(np.int64), 0, dims - 1)
+        cells, tris = [], []
+        for t in range(self.n_triangles):
+            gx, gy, gz = (np.arange(ilo[t, k], ihi[t, k] + 1) for k in range(3))
+            ids = ((gx[:, None, None] * dims[1] + gy[None, :, None]) * dims[2] + gz[None, None, :]).ravel()
+            cells.append(ids)
+            tris.append(np.full(len(ids), t, dtype=np.int64))
+        cell_id, tri = np.concatenate(cells), np.concatenate(tris)
+        centers = self._cell_centers(cell_id)
+        d = np.empty(len(cell_id))
+        for s in range(0, len(cell_id), 1 << 18):  # in slices: the pairs can be many
+            sl = slice(s, s + (1 << 18))
+            t = tri[sl]
+            q, _ = closest_on_triangles(centers[sl], self._a[t], self._ab[t], self._ac[t])
+            d[sl] = np.linalg.norm(centers[sl] - q, axis=1)
+        order = np.lexsort((d, cell_id))
+        cell_id, tri, d = cell_id[order], tri[order], d[order]
+        first = np.r_[True, cell_id[1:] != cell_id[:-1]]
+        starts = np.flatnonzero(first)
+        dmin = np.repeat(d[starts], np.diff(np.r_[starts, len(d)]))
+        # a cell is kept when its nearest triangle is surely among the pairs (dmin + 2r <= band): then so is
+        # every triangle within dmin + 2r of its center
+        keep = (d <= dmin + 2.0 * r) & (dmin + 2.0 * r <= band)
+        cell_id, tri = cell_id[keep], tri[keep]
+        n_cells = int(np.prod(dims))
+        counts = np.bincount(cell_id, minlength=n_cells)
+        self._start = np.r_[0, np.cumsum(counts)].astype(np.int64)
+        self._count = counts.astype(np.int64)
+        self._tri = tri
+
+    def _cell_centers(self, ids: np.ndarray) -> np.ndarray:
+        d1, d2 = int(self._dims[1]), int(self._dims[2])
+        ijk = np.stack([ids // (d1 * d2), (ids // d2) % d1, ids % d2], axis=1)
+        return self._lo + ijk * self._h
+
+    def _cells_of(self, p: np.ndarray) -> np.ndarray:
+        """The grid cell (n,) whose center is nearest each point (n, 3); -1 outside the grid."""
+        ijk = np.rint((p - self._lo) / self._h)
+        inside = np.all((ijk >= 0) & (ijk < self._dims), axis=1)
+        ijk = np.where(inside[:, None], ijk, 0).astype(np.int64)
+        ids = (ijk[:, 0] * self._dims[1] + ijk[:, 1]) * self._dims[2] + ijk[:, 2]
+        return np.where(inside, ids, -1)
+
+    # -- queries ----------------------------------------------------------
+    def _query(self, flat: np.ndarray):
+        """Signed distances (n,) and closest points (n, 3) of points ``flat`` (n, 3)."""
+        n = len(flat)
+        cells = self._cells_of(flat)
+        counts = np.where(cells >= 0, self._count[np.maximum(cells, 0)], 0)
+        far = np.flatnonzero(counts == 0)
+        # point-triangle pairs: each point with its cell's triangles, or with every triangle when far
+        pt = np.repeat(np.arange(n), counts)
+        starts = np.repeat(self._start[np.maximum(cells, 0)], counts)
+        offs = np.arange(len(pt)) - np.repeat(np.cumsum(counts) - counts, counts)
+        tri = self._tri[starts + offs]
+        if len(far):
+            m = self.n_triangles
+            pt = np.concatenate([pt, np.repeat(far, m)])
+            tri = np.concatenate([tri, np.tile(np.arange(m), len(far))])
+            order = np.argsort(pt, kind="stable")
+            pt, tri = pt[order], tri[order]
+        g = self._abc[tri]
+        fp = flat[pt]
+        q, feat = closest_on_triangles(fp, g[:, 0:3], g[:, 3:6], g[:, 6:9])
+        diff = fp - q
+        d2 = np.einsum("ij,ij->i", diff, diff)
+        bounds = np.r_[0, np.cumsum(np.bincount(pt, minlength=n))[:-1]]
+        best_d2 = np.minimum.reduceat(d2, bounds)
+        # the first pair of each point that attains its least distance
+        hit = np.flatnonzero(d2 <= best_d2[pt])
+        first = hit[np.r_[True, pt[hit][1:] != pt[hit][:-1]]]
+        normal = self._pseudo[tri[first], feat[first]]
+        side = np.einsum("ij,ij->i", diff[first], normal)
+        dist = np.sqrt(best_d2)
+        return np.where(side < 0, -dist, dist), q[first]
+
+    def sdf(self, p: np.ndarray) -> np.ndarray:
+        """Signed distance of points ``p`` (..., 3) to the surface (...): negative inside."""
+        p = np.asarray(p, dtype=float)
+        flat = p.reshape(-1, 3)
+        if len(flat) == 0:
+            return np.zeros(p.shape[:-1])
+        return self._query(flat)[0].reshape(p.shape[:-1])
+
+    def closest(self, p: np.ndarray) -> np.ndarray:
+        """Closest surface points (..., 3) to points ``p`` (..., 3)."""
+        p = np.asarray(p, dtype=float)
+        flat = p.reshape(-1, 3)
+        if len(flat) == 0:
+            return np.zeros(p.shape)
+        return self._query(flat)[1].reshape(p.shape)
+
+
+def load_mesh(path: str | Path, scale: float = 1.0, offset=(0.0, 0.0, 0.0)) -> TriMesh:
+    """Read a mesh file (OBJ, STL, PLY, glTF/GLB) into a ``TriMesh``, scaled then offset.
+
+    Coordinates are taken in sphere radii, z up; a glTF scene's meshes are
+    merged in their scene placement (trimesh turns glTF's y up to z up as the
+    file's own transforms say). Cached by path, modification time, scale and offset.
+
+    Raises:
+        MeshError: a missing, unreadable or unknown file, an empty mesh, non-finite vertices.
+    """
+    p = Path(path)
+    try:
+        st = p.stat()
+    except OSError as e:
+        raise MeshError(f"cannot read mesh file {p}: {e.strerror}") from None
+    if not p.is_file():
+        raise MeshError(f"mesh file {p} is not a regular file")
+    if p.suffix.lower() not in SUFFIXES:
+        raise MeshError(f"mesh file {p}: unknown format {p.suffix!r} (use {', '.join(SUFFIXES)})")
+    if st.st_size > MAX_MESH_BYTES:
+        raise MeshError(f"mesh file {p} is {st.st_size} bytes; at most {MAX_MESH_BYTES} are read")
+    return _load(str(p.resolve()), st.st_mtime_ns, float(scale), tuple(float(x) for x in offset))
+
+
+@lru_cache(maxsize=16)
+def _load(path: str, mtime: int, scale: float, offset: tuple) -> TriMesh:
+    v, f = read_triangles(path)
+    return TriMesh(v * scale + np.asarray(offset), f, source=path)
+
+
+def read_triangles(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices (n, 3) and faces (m, 3) of a mesh file, through trimesh (vertices merged, winding made consistent).
+
+    Raises:
+        MeshError: the file cannot be parsed or holds no triangles.
+    """
+    import trimesh
+
+    try:
+        loaded = trimesh.load(str(path), force="mesh", process=False)
+    except Exception as e:  # noqa: BLE001 - trimesh raises many kinds for a bad file
+        raise MeshError(f"cannot read mesh file {path}: {' '.join(str(e).split())[:200] or type(e).__name__}") \
+            from None
+    if isinstance(loaded, list) or not hasattr(loaded, "faces") or len(loaded.faces) == 0:
+        raise MeshError(f"{path}: the mesh is empty (no triangles)")
+    v = np.asarray(loaded.vertices, dtype=float)
+    if not np.all(np.isfinite(v)):
+        raise MeshError(f"{path}: the mesh has non-finite vertices")
+    loaded.merge_vertices()
+    if loaded.is_watertight:
+        trimesh.repair.fix_normals(loaded)  # consistent winding, outward
+    return np.asarray(loaded.vertices, dtype=float), np.asarray(loaded.faces, dtype=np.int64)
