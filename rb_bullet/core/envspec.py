@@ -89,7 +89,7 @@ def resolve_path(env: dict, source: str) -> dict:
     """``env`` (a parsed ``[environment]`` table) with a relative ``path`` taken from ``source``'s folder."""
     path = env.get("path")
     if isinstance(path, str) and path and not Path(path).is_absolute() and not source.startswith("<"):
-        env = {**env, "path": str(Path(source).parent / path)}
+        env = {**env, "path": str(Path(source).resolve().parent / path)}
     return env
 
 

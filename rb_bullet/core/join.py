@@ -119,6 +119,10 @@ class BuildResult:
                "max_sensed_force": float(np.max(self.fem.sensed_force)) if self.fem is not None
                and len(self.fem.sensed_force) else 0.0}
         out[sc.metric] = self.metric()
+        env = sc.environment
+        if env.kind == "mesh":  # what the run stood on (the view command redraws it from here)
+            out["environment"] = {"kind": "mesh", "path": env.path, "scale": env.scale, "offset": list(env.offset),
+                                  "triangles": env.mesh().n_triangles}
         if sc.structure == "bridge":
             out["crossed"] = self.crossed
             out["robots_to_cross"] = self.robots_to_cross

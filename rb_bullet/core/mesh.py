@@ -3,17 +3,10 @@
 ``TriMesh`` answers the same two questions as the other primitives of
 ``core.env`` (``sdf`` and ``closest``) for a static triangle mesh, exactly
 (float64), for arrays of points. The flip planner asks them for thousands
-of points per flip, so the search is culled by a uniform grid built once:
-
-* each grid cell of side ``h`` within ``band`` of the mesh keeps the
-  triangles that can hold the closest point of some point of the cell: with
-  ``d(x, t)`` the distance of the cell's center ``x`` to triangle ``t`` and
-  ``r`` the cell's half diagonal, every point of the cell is within ``r`` of
-  ``x``, so its closest triangle has ``d(x, t) <= min_t' d(x, t') + 2 r``;
-* a query looks up its cell and measures only that cell's triangles
-  (Ericson's closest point on a triangle, vectorized over point-triangle
-  pairs); a point outside every kept cell (further than about ``band`` from
-  the mesh) is measured against all triangles.
+of points per flip. The nearest triangle of each point comes from libigl's
+AABB tree (``igl.AABB``, built once per mesh, queried for all points in one
+call in C++); this module then finds which feature of that triangle holds
+the closest point (Ericson's regions, vectorized) and signs the distance.
 
 The sign: negative inside the solid, by the angle-weighted pseudo-normal of
 the closest feature (face, edge or vertex; Baerentzen and Aanaes, "Signed
@@ -21,6 +14,15 @@ distance computation using the angle weighted pseudonormal", IEEE TVCG
 2005), which is exact for a closed, consistently outward-oriented mesh. An
 open mesh (a terrain sheet) is signed by its triangles' orientation: the
 side its normals point to is outside.
+
+Why libigl (measured on 4000 points 0.5 to 5 above the surface, CPU time,
+one process on a shared 2-core host): a 100-triangle stairs mesh 1.4 ms, a
+10,400-triangle boulder field 14 ms; point-cloud-utils'
+``closest_points_on_mesh`` (which builds its tree per call) 2.1 and 26 ms;
+trimesh's ``proximity.closest_point`` (rtree candidates, numpy) 119 ms on the
+stairs; a numpy grid of candidate triangles per cell 28 ms on the stairs and
+over 3 s on the boulders (a point well above a finely triangulated floor
+keeps tens of candidates). Embree accelerates rays, not closest points.
 
 Loading files (OBJ, STL, PLY, glTF/GLB) is ``load_mesh``'s, through trimesh.
 Lengths in sphere radii.
@@ -34,12 +36,10 @@ import numpy as np
 
 #: Mesh file suffixes read (trimesh's loaders).
 SUFFIXES = (".obj", ".stl", ".ply", ".gltf", ".glb")
-#: Most triangles a mesh may have (the grid is built in memory).
+#: Most triangles a mesh may have.
 MAX_TRIANGLES = 200_000
 #: Largest mesh file read, in bytes.
 MAX_MESH_BYTES = 64 << 20
-#: Most grid cells (the cell side grows until the grid fits).
-MAX_CELLS = 2_000_000
 
 
 class MeshError(ValueError):
@@ -105,13 +105,10 @@ class TriMesh:
     Args:
         vertices: vertex positions (n, 3), finite.
         faces: vertex indices (m, 3) of each triangle; degenerate triangles are dropped.
-        band: the grid covers points within about this distance of the mesh (sphere radii);
-            the planner's queries lie within a robot's reach of a surface.
-        cell: the grid's cell side (sphere radii; grown when the grid would pass ``MAX_CELLS``).
         source: what the mesh came from (for messages and the renderer).
     """
 
-    def __init__(self, vertices, faces, band: float = 8.0, cell: float = 1.0, source: str = "<mesh>"):
+    def __init__(self, vertices, faces, source: str = "<mesh>"):
         v = np.asarray(vertices, dtype=float).reshape(-1, 3)
         f = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
         if len(v) == 0 or len(f) == 0:
@@ -133,9 +130,13 @@ class TriMesh:
         self.lo, self.hi = v.min(axis=0), v.max(axis=0)
         self._a, self._b, self._c = (v[self.faces[:, i]] for i in range(3))
         self._ab, self._ac = self._b - self._a, self._c - self._a
-        self._abc = np.ascontiguousarray(np.hstack([self._a, self._ab, self._ac]))  # one gather per query
         self._pseudo = self._pseudo_normals()
-        self._build_grid(float(band), float(cell))
+        import igl  # libigl: the AABB tree of the triangles
+
+        self._V = np.ascontiguousarray(v, dtype=np.float64)
+        self._F = np.ascontiguousarray(self.faces, dtype=np.int64)
+        self._tree = igl.AABB()
+        self._tree.init(self._V, self._F)
 
     @property
     def n_triangles(self) -> int:
@@ -169,94 +170,17 @@ class TriMesh:
         out = np.stack([vn[f[:, 0]], vn[f[:, 1]], vn[f[:, 2]], en[e[:m]], en[e[m:2 * m]], en[e[2 * m:]], fn], axis=1)
         return out
 
-    # -- the grid ---------------------------------------------------------
-    def _build_grid(self, band: float, cell: float) -> None:
-        lo, hi = self.lo - band, self.hi + band
-        h = cell
-        while np.prod(np.ceil((hi - lo) / h) + 1) > MAX_CELLS:
-            h *= 1.25
-        self._h, self._lo = h, lo
-        self._dims = dims = (np.ceil((hi - lo) / h).astype(np.int64) + 1)
-        r = 0.5 * h * np.sqrt(3.0)
-        # (cell, triangle) pairs: the cells whose centers lie in each triangle's box grown by the band
-        tlo = np.minimum(np.minimum(self._a, self._b), self._c) - band
-        thi = np.maximum(np.maximum(self._a, self._b), self._c) + band
-        ilo = np.clip(np.floor((tlo - lo) / h - 0.5).astype(np.int64), 0, dims - 1)
-        ihi = np.clip(np.ceil((thi - lo) / h - 0.5).astype(np.int64), 0, dims - 1)
-        cells, tris = [], []
-        for t in range(self.n_triangles):
-            gx, gy, gz = (np.arange(ilo[t, k], ihi[t, k] + 1) for k in range(3))
-            ids = ((gx[:, None, None] * dims[1] + gy[None, :, None]) * dims[2] + gz[None, None, :]).ravel()
-            cells.append(ids)
-            tris.append(np.full(len(ids), t, dtype=np.int64))
-        cell_id, tri = np.concatenate(cells), np.concatenate(tris)
-        centers = self._cell_centers(cell_id)
-        d = np.empty(len(cell_id))
-        for s in range(0, len(cell_id), 1 << 18):  # in slices: the pairs can be many
-            sl = slice(s, s + (1 << 18))
-            t = tri[sl]
-            q, _ = closest_on_triangles(centers[sl], self._a[t], self._ab[t], self._ac[t])
-            d[sl] = np.linalg.norm(centers[sl] - q, axis=1)
-        order = np.lexsort((d, cell_id))
-        cell_id, tri, d = cell_id[order], tri[order], d[order]
-        first = np.r_[True, cell_id[1:] != cell_id[:-1]]
-        starts = np.flatnonzero(first)
-        dmin = np.repeat(d[starts], np.diff(np.r_[starts, len(d)]))
-        # a cell is kept when its nearest triangle is surely among the pairs (dmin + 2r <= band): then so is
-        # every triangle within dmin + 2r of its center
-        keep = (d <= dmin + 2.0 * r) & (dmin + 2.0 * r <= band)
-        cell_id, tri = cell_id[keep], tri[keep]
-        n_cells = int(np.prod(dims))
-        counts = np.bincount(cell_id, minlength=n_cells)
-        self._start = np.r_[0, np.cumsum(counts)].astype(np.int64)
-        self._count = counts.astype(np.int64)
-        self._tri = tri
-
-    def _cell_centers(self, ids: np.ndarray) -> np.ndarray:
-        d1, d2 = int(self._dims[1]), int(self._dims[2])
-        ijk = np.stack([ids // (d1 * d2), (ids // d2) % d1, ids % d2], axis=1)
-        return self._lo + ijk * self._h
-
-    def _cells_of(self, p: np.ndarray) -> np.ndarray:
-        """The grid cell (n,) whose center is nearest each point (n, 3); -1 outside the grid."""
-        ijk = np.rint((p - self._lo) / self._h)
-        inside = np.all((ijk >= 0) & (ijk < self._dims), axis=1)
-        ijk = np.where(inside[:, None], ijk, 0).astype(np.int64)
-        ids = (ijk[:, 0] * self._dims[1] + ijk[:, 1]) * self._dims[2] + ijk[:, 2]
-        return np.where(inside, ids, -1)
-
     # -- queries ----------------------------------------------------------
     def _query(self, flat: np.ndarray):
         """Signed distances (n,) and closest points (n, 3) of points ``flat`` (n, 3)."""
-        n = len(flat)
-        cells = self._cells_of(flat)
-        counts = np.where(cells >= 0, self._count[np.maximum(cells, 0)], 0)
-        far = np.flatnonzero(counts == 0)
-        # point-triangle pairs: each point with its cell's triangles, or with every triangle when far
-        pt = np.repeat(np.arange(n), counts)
-        starts = np.repeat(self._start[np.maximum(cells, 0)], counts)
-        offs = np.arange(len(pt)) - np.repeat(np.cumsum(counts) - counts, counts)
-        tri = self._tri[starts + offs]
-        if len(far):
-            m = self.n_triangles
-            pt = np.concatenate([pt, np.repeat(far, m)])
-            tri = np.concatenate([tri, np.tile(np.arange(m), len(far))])
-            order = np.argsort(pt, kind="stable")
-            pt, tri = pt[order], tri[order]
-        g = self._abc[tri]
-        fp = flat[pt]
-        q, feat = closest_on_triangles(fp, g[:, 0:3], g[:, 3:6], g[:, 6:9])
-        diff = fp - q
-        d2 = np.einsum("ij,ij->i", diff, diff)
-        bounds = np.r_[0, np.cumsum(np.bincount(pt, minlength=n))[:-1]]
-        best_d2 = np.minimum.reduceat(d2, bounds)
-        # the first pair of each point that attains its least distance
-        hit = np.flatnonzero(d2 <= best_d2[pt])
-        first = hit[np.r_[True, pt[hit][1:] != pt[hit][:-1]]]
-        normal = self._pseudo[tri[first], feat[first]]
-        side = np.einsum("ij,ij->i", diff[first], normal)
-        dist = np.sqrt(best_d2)
-        return np.where(side < 0, -dist, dist), q[first]
+        flat = np.ascontiguousarray(flat, dtype=np.float64)
+        d2, tri, _ = self._tree.squared_distance(self._V, self._F, flat)
+        # the closest point again, on the tree's triangle, with the feature that holds it
+        q, feat = closest_on_triangles(flat, self._a[tri], self._ab[tri], self._ac[tri])
+        diff = flat - q
+        side = np.einsum("ij,ij->i", diff, self._pseudo[tri, feat])
+        dist = np.sqrt(np.einsum("ij,ij->i", diff, diff))
+        return np.where(side < 0, -dist, dist), q
 
     def sdf(self, p: np.ndarray) -> np.ndarray:
         """Signed distance of points ``p`` (..., 3) to the surface (...): negative inside."""

@@ -93,6 +93,15 @@ def box_mesh(center, half) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return np.asarray(verts, np.float32), np.asarray(norms, np.float32), np.asarray(tris, np.uint32)
 
 
+def flat_mesh(vertices, faces) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A triangle mesh flat-shaded: each triangle its own corners (3m, 3), its face normal (3m, 3), triangles (m, 3)."""
+    v = np.asarray(vertices, dtype=float)[np.asarray(faces, dtype=int)]       # (m, 3, 3)
+    n = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
+    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+    m = len(v)
+    return v.reshape(-1, 3), np.repeat(n, 3, axis=0), np.arange(3 * m).reshape(m, 3)
+
+
 def cylinder_mesh(center, radius: float, half_length: float, axis: str, segments: int = 48):
     """A closed cylinder along ``axis`` ('x' or 'y'): vertices, normals, triangles (smooth side, flat caps)."""
     a = 0 if axis == "x" else 1
@@ -198,6 +207,8 @@ def glb_bytes(scene: Scene3D, color_by: str = "recruit") -> bytes:
     for i, p in enumerate(scene.environment):
         if p["kind"] == "box":
             v, n, t = box_mesh(p["center"], p["half"])
+        elif p["kind"] == "mesh":
+            v, n, t = flat_mesh(p["vertices"], p["faces"])
         else:
             v, n, t = cylinder_mesh(p["center"], p["radius"], p["half_length"], p["axis"])
         m = b.mesh(b.geometry(v, n, t), b.material(ENV_RGBA, "environment"), f"environment_{i}")

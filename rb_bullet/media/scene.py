@@ -27,6 +27,7 @@ from ..core import robot
 from ..core.config import EnvSpec, Scenario, ScenarioError, load, registry
 from ..core.env import Box, Cylinder, Environment, Plane
 from ..core.layout import layout
+from ..core.mesh import TriMesh
 from .colors import NEUTRAL, color_for
 
 #: The values a scene can be colored by, and their legend labels.
@@ -50,7 +51,7 @@ class Scene3D:
             ``recruit``, ``stop_reason``, ``stress`` (None where the run has none).
         environment: primitives as dicts, clipped to the structure: ``{"kind": "box",
             "center", "half"}`` or ``{"kind": "cylinder", "center", "radius",
-            "half_length", "axis"}``.
+            "half_length", "axis"}`` or ``{"kind": "mesh", "vertices", "faces"}`` (drawn whole).
         title: a caption, such as ``"tower, seed 6: 20 robots"``.
     """
 
@@ -132,11 +133,19 @@ def read_run(run_dir: str | Path) -> tuple[dict, dict]:
 def run_environment(summary: dict) -> Environment:
     """The environment of the run a ``summary.json`` describes.
 
-    The summary names the structure and the bridge's gap; the edge
+    A mesh run's summary names its mesh file (read again here). Otherwise the
+    summary names the structure and the bridge's gap; the edge
     cylinders' radius is the bundled scenario's of the same name (a run of
     one's own scenario file with another radius is drawn with the default).
     """
     kind = summary.get("structure")
+    mesh = summary.get("environment")
+    if isinstance(mesh, dict) and mesh.get("kind") == "mesh":  # a mesh run names its mesh file
+        try:
+            return Environment((EnvSpec(kind="mesh", path=mesh.get("path"), scale=mesh.get("scale", 1.0),
+                                        offset=tuple(mesh.get("offset", (0.0, 0.0, 0.0)))).mesh(),))
+        except (TypeError, ScenarioError) as e:
+            raise ValueError(f"summary.json: the run's mesh environment: {e}") from None
     try:
         name = summary.get("scenario", "run")
         base = registry().get(name)
@@ -190,6 +199,9 @@ def _clip_environment(env: Environment, pts: np.ndarray) -> list[dict]:
             c[ax] = float(np.clip(c[ax], lo[ax] + half, hi[ax] - half))
             out.append({"kind": "cylinder", "center": c, "radius": prim.radius, "half_length": half,
                         "axis": prim.axis})
+        elif isinstance(prim, TriMesh):  # drawn whole
+            out.append({"kind": "mesh", "vertices": np.round(prim.vertices, 6).tolist(),
+                        "faces": prim.faces.tolist()})
     return out
 
 

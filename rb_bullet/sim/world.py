@@ -177,7 +177,10 @@ class World:
         idx = mesh.faces.ravel().tolist()
         col = bc.createCollisionShape(pb.GEOM_MESH, vertices=verts, indices=idx,
                                       flags=pb.GEOM_FORCE_CONCAVE_TRIMESH)
-        vis = bc.createVisualShape(pb.GEOM_MESH, vertices=verts, indices=idx, rgbaColor=ENV_COLOR)
+        # drawn flat-shaded: each triangle its own three corners, with its face's normal
+        flat = mesh.vertices[mesh.faces].reshape(-1, 3)
+        vis = bc.createVisualShape(pb.GEOM_MESH, vertices=flat.tolist(), indices=list(range(len(flat))),
+                                   normals=np.repeat(mesh.face_normals, 3, axis=0).tolist(), rgbaColor=ENV_COLOR)
         body = bc.createMultiBody(0, col, vis)
         bc.changeDynamics(body, -1, collisionMargin=0.0)
         return body

@@ -32,6 +32,13 @@ for (const p of data.environment) {
   let mesh;
   if (p.kind === 'box') {
     mesh = new THREE.Mesh(new THREE.BoxGeometry(2 * p.half[0], 2 * p.half[1], 2 * p.half[2]), envMaterial);
+  } else if (p.kind === 'mesh') { // a triangle mesh in the run's coordinates, flat-shaded
+    const g = new THREE.BufferGeometry();
+    g.setAttribute('position', new THREE.Float32BufferAttribute(p.vertices.flat(), 3));
+    g.setIndex(p.faces.flat());
+    mesh = new THREE.Mesh(g.toNonIndexed(), envMaterial);
+    mesh.geometry.computeVertexNormals();
+    p.center = [0, 0, 0];
   } else {
     mesh = new THREE.Mesh(new THREE.CylinderGeometry(p.radius, p.radius, 2 * p.half_length, 48), envMaterial);
     if (p.axis === 'x') mesh.rotation.z = Math.PI / 2; // three's cylinder lies along its y
