@@ -174,8 +174,16 @@ class TriMesh:
     def _query(self, flat: np.ndarray):
         """Signed distances (n,) and closest points (n, 3) of points ``flat`` (n, 3)."""
         flat = np.ascontiguousarray(flat, dtype=np.float64)
-        d2, tri, _ = self._tree.squared_distance(self._V, self._F, flat)
-        # the closest point again, on the tree's triangle, with the feature that holds it
+        _, tri, _ = self._tree.squared_distance(self._V, self._F, flat)
+        return self.signed(flat, tri)
+
+    def signed(self, flat: np.ndarray, tri: np.ndarray):
+        """Signed distances (n,) and closest points (n, 3) of points ``flat`` (n, 3) whose nearest triangles are ``tri``.
+
+        Where several triangles are nearest (a point nearest an edge or a vertex), any of them gives the same
+        answer: the sign is the shared feature's pseudo-normal's, not the triangle's own normal's.
+        """
+        # the closest point again, on the nearest triangle, with the feature that holds it
         q, feat = closest_on_triangles(flat, self._a[tri], self._ab[tri], self._ac[tri])
         diff = flat - q
         side = np.einsum("ij,ij->i", diff, self._pseudo[tri, feat])
