@@ -403,6 +403,64 @@ class _Timed:
             setattr(owner, attr, real)
 
 
+@section("mesh")
+def bench_mesh(args: argparse.Namespace) -> dict:
+    """A flip on mesh environments against a flip on the plane: the same walks, time per flip and triangles.
+
+    Worlds: ``plane`` (the primitive); ``slab`` (the floor as a 12-triangle mesh); ``fine`` (the floor
+    as a heightfield solid of 1 x 1 cells, 14,880 triangles, 7,200 on top); ``stairs`` (the bundled stairs, 100
+    triangles: the walk climbs the first step). Each world: ``--gait-walks`` walks of up to 40 flips
+    from the same starts toward a goal 15 away (on the stairs, up +x), run ``--mesh-repeats`` times;
+    the figure is the median over runs of each run's median per flip, wall and CPU time (the CPU
+    time is what a loaded host distorts least). Target: a mesh flip at most 2 x a plane flip.
+    """
+    from rb_bullet.core.env import Environment, Plane
+    from rb_bullet.core.mesh import TriMesh
+    from rb_bullet.experiments import terrain
+    from rb_bullet.sim.climber import Climber
+    from rb_bullet.sim.world import World
+
+    xs = ys = np.arange(-30.0, 30.0 + 1e-9, 1.0)
+    envs = {
+        "plane": Environment((Plane(0.0),)),
+        "slab": Environment((TriMesh(*terrain.box_union([((-60, -60, -2), (60, 60, 0))])),)),
+        "fine": Environment((TriMesh(*terrain.heightfield(xs, ys, np.zeros((len(xs), len(ys))), -2.0)),)),
+        "stairs": Environment((TriMesh(*terrain.stairs(steps=4, rise=2.0, run=6.0, width=30.0, start=6.0,
+                                                       back=20.0)),)),
+    }
+    rows = []
+    print(f"{'world':>7} {'triangles':>9} {'flips':>6} {'median ms/flip':>15} {'cpu ms/flip':>12} {'x plane (cpu)':>14}")
+    base = None
+    for name, env in envs.items():
+        runs = []
+        for _ in range(args.mesh_repeats):
+            per, cpu = [], []
+            for seed in range(args.gait_walks):
+                rng = np.random.default_rng(seed)
+                start = flat_pose([rng.uniform(-2, 0), rng.uniform(-2, 2)], rng.uniform(0, 6.3))
+                goal = [15.0, 0.0, 1.0] if name != "stairs" else [15.0, 0.0, 5.0]
+                with World(env) as w:
+                    c = Climber(w, start, np.array(goal, dtype=float))
+                    for _ in range(40):
+                        t0, c0 = time.perf_counter(), time.process_time()
+                        flip, _reason = c.next_flip()
+                        if flip is None:
+                            break
+                        c.execute(flip)
+                        per.append(time.perf_counter() - t0)
+                        cpu.append(time.process_time() - c0)
+            runs.append((statistics.median(per), statistics.median(cpu), len(per)))
+        med, cpu_med = statistics.median(r[0] for r in runs), statistics.median(r[1] for r in runs)
+        base = cpu_med if name == "plane" else base
+        tri = 0 if name == "plane" else env.primitives[0].n_triangles
+        row = {"world": name, "triangles": tri, "flips": runs[0][2], "median_s": med, "cpu_median_s": cpu_med,
+               "cpu_ratio_to_plane": cpu_med / base}
+        rows.append(row)
+        print(f"{name:>7} {tri:>9} {row['flips']:>6} {1e3 * med:>15.2f} {1e3 * cpu_med:>12.2f} "
+              f"{row['cpu_ratio_to_plane']:>14.2f}")
+    return {"rows": rows, "target_ratio": 2.0}
+
+
 @section("tower")
 def bench_tower(args: argparse.Namespace) -> dict:
     """End to end: a 100-robot tower (F=10, B=3, J=5) and the cost per robot as it grows.
@@ -546,6 +604,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--gait-repeats", type=int, default=5,
                         help="gait: times the walks are run; the figure is the median of the runs' medians")
     parser.add_argument("--gait-pile", type=int, default=100, help="frozen robots in the gait section's pile")
+    parser.add_argument("--mesh-repeats", type=int, default=3, help="timed runs per world in the mesh section")
     parser.add_argument("--tower-repeats", type=int, default=3, help="100-robot towers timed (seeds 0..)")
     parser.add_argument("--tower-max", type=int, default=200, help="robots in the growth-cost tower run")
     parser.add_argument("--crowd-seeds", type=int, default=3, help="seeds per K in the crowd section")

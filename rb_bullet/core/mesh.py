@@ -130,6 +130,11 @@ class TriMesh:
         self.lo, self.hi = v.min(axis=0), v.max(axis=0)
         self._a, self._b, self._c = (v[self.faces[:, i]] for i in range(3))
         self._ab, self._ac = self._b - self._a, self._c - self._a
+        # per triangle, for barycentric coordinates: the Gram matrix of (ab, ac) and its inverse determinant
+        d00 = np.einsum("ij,ij->i", self._ab, self._ab)
+        d01 = np.einsum("ij,ij->i", self._ab, self._ac)
+        d11 = np.einsum("ij,ij->i", self._ac, self._ac)
+        self._gram = np.stack([d00, d01, d11, 1.0 / (d00 * d11 - d01 * d01)], axis=1)
         self._pseudo = self._pseudo_normals()
         import igl  # libigl: the AABB tree of the triangles
 
@@ -174,17 +179,29 @@ class TriMesh:
     def _query(self, flat: np.ndarray):
         """Signed distances (n,) and closest points (n, 3) of points ``flat`` (n, 3)."""
         flat = np.ascontiguousarray(flat, dtype=np.float64)
-        _, tri, _ = self._tree.squared_distance(self._V, self._F, flat)
-        return self.signed(flat, tri)
+        _, tri, q = self._tree.squared_distance(self._V, self._F, flat)
+        return self.signed(flat, tri, q)
 
-    def signed(self, flat: np.ndarray, tri: np.ndarray):
+    def signed(self, flat: np.ndarray, tri: np.ndarray, q: np.ndarray | None = None):
         """Signed distances (n,) and closest points (n, 3) of points ``flat`` (n, 3) whose nearest triangles are ``tri``.
 
-        Where several triangles are nearest (a point nearest an edge or a vertex), any of them gives the same
+        ``q``: the closest points on those triangles when known (the tree gives them), else found here
+        (``closest_on_triangles``). The feature holding each (a vertex, an edge or the face) is read from
+        its barycentric coordinates (a coordinate within 1e-9 of 0 puts it on the opposite edge). Where
+        several triangles are nearest (a point nearest an edge or a vertex), any of them gives the same
         answer: the sign is the shared feature's pseudo-normal's, not the triangle's own normal's.
         """
-        # the closest point again, on the nearest triangle, with the feature that holds it
-        q, feat = closest_on_triangles(flat, self._a[tri], self._ab[tri], self._ac[tri])
+        ab, ac = self._ab[tri], self._ac[tri]
+        if q is None:
+            q = closest_on_triangles(flat, self._a[tri], ab, ac)[0]
+        g = self._gram[tri]
+        r = q - self._a[tri]
+        d20, d21 = np.einsum("ij,ij->i", r, ab), np.einsum("ij,ij->i", r, ac)
+        v = (g[:, 2] * d20 - g[:, 1] * d21) * g[:, 3]
+        w = (g[:, 0] * d21 - g[:, 1] * d20) * g[:, 3]
+        zu, zv, zw = (1.0 - v - w) < 1e-9, v < 1e-9, w < 1e-9
+        # 0, 1, 2 the vertices a, b, c; 3 edge ab (w = 0), 4 edge ac (v = 0), 5 edge bc (u = 0); 6 the face
+        feat = np.select([zv & zw, zu & zw, zu & zv, zw, zv, zu], [0, 1, 2, 3, 4, 5], 6)
         diff = flat - q
         side = np.einsum("ij,ij->i", diff, self._pseudo[tri, feat])
         dist = np.sqrt(np.einsum("ij,ij->i", diff, diff))

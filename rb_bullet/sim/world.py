@@ -169,8 +169,8 @@ class World:
     def _add_mesh(self, mesh: TriMesh) -> int:
         """A static concave triangle mesh (Bullet's BVH triangle mesh shape), drawn as it is.
 
-        The collision margin is set to 0 (Bullet's default for a triangle mesh, 0.04 here, would hold
-        spheres that far off the surface the planner predicts them to touch).
+        Its collision margin is pybullet's default for such a shape, 0.001; a sphere 0.02 above
+        a mesh face is reported 0.02 away (``getClosestPoints``), as the planner's distance says.
         """
         bc = self.bc
         verts = mesh.vertices.tolist()
@@ -181,9 +181,7 @@ class World:
         flat = mesh.vertices[mesh.faces].reshape(-1, 3)
         vis = bc.createVisualShape(pb.GEOM_MESH, vertices=flat.tolist(), indices=list(range(len(flat))),
                                    normals=np.repeat(mesh.face_normals, 3, axis=0).tolist(), rgbaColor=ENV_COLOR)
-        body = bc.createMultiBody(0, col, vis)
-        bc.changeDynamics(body, -1, collisionMargin=0.0)
-        return body
+        return bc.createMultiBody(0, col, vis)
 
     # -- frozen robots ----------------------------------------------------
     def add_frozen(self, pose: Pose, color=FROZEN_COLOR) -> int | None:
