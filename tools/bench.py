@@ -429,7 +429,8 @@ def bench_mesh(args: argparse.Namespace) -> dict:
                                                        back=20.0)),)),
     }
     rows = []
-    print(f"{'world':>7} {'triangles':>9} {'flips':>6} {'median ms/flip':>15} {'cpu ms/flip':>12} {'x plane (cpu)':>14}")
+    print(f"{'world':>7} {'triangles':>9} {'flips':>6} {'median ms/flip':>15} {'cpu ms/flip':>12} "
+          f"{'x plane (cpu)':>14}")
     base = None
     for name, env in envs.items():
         runs = []

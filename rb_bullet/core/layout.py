@@ -151,8 +151,10 @@ def spawn_pose(sc: Scenario, lay: Layout, side: int, st: Structure, obs: Obstacl
 
 def _area_start(sc: Scenario, lay: Layout, side: int, st: Structure, obs: Obstacles,
                 rng: np.random.Generator) -> Pose:
-    """A start in ``[spawn] area``: lowered onto the top surface, clear of the structure (its spheres and their
-    neighborhood, as the structure's own rule asks)."""
+    """A start in ``[spawn] area``: lowered onto the top surface, clear of the structure.
+
+    Clear as the structure's own rules ask: no joined sphere within reach of the robot's center.
+    """
     top = bounds(lay.env)[1]
 
     def clear(pose: Pose) -> bool:

@@ -183,7 +183,7 @@ class TriMesh:
         return self.signed(flat, tri, q)
 
     def signed(self, flat: np.ndarray, tri: np.ndarray, q: np.ndarray | None = None):
-        """Signed distances (n,) and closest points (n, 3) of points ``flat`` (n, 3) whose nearest triangles are ``tri``.
+        """Signed distances (n,) and closest points (n, 3) of points ``flat`` (n, 3), nearest triangles ``tri``.
 
         ``q``: the closest points on those triangles when known (the tree gives them), else found here
         (``closest_on_triangles``). The feature holding each (a vertex, an edge or the face) is read from

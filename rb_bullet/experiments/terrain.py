@@ -68,7 +68,7 @@ def box_union(boxes) -> tuple[np.ndarray, np.ndarray]:
 
 
 def heightfield(xs, ys, z, bottom: float) -> tuple[np.ndarray, np.ndarray]:
-    """A closed solid under a surface of heights ``z`` (nx, ny) over nodes ``xs`` (nx,), ``ys`` (ny,), down to ``bottom``.
+    """A closed solid under heights ``z`` (nx, ny) over nodes ``xs`` (nx,), ``ys`` (ny,), down to ``bottom``.
 
     The top is the node grid (each cell two triangles), the sides vertical, the base flat at ``bottom``.
     """
@@ -145,7 +145,7 @@ def boulders(n: int = 12, half: float = 25.0, seed: int = 0, res: float = 1.0) -
 
 
 def slope(angle_deg: float = 15.0, half: float = 25.0, flat: float = 8.0) -> tuple[np.ndarray, np.ndarray]:
-    """A floor flat (z = 0) for ``|x| <= flat``... rising at ``angle_deg`` beyond x > flat: a ramp up +x."""
+    """A floor, flat (z = 0) up to ``x = flat``, then rising at ``angle_deg`` up +x to ``x = half``; 2 half wide."""
     xs = np.array([-half, flat, half])
     ys = np.array([-half, half])
     t = np.tan(np.radians(angle_deg))
