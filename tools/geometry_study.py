@@ -12,9 +12,12 @@ area, x -14..-4 and y -10..10, on flat ground at z = 0):
   (at the goal's x = 15 the ground is at z = 2.95); goal 30 above that.
 * ``tower-steps``: four steps of rise 2 and run 6 up +x from x = 6 (at x =
   15 the ground is at z = 4); goal 30 above that.
+* ``chain-ledge``: the built-in ledge (top z = 0, a slab 2 thick ending at x
+  = 0 in a cylinder of radius 1, nothing below): the paper's hanging chain;
+  goal (2, 0, -60); robots start x -24..-16, y -6..6.
 * ``chain-cliff``: a cliff whose top (z = 0) ends at x = 0 in a vertical face
-  down to z = -60; goal (0, 0, -60) (the chain's ``depth``); robots start
-  x -24..-16.
+  down to z = -80; goal (2, 0, -60) (the metric: the chain's ``depth``);
+  robots start x -24..-16, y -6..6.
 * ``chain-overhang``: the same, but the top's last 10 are a lip 4 thick
   jutting over a face set back at x = -10.
 
@@ -46,24 +49,26 @@ GOAL_X = 15.0
 TOWER_AREA = [[-14.0, -10.0], [-4.0, 10.0]]
 CHAIN_AREA = [[-24.0, -6.0], [-16.0, 6.0]]
 
-#: case -> (structure, mesh maker or None for the plane, ground z under the goal, goal, spawn area)
+#: case -> (structure, a mesh maker (or None: the plane; "ledge": the built-in ledge), ground z under a tower's goal)
 CASES = {
     "tower-plane": ("tower", None, 0.0),
     "tower-slope": ("tower", lambda: terrain.slope(15.0, half=30.0, flat=4.0), (GOAL_X - 4.0) * np.tan(np.radians(15))),
     "tower-steps": ("tower", lambda: terrain.stairs(steps=4, rise=2.0, run=6.0, width=30.0, start=6.0, back=20.0),
                     4.0),
-    "chain-cliff": ("chain", lambda: terrain.box_union([((-30.0, -15.0, -60.0), (0.0, 15.0, 0.0))]), 0.0),
-    "chain-overhang": ("chain", lambda: terrain.overhang(depth=10.0, lip=4.0, width=30.0, back=30.0, drop=60.0), 0.0),
+    "chain-ledge": ("chain", "ledge", 0.0),
+    "chain-cliff": ("chain", lambda: terrain.box_union([((-30.0, -15.0, -80.0), (0.0, 15.0, 0.0))]), 0.0),
+    "chain-overhang": ("chain", lambda: terrain.overhang(depth=10.0, lip=4.0, width=30.0, back=30.0, drop=80.0), 0.0),
 }
 
 
 def scenario_text(case: str, seed: int, robots: int, mesh: str | None) -> str:
     structure, _, ground = CASES[case]
     if structure == "tower":
-        goal, area = [GOAL_X, 0.0, ground + 30.0], TOWER_AREA
+        goal, area = [GOAL_X, 0.0, round(float(ground) + 30.0, 6)], TOWER_AREA
     else:
-        goal, area = [0.0, 0.0, -60.0], CHAIN_AREA
-    env = f'kind = "mesh"\npath = "{mesh}"\n' if mesh else 'kind = "plane"\n'
+        goal, area = [2.0, 0.0, -60.0], CHAIN_AREA
+    builtin = "plane" if structure == "tower" else "ledge"
+    env = f'kind = "mesh"\npath = "{mesh}"\n' if mesh else f'kind = "{builtin}"\n'
     return (f'[scenario]\nname = "{case}"\nstructure = "{structure}"\nrobots = {robots}\nseed = {seed}\n'
             f'[environment]\n{env}[goal]\npoint = {goal}\n[spawn]\narea = {area}\n')
 
@@ -72,7 +77,7 @@ def write_case(folder: Path, case: str, seed: int, robots: int) -> Path:
     """The case's mesh (if any) and scenario file in ``folder``; returns the scenario file."""
     make = CASES[case][1]
     mesh = None
-    if make is not None:
+    if callable(make):
         mesh = f"{case}.obj"
         if not (folder / mesh).exists():
             terrain.write_obj(folder / mesh, *make())
@@ -98,7 +103,7 @@ def one_run(case: str, seed: int, robots: int, folder: Path, still: Path | None 
            "stop_reasons": s["stop_reasons"], "cpu_s": round(time.process_time() - t0, 1),
            "spheres": np.round(spheres, 3).tolist()}
     if sc.structure == "tower":
-        rec["above_ground"] = s["height"] - CASES[case][2]
+        rec["above_ground"] = round(float(s["height"] - CASES[case][2]), 6)
     return rec
 
 
@@ -110,8 +115,9 @@ def _still_hook(sc, path: Path):
         pts = res.structure.spheres.reshape(-1, 3)
         frame = np.array([[x, y, z] for x in (-14.0, 24.0) for y in (-10.0, 10.0) for z in (0.0,)]) \
             if sc.structure == "tower" else np.array([[x, 0.0, z] for x in (-20.0, 8.0) for z in (2.0, -40.0)])
-        spec = CameraSpec(width=800, height=600, follow=False, yaw=np.pi / 2 - (0.45 if sc.structure == "tower" else 0.1),
-                          pitch=-0.35 if sc.structure == "tower" else -0.12)
+        tower = sc.structure == "tower"
+        spec = CameraSpec(width=800, height=600, follow=False, yaw=np.pi / 2 - (0.45 if tower else 0.1),
+                          pitch=-0.35 if tower else -0.12)
         snapshot(world, path, Camera(spec),
                  f"{sc.name}, seed {sc.seed}: {res.structure.n_robots} robots", points=np.vstack([pts, frame]))
     return on_end

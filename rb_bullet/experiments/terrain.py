@@ -145,7 +145,10 @@ def boulders(n: int = 12, half: float = 25.0, seed: int = 0, res: float = 1.0) -
 
 
 def slope(angle_deg: float = 15.0, half: float = 25.0, flat: float = 8.0) -> tuple[np.ndarray, np.ndarray]:
-    """A floor, flat (z = 0) up to ``x = flat``, then rising at ``angle_deg`` up +x to ``x = half``; ``half`` each way in y."""
+    """A floor, flat (z = 0) up to ``x = flat``, then rising at ``angle_deg`` up +x to ``x = half``.
+
+    It spans ``-half..half`` in x and y.
+    """
     xs = np.array([-half, flat, half])
     ys = np.array([-half, half])
     t = np.tan(np.radians(angle_deg))
