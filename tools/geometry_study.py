@@ -173,18 +173,61 @@ def cmd_figures(args) -> int:
         cases = [c for c in CASES if c.startswith(kind)]
         key = "above_ground" if kind == "tower" else "value"
         data = [[r[key] for r in recs if r["case"] == c] for c in cases]
-        ax.boxplot(data, labels=[c.split("-")[1] for c in cases])
+        ax.boxplot([d or [np.nan] for d in data], tick_labels=[c.split("-")[1] for c in cases])
         for i, d in enumerate(data):
             ax.plot(np.full(len(d), i + 1) + np.linspace(-0.08, 0.08, len(d)), d, "o", ms=3, alpha=0.6)
         ax.set_ylabel("tower height above the ground under the goal" if kind == "tower" else "chain depth")
         n = max((r["robots"] for r in recs if r["case"].startswith(kind)), default=0)
-        ax.set_title(f"{kind}s, {n} robots, {len(data[0])} seeds")
+        ax.set_title(f"{kind}s, {n} robots, {min(len(d) for d in data)}-{max(len(d) for d in data)} seeds")
     fig.tight_layout()
     FIGURES.mkdir(parents=True, exist_ok=True)
     out = FIGURES / "geometry_metrics.png"
     fig.savefig(out, dpi=110)
     print(f"wrote {out}")
+    out = FIGURES / "geometry_cases.png"
+    draw_cases(plt, recs, out)
+    print(f"wrote {out}")
     return 0
+
+
+def draw_cases(plt, recs: list[dict], out: Path, seed: int = 0) -> None:
+    """Seed ``seed`` of every case seen from the side (x right, z up), from the records alone.
+
+    The ground's section at y = 0, and the robots' spheres.
+    """
+    from matplotlib.patches import Circle
+
+    from rb_bullet.core.mesh import TriMesh
+
+    cases = [c for c in CASES if any(r["case"] == c and r["seed"] == seed for r in recs)]
+    fig, axes = plt.subplots(1, len(cases), figsize=(3.2 * len(cases), 4.2))
+    for ax, case in zip(np.atleast_1d(axes), cases):
+        rec = next(r for r in recs if r["case"] == case and r["seed"] == seed)
+        tower = case.startswith("tower")
+        xs = np.linspace(-16, 26, 400) if tower else np.linspace(-26, 12, 400)
+        zs = np.linspace(-4, 40, 300) if tower else np.linspace(-75, 6, 400)
+        make = CASES[case][1]
+        if callable(make):
+            m = TriMesh(*make())
+            X, Z = np.meshgrid(xs, zs)
+            inside = m.sdf(np.stack([X, np.zeros_like(X), Z], -1)) < 0
+        elif make == "ledge":
+            X, Z = np.meshgrid(xs, zs)
+            inside = ((X < 0) & (Z < 0) & (Z > -2)) | ((X ** 2 + (Z + 1) ** 2) < 1)
+        else:
+            X, Z = np.meshgrid(xs, zs)
+            inside = Z < 0
+        ax.contourf(X, Z, inside.astype(float), levels=[0.5, 1.5], colors=["#b8b8b0"])
+        sp = np.asarray(rec["spheres"]).reshape(-1, 3)
+        for c in sp[np.argsort(sp[:, 1])]:
+            ax.add_patch(Circle((c[0], c[2]), 1.0, fc="#e07020", ec="#703010", lw=0.4, alpha=0.8))
+        ax.set_xlim(xs[0], xs[-1])
+        ax.set_ylim(zs[0], zs[-1])
+        ax.set_aspect("equal")
+        ax.set_title(f"{case}\n{rec['metric']} {rec['value']:.1f}, {rec['joined']} robots", fontsize=9)
+        ax.tick_params(labelsize=7)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
 
 
 def cmd_pictures(args) -> int:
