@@ -40,6 +40,7 @@ NAMES = sorted(registry())
 SUMMARY_KEYS = ["scenario", "structure", "seed", "params", "model", "robots", "joined", "stop_reasons",
                 "peak_stress", "max_sensed_force", "{metric}", "end", "sim_steps", "wall_s", "interrupted", "version"]
 BRIDGE_KEYS = ["crossed", "robots_to_cross"]
+MESH_KEYS = ["environment"]
 ENDS = ["robots", "crossed", "no_start", "interrupted"]
 GROWTH_COLUMNS = ["n", "{metric}", "peak_stress", "max_sensed_force", "max_recruit", "stop_reason", "flips",
                   "sim_steps", "wall_s"]
@@ -130,7 +131,7 @@ def test_readme_states_this_contract():
         return named(re.search(rf"{after} \(([^()]*)\)", part).group(1))
 
     summary = _bullets(text, "summary.json")
-    assert sorted(top(summary)) == sorted([k for k in SUMMARY_KEYS if k != "{metric}"] + BRIDGE_KEYS)
+    assert sorted(top(summary)) == sorted([k for k in SUMMARY_KEYS if k != "{metric}"] + BRIDGE_KEYS + MESH_KEYS)
     assert inner(summary, "`params`") == ["F", "B", "J", "gap"]
     assert inner(summary, "the metric") == ["height", "depth", "reach"]
     assert sorted(set(config.METRICS.values())) == sorted(inner(summary, "the metric"))
@@ -146,7 +147,8 @@ def test_summary_keys(runs):
     name, r = runs
     sc = get(name)
     s = r["a"]["summary"]
-    need = [k.format(metric=sc.metric) for k in SUMMARY_KEYS] + (BRIDGE_KEYS if sc.structure == "bridge" else [])
+    need = [k.format(metric=sc.metric) for k in SUMMARY_KEYS] + (BRIDGE_KEYS if sc.structure == "bridge" else []) \
+        + (MESH_KEYS if sc.environment.kind == "mesh" else [])
     assert set(s) == set(need), f"missing {set(need) - set(s)}, not in the contract {set(s) - set(need)}"
     assert s["scenario"] == sc.name and s["structure"] == sc.structure and s["seed"] == 0
     assert s["robots"] == ROBOTS and s["joined"] == ROBOTS
