@@ -27,6 +27,7 @@ import numpy as np
 from . import robot
 from .checks import brief, choice, cut, integer, number
 from .crowd import ACTIVE_LOADS, check_active
+
 # the [environment] and [spawn] sections (MAX_COORD also bounds the goal: beyond, distances and their squares
 # overflow)
 from .envspec import ENVIRONMENTS, MAX_COORD, MAX_GAP, EnvSpec, ScenarioError, Spawn, resolve_path  # noqa: F401
