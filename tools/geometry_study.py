@@ -178,7 +178,8 @@ def cmd_figures(args) -> int:
             ax.plot(np.full(len(d), i + 1) + np.linspace(-0.08, 0.08, len(d)), d, "o", ms=3, alpha=0.6)
         ax.set_ylabel("tower height above the ground under the goal" if kind == "tower" else "chain depth")
         n = max((r["robots"] for r in recs if r["case"].startswith(kind)), default=0)
-        ax.set_title(f"{kind}s, {n} robots, {min(len(d) for d in data)}-{max(len(d) for d in data)} seeds")
+        lo, hi = min(len(d) for d in data), max(len(d) for d in data)
+        ax.set_title(f"{kind}s, {n} robots, {lo if lo == hi else f'{lo}-{hi}'} seeds")
     fig.tight_layout()
     FIGURES.mkdir(parents=True, exist_ok=True)
     out = FIGURES / "geometry_metrics.png"
