@@ -236,3 +236,43 @@ def test_bundled_mesh_scenarios_load_and_their_meshes_are_current():
     p = subprocess.run([sys.executable, "tools/make_meshes.py", "--check"], cwd=REPO, capture_output=True,
                        text=True, timeout=120)
     assert p.returncode == 0, p.stderr
+
+
+def test_a_mesh_runs_view_draws_the_mesh(tmp_path):
+    """The view of a mesh run (from its summary alone) holds the mesh: the glb's environment and the page's data."""
+    from rb_bullet.media.gltf import glb_bytes, read_glb_json
+    from rb_bullet.media.scene import run_scene
+
+    v, f = terrain.slab_with_pillar(half=10.0, pillar=(2.0, 2.0, 4.0))
+    terrain.write_obj(tmp_path / "site.obj", v, f)
+    summary = {"scenario": "mine", "structure": "tower", "seed": 0, "params": {"J": 5},
+               "environment": {"kind": "mesh", "path": str(tmp_path / "site.obj"), "scale": 2.0,
+                               "offset": [0.0, 0.0, 1.0], "triangles": len(f)}}
+    structure = {"robots": [{"id": 0, "center": [0, 0, 10], "spheres": [[1.2, 0, 10], [-0.6, 1.04, 10],
+                                                                         [-0.6, -1.04, 10]], "recruit": 0}],
+                 "bonds": []}
+    scene = run_scene(structure, summary)
+    (env,) = scene.environment
+    assert env["kind"] == "mesh" and len(env["faces"]) == len(f)
+    assert max(p[2] for p in env["vertices"]) == pytest.approx(2.0 * 4.0 + 1.0)
+    doc = read_glb_json(glb_bytes(scene))
+    mesh = next(m for m in doc["meshes"] if m["name"] == "environment_0")
+    assert doc["accessors"][mesh["primitives"][0]["indices"]]["count"] == 3 * len(f)
+    summary["environment"]["path"] = str(tmp_path / "gone.obj")
+    with pytest.raises(ValueError, match="the run's mesh environment"):
+        run_scene(structure, summary)
+
+
+def test_a_bridge_on_a_mesh_starts_each_side_in_its_area(tmp_path):
+    """Side 0 in the area, side 1 in its mirror image (x negated); both lowered onto the blocks' tops."""
+    terrain.write_obj(tmp_path / "two.obj", *terrain.box_union([((-40, -15, -10), (-6, 15, 0)),
+                                                                ((6, -15, -10), (40, 15, 0))]))
+    sc = parse({"scenario": {"structure": "bridge"},
+                "environment": {"kind": "mesh", "path": str(tmp_path / "two.obj"), "gap": 10.0},
+                "goal": {"point": [5.0, 0.0, 1.0]}, "spawn": {"area": [[-24.0, -4.0], [-16.0, 4.0]]}})
+    lay = layout(sc)
+    assert lay.sides == 2 and lay.edges == [-6.0, 6.0]
+    rng = np.random.default_rng(2)
+    for side, (lo, hi) in ((0, (-24.0, -16.0)), (1, (16.0, 24.0))):
+        pose = spawn_pose(sc, lay, side, Structure(), Obstacles(lay.env), rng)
+        assert lo <= pose.p[0] <= hi and pose.spheres()[:, 2] == pytest.approx(1.0, abs=1e-6)
