@@ -95,6 +95,7 @@ def cmd_figure(args) -> int:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker
 
     from rb_bullet.experiments import archive
 
@@ -119,6 +120,8 @@ def cmd_figure(args) -> int:
                 ax.annotate(f"{100 * lost:.0f}%", (F, S), textcoords="offset points", xytext=(7, 5), fontsize=7)
         ax.set_xscale("log")
         ax.set_yscale("log")
+        ax.set_xticks(Fs, [f"{F:g}" for F in Fs])
+        ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
         ax.set_xlabel("threshold force F (sphere weights)")
         ax.set_ylabel("bond strength S (weight / radius$^2$)")
         n = rs[0]["robots"]
