@@ -150,7 +150,7 @@ def cmd_table(args) -> int:
         label = f"{name} gap {gap:g}" if gap else name
         print(f"| {label} | {F:g} | {'unbreakable' if S == 0 else f'{S:g}'} | {len(c)} | "
               f"{sum(r['bonds_broken'] > 0 for r in c)} | {np.median([r['bonds_broken'] for r in c]):g} | "
-              f"{np.mean([r['robots_lost'] for r in c]):.1f} of {c[0]['added']} | "
+              f"{np.mean([r['robots_lost'] for r in c]):.1f} of {np.mean([r['added'] for r in c]):.3g} | "
               f"{c[0]['metric_name']} {np.median([r['metric'] for r in c]):.1f} | "
               f"{max(r['max_bond_stress'] for r in c):.1f} | {min(r['min_center_distance'] or 9 for r in c):.3f} | "
               f"{max(r['fall_penetration'] for r in c):.3f} |")
