@@ -66,7 +66,7 @@ def test_crowded_run_never_interpenetrates_and_is_deterministic():
             worst[0] = max(worst[0], world.penetration(c.body))
 
     a = crowd.run(sc, on_step=on_step)
-    b = build.run(sc)
+    b = build.run(sc, visual=True)     # and the bodies a video needs do not change the run
     assert most[0] == 4                       # the robots did climb at once
     assert worst[0] <= 0.05
     assert a.structure.n_robots == 12 and _min_center_gap(a) >= 1.9
@@ -123,3 +123,21 @@ def test_cli_active_fields(tmp_path):
     ts = [float(r["t"]) for r in rows]
     assert ts == sorted(ts) and ts[-1] == pytest.approx(s["sim_time"])
     assert "2 active: sim time" in p.stdout
+
+
+@pytest.mark.parametrize("path, run_id", [("fidelity-bj-robot", "449ee03c4b95"), ("fidelity-matrix", "179c61243947"),
+                                          ("fidelity-screen", "7a5abd2b2030")])
+def test_one_active_reruns_stored_sweep_records(path, run_id):
+    """Records of the one-at-a-time loop (docs/records) rerun with ``active = 1``: same steps, stress, spheres."""
+    from rb_bullet.experiments import archive
+
+    rec = next(r for r in archive.read(REPO / "docs" / "records" / f"{path}.jsonl.gz") if r["run_id"] == run_id)
+    sc = get(rec["scenario"]).with_overrides(robots=rec["robots"], seed=rec["seed"], F=rec["F"], B=rec["B"],
+                                              J=rec["J"], gap=rec["gap"], model=dict(rec.get("model") or {}))
+    res = build.run(dataclasses.replace(sc, active=1))
+    assert res.sim_steps == rec["sim_steps"] and res.structure.n_robots == rec["joined"]
+    # to 1e-6: the stored records predate solver changes that move the stress in its ninth digit
+    assert res.summary()["peak_stress"] == pytest.approx(rec["peak_stress"], rel=1e-6)
+    spheres = [[round(float(c), 2) for c in p] for p in res.structure.spheres.reshape(-1, 3)]
+    assert spheres == rec["spheres"]
+    assert res.sim_time == pytest.approx(rec["sim_steps"] / 15.0)

@@ -15,7 +15,9 @@ metric and peak stress against K.
 Cells (the scenarios' own parameters, F = 10, B = 3, J = 5, unless named):
 ``tower`` and ``chain`` with 60 robots; ``bridge20`` and ``bridge25``, gaps
 20 and 25 at F = 25 (a Table 1 row; at F = 10 a bridge seldom crosses within
-the budget, see README "Against the paper"), at most 100 robots.
+the budget, see README "Against the paper"), at most 100 robots; and, for
+the active-load option, ``tower-noload`` and ``bridge20-noload`` (``active_load
+= "none"``; name them in ``--cells``).
 """
 from __future__ import annotations
 
@@ -38,7 +40,12 @@ CELLS = {
     "chain": {"scenario": "chain", "robots": 60},
     "bridge20": {"scenario": "bridge", "robots": 100, "gap": 20.0, "F": 25.0},
     "bridge25": {"scenario": "bridge", "robots": 100, "gap": 25.0, "F": 25.0},
+    # the active-load option's other value (K = 1 is the same run either way)
+    "tower-noload": {"scenario": "tower", "robots": 60, "active_load": "none"},
+    "bridge20-noload": {"scenario": "bridge", "robots": 100, "gap": 20.0, "F": 25.0, "active_load": "none"},
 }
+#: The cells a plain ``run`` does.
+MAIN_CELLS = ["tower", "chain", "bridge20", "bridge25"]
 
 
 def run_id(cell: str, k: int, seed: int) -> str:
@@ -54,14 +61,15 @@ def run_one(cell: str, k: int, seed: int) -> dict:
     from rb_bullet.sim import build
 
     spec = dict(CELLS[cell])
+    load = spec.pop("active_load", "contacts")
     sc = get(spec.pop("scenario")).with_overrides(seed=seed, **spec)
-    sc = dataclasses.replace(sc, active=k)
+    sc = dataclasses.replace(sc, active=k, active_load=load)
     t0, c0 = time.perf_counter(), time.process_time()
     res = build.run(sc)
     s = res.summary()
     metric = sc.metric
     return {"run_id": run_id(cell, k, seed), "cell": cell, "structure": sc.structure, "K": k, "seed": seed,
-            "robots": sc.robots, "gap": spec.get("gap"), "F": sc.params.F, "n_robots": s["robots"],
+            "robots": sc.robots, "gap": spec.get("gap"), "F": sc.params.F, "active_load": load, "n_robots": s["robots"],
             "joined": s["joined"], "metric": metric, "value": s[metric], "peak_stress": s["peak_stress"],
             "sim_time": s["sim_time"], "waits": s["waits"], "stop_reasons": s["stop_reasons"],
             "crossed": s.get("crossed"), "robots_to_cross": s.get("robots_to_cross"), "sim_steps": s["sim_steps"],
@@ -190,7 +198,7 @@ def main(argv=None) -> int:
     r.add_argument("--out", required=True)
     r.add_argument("--seeds", type=int, default=10)
     r.add_argument("--ks", type=lambda s: [int(x) for x in s.split(",")], default=[1, 2, 4, 8])
-    r.add_argument("--cells", type=lambda s: s.split(","), default=list(CELLS))
+    r.add_argument("--cells", type=lambda s: s.split(","), default=MAIN_CELLS)
     r.add_argument("--workers", type=int, default=1)
     p = sub.add_parser("pack")
     p.add_argument("--out", required=True)

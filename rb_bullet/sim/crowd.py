@@ -77,7 +77,10 @@ class Crowd:
         self.rng = np.random.default_rng(sc.seed)
         self.lay = layout(sc)
         self.res = BuildResult(sc, Structure(), active=sc.active)
-        self.world = World(self.lay.env, visual=visual)
+        # with several climbers, Bullet's solver order follows the order its bodies were made and removed
+        # in; the frozen robots' visual bodies are part of that, so they are always made (K > 1): a run with
+        # media is then the same run as one without
+        self.world = World(self.lay.env, visual=visual or self.K > 1)
         self.active: list[Active] = []
         self.spawned = 0
         self.no_start = False       # the last spawn found no place: retried after the next join
