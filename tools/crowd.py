@@ -127,7 +127,8 @@ def table(recs: list[dict]) -> tuple[list[str], dict]:
              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     fig = {}
     for cell in [c for c in CELLS if c in by]:
-        base = by[cell].get(1, {})
+        # K = 1 is the same run whatever the active load: a -noload cell is measured against its cell's K = 1
+        base = by[cell].get(1) or by.get(cell.replace("-noload", ""), {}).get(1, {})
         fig[cell] = {}
         for k in sorted(by[cell]):
             runs = by[cell][k]
@@ -163,22 +164,37 @@ def _report(args) -> int:
         import matplotlib.pyplot as plt
 
         f, ax = plt.subplots(1, 3, figsize=(12, 3.6))
+        colors = {}
         for cell, rows in fig.items():
+            ref = fig.get(cell.replace("-noload", ""), rows)
+            if 1 not in ref:
+                continue
             ks = sorted(rows)
-            m1 = rows[ks[0]]["metric"] or 1.0
-            s1 = rows[ks[0]]["stress"] or 1.0
-            ax[0].plot(ks, [rows[k]["speedup"] for k in ks], "o-", label=cell)
-            ax[1].plot(ks, [rows[k]["metric"] / m1 for k in ks], "o-", label=cell)
-            ax[2].plot(ks, [rows[k]["stress"] / s1 for k in ks], "o-", label=cell)
+            m1, s1 = ref[1]["metric"] or 1.0, ref[1]["stress"] or 1.0
+            if cell.endswith("-noload"):     # the other active load, beside its cell, from K = 1
+                ks, style, kw = [1] + ks, "s--", {"color": colors.get(cell.replace("-noload", ""))}
+                rows = {1: ref[1], **rows}
+            else:
+                style, kw = "o-", {}
+            line = ax[0].plot(ks, [rows[k]["speedup"] for k in ks], style, label=cell, **kw)[0]
+            colors[cell] = line.get_color()
+            ax[1].plot(ks, [rows[k]["metric"] / m1 for k in ks], style, color=line.get_color())
+            ax[2].plot(ks, [rows[k]["stress"] / s1 for k in ks], style, color=line.get_color())
         kmax = max(max(r) for r in fig.values())
         ax[0].plot([1, kmax], [1, kmax], "k:", lw=0.8, label="ideal (K)")
         ax[0].set(xlabel="K (robots active at once)", ylabel="speed-up in sim time (median)", xscale="log",
                   yscale="log")
         ax[1].set(xlabel="K", ylabel="metric / its K=1 median", xscale="log")
         ax[2].set(xlabel="K", ylabel="peak stress / its K=1 median", xscale="log")
+        from matplotlib.ticker import NullFormatter
+
+        ax[0].set_yticks([1, 2, 4, 8])
+        ax[0].set_yticklabels(["1", "2", "4", "8"])
         for a in ax:
             a.set_xticks([1, 2, 4, 8])
             a.set_xticklabels(["1", "2", "4", "8"])
+            a.xaxis.set_minor_formatter(NullFormatter())
+            a.yaxis.set_minor_formatter(NullFormatter())
             a.grid(alpha=0.3)
         ax[0].legend(fontsize=8)
         n = len({r["seed"] for r in recs})
