@@ -47,7 +47,7 @@ solver nearer the answer when a structure grows a robot at a time.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -173,6 +173,9 @@ class TrussResult:
         unknowns: the size of the linear system solved: the displacement
             components of every node of the grounded robots' tetrahedra (48
             per robot); 0 when nothing was solved.
+        reuse: the iterative solve's preconditioner, which a solve given
+            this result as its ``guess`` grows and reuses
+            (``truss_solver.Reuse``); None after a direct solve.
     """
 
     sensed_force: np.ndarray
@@ -194,6 +197,7 @@ class TrussResult:
     node_displacements: np.ndarray | None = None
     iterations: int | None = None
     unknowns: int = 0
+    reuse: object = field(default=None, repr=False, compare=False)
 
 
 def _sensed(arm_axial: np.ndarray, arm_bending: np.ndarray, params: TrussParams) -> np.ndarray:
@@ -351,7 +355,8 @@ def solve(structure: Structure, params: TrussParams = TrussParams(), strict: boo
             robot i; robots past its end start at 0, so the result of the
             structure before a robot joined is a good guess. It changes
             only how many iterations are needed, never the answer (beyond
-            ``truss_solver.CG_RTOL``); ignored by the direct solve.
+            ``truss_solver.CG_RTOL``); ignored by the direct solve. A
+            ``TrussResult``'s preconditioner (``reuse``) is reused too.
         method: ``"auto"`` (conjugate gradients, falling back to the
             direct solve; direct for very small structures) or
             ``"direct"`` (sparse LU).
@@ -413,8 +418,8 @@ def solve(structure: Structure, params: TrussParams = TrussParams(), strict: boo
     u = np.zeros_like(x)
     n_arms = N_SPHERES * int(grounded.sum())       # arms come first in conn, all between free tets
     x0 = _guess_vector(guess, n, free, bond_a, bond_b, tet_a[3 * n:], tet_b[3 * n:])
-    u_free, iterations = solve_free(k, dblk, off, rows, cols, n_arms, points[free],
-                                    params.tet_radius * _TET, f.ravel(), method, x0)
+    u_free, iterations, reuse = solve_free(k, dblk, off, rows, cols, n_arms, points[free], params.tet_radius * _TET,
+                                           f.ravel(), method, x0, free, getattr(guess, "reuse", None))
     u[free] = u_free.reshape(-1, 4, 3)
 
     # element tensions; the force of each element on its A node, summed per connection
@@ -443,4 +448,4 @@ def solve(structure: Structure, params: TrussParams = TrussParams(), strict: boo
         env_reaction=force[bond][env_bond].sum(axis=0),
         displacements=u[:n_tet].mean(axis=1).reshape(n, _TETS_PER_ROBOT, 3),
         floating=floating, node_displacements=u[:n_tet].reshape(n, _TETS_PER_ROBOT, 4, 3),
-        iterations=iterations, unknowns=int(u_free.size))
+        iterations=iterations, unknowns=int(u_free.size), reuse=reuse)

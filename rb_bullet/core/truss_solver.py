@@ -20,13 +20,31 @@ structures and with ``method="direct"``; every answer passes the same
 backward-error check (``RESIDUAL_TOL``). A previous solution (``x0``)
 starts CG nearer the answer when a structure grows a robot at a time.
 
+Reuse across joins. A join adds a robot's four tetrahedra and its bonds: K
+grows by a few block rows and a few of its old diagonal blocks stiffen. The
+preconditioner of the last solve (``Reuse``, handed back with every
+iterative answer) is therefore kept and grown, not rebuilt: the coarse
+factorization of the tetrahedra it was built for stays as it is, each later
+tetrahedron gets its own exact 6x6 coarse block (its rigid motions; the
+coupling to the factorized ones is left to CG), and the block smoother is
+recomputed only for the blocks that changed. It remains a symmetric
+positive definite preconditioner of the new K, so CG still converges to the
+same tolerance and the answer is the same; it is only a little less
+effective, and it is rebuilt when its iterations rise (``REUSE_GROWTH``),
+after ``REUSE_SOLVES`` solves, when the grounded tetrahedra are not the old
+ones followed by new ones (a floating robot grounded, a collapse), and
+after a failed CG (then CG is rerun with a fresh one before the direct
+solve).
+
 It knows blocks, not robots: the model (``core.truss``) builds the element
 blocks and reads the forces back.
 """
 from __future__ import annotations
 
+import copy
+
 import numpy as np
-from scipy.sparse import bsr_matrix, coo_matrix, csc_matrix
+from scipy.sparse import bsr_matrix, coo_matrix, csc_matrix, csr_matrix
 from scipy.sparse.linalg import splu
 
 #: Backward error |K u - f|_inf / (|K|_inf |u|_inf + |f|_inf) above which a
@@ -50,7 +68,15 @@ DIRECT_BELOW = 100
 #: bonded sphere tetrahedra two by two: about 3 times the iterations, but a
 #: coarse factorization 4-5 times cheaper, which is what counts on large piles
 #: (measured on the benchmark's towers: even at about 500 robots, 1.5x faster at 1000).
-PAIRS_FROM = 2000
+PAIRS_FROM = 8000
+#: Solves one preconditioner serves (the first included) before it is rebuilt.
+REUSE_SOLVES = 50
+#: ... or rebuilt once a solve needs more than this many times the iterations
+#: of its first solve, plus ``REUSE_SLACK`` (on the benchmark's growing piles
+#: a grown preconditioner needs about twice the iterations of a fresh one,
+#: rising slowly with the joins it has served; rebuilding costs far more).
+REUSE_GROWTH = 2.0
+REUSE_SLACK = 4
 
 
 class StructureError(ValueError):
@@ -157,7 +183,9 @@ class _TwoLevel:
 
     def __init__(self, k, dblk, off, rows, cols, centers, agg, nodes: np.ndarray):
         n_free = len(dblk)
-        self.k = k
+        self.k, self.dblk, self.n_lu = k, dblk, n_free
+        self.rigid = _rigid_basis(nodes)
+        self.lu_loc, self.dblk_lu = None, dblk  # the local coarse level (``grown``), what the factorization saw
         # block Jacobi D^-1 from D = L L^T (LinAlgError if a block is not positive definite)
         linv = np.linalg.inv(np.linalg.cholesky(dblk))
         self.dinv = linv.transpose(0, 2, 1) @ linv
@@ -192,14 +220,106 @@ class _TwoLevel:
         self.lu = splu(coarse, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
                        options={"SymmetricMode": True})   # RuntimeError if singular
 
+    def grown(self, k, dblk) -> "_TwoLevel":
+        """This preconditioner for a grown system whose first tetrahedra are this one's.
+
+        ``k``, ``dblk``: the new free stiffness (BSR) and diagonal blocks. The
+        coarse factorization is kept; the smoother is recomputed for the
+        blocks that changed and the new ones; the tetrahedra past the
+        factorized ones get their own exact coarse level (their rigid
+        motions, coupled among themselves), applied before and after the
+        factorized one (a symmetric block Gauss-Seidel step on the coarse
+        level). LinAlgError or RuntimeError if a new block is singular.
+        """
+        new = copy.copy(self)
+        n_old, n = len(self.dblk), len(dblk)
+        changed = np.flatnonzero((dblk[:n_old] != self.dblk).any(axis=(1, 2)))
+        todo = np.concatenate([changed, np.arange(n_old, n)])
+        new.k, new.dblk = k, dblk
+        new.dinv = np.concatenate([self.dinv, np.empty((n - n_old, 12, 12))])
+        if len(todo):
+            linv = np.linalg.inv(np.linalg.cholesky(dblk[todo]))
+            new.dinv[todo] = linv.transpose(0, 2, 1) @ linv
+        # the local coarse level: the later tetrahedra and the factorized ones whose blocks changed since
+        base = self.dblk_lu
+        loc = np.concatenate([np.flatnonzero((dblk[:self.n_lu] != base).any(axis=(1, 2))), np.arange(self.n_lu, n)])
+        if len(loc):
+            dofs = (12 * loc[:, None] + np.arange(12)).ravel()
+            new.loc, new.k_loc = dofs, _block_rows(k, loc)          # its rows (K is symmetric: and columns)
+            new.k_loc_t = new.k_loc.T.tocsr()
+            rig = bsr_matrix((np.broadcast_to(self.rigid, (len(loc), 12, 6)), np.arange(len(loc)),
+                              np.arange(len(loc) + 1)), shape=(len(dofs), 6 * len(loc))).tocsr()
+            new.p_loc, new.pt_loc = rig, rig.T.tocsr()
+            new.lu_loc = splu((new.pt_loc @ new.k_loc[:, dofs] @ rig).tocsc(), permc_spec="MMD_AT_PLUS_A",
+                              diag_pivot_thresh=0.0, options={"SymmetricMode": True})
+        return new
+
     def _smooth(self, r):
         return self.omega * (self.dinv @ r.reshape(-1, 12, 1)).ravel()
 
+    def _local(self, r_loc):
+        return self.p_loc @ self.lu_loc.solve(self.pt_loc @ r_loc)
+
+    def _coarse(self, r):
+        m = 12 * self.n_lu
+        if self.lu_loc is None:
+            return self.p @ self.lu.solve(self.pt @ r)
+        loc = self.loc
+        z = np.zeros_like(r)
+        z_loc = self._local(r[loc])
+        z[loc] = z_loc
+        z[:m] += self.p @ self.lu.solve(self.pt @ (r - self.k_loc_t @ z_loc)[:m])
+        z[loc] += self._local(r[loc] - self.k_loc @ z)
+        return z
+
     def __call__(self, r):
         z = self._smooth(r)
-        z += self.p @ self.lu.solve(self.pt @ (r - self.k @ z))
+        z += self._coarse(r - self.k @ z)
         z += self._smooth(r - self.k @ z)
         return z
+
+def _block_rows(k, rows) -> csr_matrix:
+    """Block rows ``rows`` of the BSR matrix ``k``, as a CSR matrix (12 len(rows), k.shape[1])."""
+    start, stop = k.indptr[rows], k.indptr[rows + 1]
+    count = stop - start
+    pick = np.repeat(start - np.cumsum(count) + count, count) + np.arange(int(count.sum()))
+    sub = bsr_matrix((k.data[pick], k.indices[pick], np.concatenate([[0], np.cumsum(count)])),
+                     shape=(12 * len(rows), k.shape[1]))
+    return sub.tocsr()
+
+
+def _rigid_basis(nodes: np.ndarray) -> np.ndarray:
+    """(12, 6) rigid motions of one tetrahedron about its center: translations, then rotations."""
+    basis = np.zeros((4, 3, 6))
+    basis[..., :3] = np.eye(3)
+    for a in range(3):
+        basis[..., 3 + a] = np.cross(np.eye(3)[a], nodes)
+    return basis.reshape(12, 6)
+
+
+class Reuse:
+    """What an iterative solve leaves for the next one: its preconditioner and how well it did.
+
+    Attributes:
+        pre: the preconditioner (``_TwoLevel``).
+        tets: (F,) the free tetrahedra it is for, in the caller's numbering.
+        centers: (F, 3) their centers (a grown structure keeps its old ones).
+        first_iterations: CG iterations of its first solve.
+        iterations: of its last solve.
+        solves: solves it has served.
+    """
+
+    def __init__(self, pre, tets, centers, first_iterations: int, solves: int = 1):
+        self.pre, self.tets, self.centers = pre, tets, centers
+        self.first_iterations = self.iterations = first_iterations
+        self.solves = solves
+
+    def fits(self, tets, centers) -> bool:
+        """Whether it can serve a system on ``tets``: its tetrahedra first, unmoved, and still effective."""
+        n = len(self.tets)
+        return (len(tets) >= n and self.solves < REUSE_SOLVES
+                and self.iterations <= REUSE_GROWTH * self.first_iterations + REUSE_SLACK
+                and np.array_equal(tets[:n], self.tets) and np.array_equal(centers[:n], self.centers))
 
 
 def _pcg(k, f, precond, x0, rtol: float, maxiter: int):
@@ -248,29 +368,47 @@ def _pcg(k, f, precond, x0, rtol: float, maxiter: int):
     return None, it
 
 
-def solve_free(k, dblk, off, rows, cols, n_arms, centers, nodes, f, method, x0):
-    """Displacements of the free dofs, and the CG iterations (None for a direct solve).
+def solve_free(k, dblk, off, rows, cols, n_arms, centers, nodes, f, method, x0, tets=None, reuse=None):
+    """Displacements of the free dofs, the CG iterations (None for a direct solve) and a ``Reuse``.
 
     Iterative with the direct solve as the fallback, or direct.
     ``k``, ``dblk``: the free stiffness and its diagonal blocks (``assemble``);
     ``off``, ``rows``, ``cols``: its off-diagonal blocks, the first ``n_arms``
     of them arms; ``centers`` (F, 3) the free tetrahedra's centers; ``nodes``
     (4, 3) the node offsets of a tetrahedron from its center; ``f`` the load;
-    ``method`` ``"auto"`` or ``"direct"``; ``x0`` where CG starts (or None).
+    ``method`` ``"auto"`` or ``"direct"``; ``x0`` where CG starts (or None);
+    ``tets`` (F,) the free tetrahedra's numbers in the caller's numbering and
+    ``reuse`` what the last solve left (``Reuse``, or None): its
+    preconditioner is grown and used when it ``fits``. The ``Reuse`` returned
+    is None after a direct solve.
     """
     n_free = len(dblk)
     if method == "auto" and n_free >= DIRECT_BELOW:
-        try:
-            agg = _aggregates(n_free, rows, cols, n_arms, pairs=n_free >= PAIRS_FROM)
-            pre = _TwoLevel(k, dblk, off, rows, cols, centers, agg, nodes)
-        except (np.linalg.LinAlgError, RuntimeError):
-            pre = None                              # singular blocks: let the direct solve say why
-        if pre is not None:
-            u, iterations = _pcg(k, f, pre, np.zeros_like(f) if x0 is None else x0, CG_RTOL, CG_MAXITER)
-            if u is not None:
-                try:
-                    _check_backward_error(k, f, u)
-                    return u, iterations
-                except StructureError:
-                    pass                            # let the direct solve decide
-    return _factor_solve(k, f), None
+        tets = np.arange(n_free) if tets is None else tets
+        x0 = np.zeros_like(f) if x0 is None else x0
+        tries = []
+        if reuse is not None and reuse.fits(tets, centers):
+            tries.append(reuse)
+        tries.append(None)                          # a fresh preconditioner
+        for old in tries:
+            try:
+                if old is None:
+                    agg = _aggregates(n_free, rows, cols, n_arms, pairs=n_free >= PAIRS_FROM)
+                    pre = _TwoLevel(k, dblk, off, rows, cols, centers, agg, nodes)
+                else:
+                    pre = old.pre.grown(k, dblk)
+            except (np.linalg.LinAlgError, RuntimeError):
+                continue                            # singular blocks: let the direct solve say why
+            u, iterations = _pcg(k, f, pre, x0, CG_RTOL, CG_MAXITER)
+            if u is None:
+                continue
+            try:
+                _check_backward_error(k, f, u)
+            except StructureError:
+                continue                            # let a fresh one, or the direct solve, decide
+            if old is None:
+                return u, iterations, Reuse(pre, tets, centers, iterations)
+            reused = Reuse(pre, tets, centers, old.first_iterations, old.solves + 1)
+            reused.iterations = iterations
+            return u, iterations, reused
+    return _factor_solve(k, f), None, None
