@@ -120,7 +120,12 @@ def bench_fem(args: argparse.Namespace) -> dict:
     is timed beside it, same structures, same run. Then the growing pile
     (``--fem-grow``): the last ``--fem-grow-steps`` robots of each size join
     one by one, with a solve after each, started from zero (cold) or from the
-    previous solve's result (warm, ``guess=``); median per solve.
+    previous solve's result (warm, ``guess=``: its displacements and its
+    preconditioner, grown and reused); median and mean per solve, wall and
+    CPU (process time: less distorted by others' load), the fresh
+    preconditioners built on the way (``rebuilt``), and how far the last
+    warm answer is from a direct solve. The targets: 10 ms per join at 100
+    robots, 100 ms at 1000.
 
     tracemalloc sees numpy's arrays but not SuperLU's own allocations (the
     factors); ``maxrss_bytes`` (the process's peak resident size so far) is
@@ -154,24 +159,45 @@ def bench_fem(args: argparse.Namespace) -> dict:
               f"{1e3 * min(times):>8.1f} {its:>6}{direct} {peak / 2**20:>10.1f} {rss:>10}")
     grow = []
     if args.fem_grow:
-        print(f"growing pile, {args.fem_grow_steps} robots joining one by one:")
-        print(f"{'robots':>7} {'cold ms':>8} {'cold its':>8} {'warm ms':>8} {'warm its':>8}")
+        print(f"growing pile, {args.fem_grow_steps} robots joining one by one (ms per join; cpu: process time):")
+        print(f"{'robots':>7} {'cold ms':>8} {'cold its':>8} {'warm ms':>8} {'warm cpu':>8} {'mean ms':>8} "
+              f"{'warm its':>8} {'rebuilt':>7} {'vs direct':>10}")
     for n in args.fem_grow:
         piles = grown_towers(n, args.fem_grow_steps, slope=args.fem_slope)
         row = {"robots": n, "steps": len(piles) - 1}
         for mode in ("cold", "warm"):
-            prev, times, its = truss.solve(piles[0]), [], []
+            prev, times, cpu, its, fresh = truss.solve(piles[0]), [], [], [], 0
             for s in piles[1:]:
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.process_time()
                 prev = truss.solve(s, guess=prev if mode == "warm" else None)
                 times.append(time.perf_counter() - t0)
+                cpu.append(time.process_time() - c0)
                 its.append(prev.iterations)
+                fresh += prev.reuse is not None and prev.reuse.solves == 1
             row[f"{mode}_median_s"], row[f"{mode}_iterations"] = statistics.median(times), its
+            row[f"{mode}_mean_s"], row[f"{mode}_cpu_median_s"] = statistics.mean(times), statistics.median(cpu)
+            row[f"{mode}_fresh_preconditioners"] = fresh
+        # the last warm answer (a reused preconditioner) against the direct solve of the same pile
+        direct = truss.solve(piles[-1], method="direct")
+        row["max_sensed_diff"] = float(np.abs(prev.sensed_force - direct.sensed_force).max())
+        row["max_stress_diff"] = float(np.abs(prev.bond_stress - direct.bond_stress).max())
         grow.append(row)
         med_its = {m: statistics.median(i for i in row[f"{m}_iterations"] if i is not None)
                    if any(i is not None for i in row[f"{m}_iterations"]) else "-" for m in ("cold", "warm")}
+        diff = max(row["max_sensed_diff"], row["max_stress_diff"])
         print(f"{n:>7} {1e3 * row['cold_median_s']:>8.1f} {med_its['cold']:>8} "
-              f"{1e3 * row['warm_median_s']:>8.1f} {med_its['warm']:>8}")
+              f"{1e3 * row['warm_median_s']:>8.1f} {1e3 * row['warm_cpu_median_s']:>8.1f} "
+              f"{1e3 * row['warm_mean_s']:>8.1f} {med_its['warm']:>8} {row['warm_fresh_preconditioners']:>7} "
+              f"{diff:>10.1e}")
+    for n, target in ((100, 10), (1000, 100)):
+        row = next((r for r in grow if r["robots"] == n), None)
+        if row is not None:
+            print(f"truss per join, growing pile of {n}: {1e3 * row['warm_median_s']:.1f} ms wall, "
+                  f"{1e3 * row['warm_cpu_median_s']:.1f} ms cpu (target <= {target} ms)")
+    if grow:
+        load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+        print(f"('vs direct': the largest difference in sensed force or bond stress, in weights, of the last "
+              f"warm solve from a direct solve; 1-minute load {load:.2f} on {os.cpu_count()} cpus)")
     return {"structure": f"tower_structure (conical honeycomb pile, slope {args.fem_slope})", "rows": rows,
             "grow": grow}
 
@@ -480,6 +506,8 @@ def bench_tower(args: argparse.Namespace) -> dict:
     from rb_bullet.sim import build
     from rb_bullet.sim.world import World
 
+    if args.robots is not None:
+        return _tower_long(args)
     parts = {"climb": (build, "_climb"), "truss": (truss, "solve"), "recruit_value": (recruitment, "recruit_value"),
              "propagate": (recruitment, "propagate"), "freeze": (World, "add_frozen")}
     walls, spent = [], []
@@ -549,6 +577,61 @@ def bench_crowd(args: argparse.Namespace) -> dict:
     return {str(k): v for k, v in per.items()}
 
 
+def _tower_long(args: argparse.Namespace) -> dict:
+    """``tower --robots N``: one N-robot tower (seed ``--tower-seed``), its wall time and the cost per join.
+
+    Per join: the mean wall time (and truss time) of robots 96..105 and of
+    the last ten; their ratio; where the whole run's time went (as the
+    100-robot figures). Targets at 1000 robots: at most 150 s, the ratio at
+    most 2.5.
+    """
+    from rb_bullet.core import config, recruitment, truss
+    from rb_bullet.sim import build
+    from rb_bullet.sim.world import World
+
+    parts = {"climb": (build, "_climb"), "truss": (truss, "solve"), "recruit_value": (recruitment, "recruit_value"),
+             "propagate": (recruitment, "propagate"), "freeze": (World, "add_frozen")}
+    truss_s = []
+    load0 = os.getloadavg()[0]
+    c0 = time.process_time()
+    with _Timed(parts) as t:
+        real = truss.solve              # _Timed's wrapper: each solve's time is kept too
+
+        def timed_solve(*a, **k):
+            t0 = time.perf_counter()
+            try:
+                return real(*a, **k)
+            finally:
+                truss_s.append(time.perf_counter() - t0)
+        truss.solve = timed_solve
+        try:
+            res = build.run(config.get("tower").with_overrides(robots=args.robots, seed=args.tower_seed))
+        finally:
+            truss.solve = real
+    cpu = time.process_time() - c0
+    sec = {"climb": t.seconds["climb"], "truss": t.seconds["truss"],
+           "recruitment": t.seconds["recruit_value"] + t.seconds["propagate"], "freeze": t.seconds["freeze"]}
+    sec["other"] = res.wall_s - sum(sec.values())
+    walls = [r["wall_s"] for r in res.rows]
+    n = len(walls)
+    early = slice(95, 105) if n >= 105 else slice(0, min(10, n))
+    late = slice(max(n - 10, 0), n)
+    per = {"early": statistics.mean(walls[early]), "late": statistics.mean(walls[late]),
+           "early_truss": statistics.mean(truss_s[early]), "late_truss": statistics.mean(truss_s[late])}
+    ratio = per["late"] / per["early"]
+    rss = _maxrss()
+    print(f"tower {n} robots seed {args.tower_seed}: {res.wall_s:.1f} s wall (target <= 150 s at 1000), "
+          f"{cpu:.1f} s cpu, height {res.metric():.1f}, peak memory {rss / 2**20:.0f} MiB")
+    print("where the time went: " + ", ".join(f"{k} {v:.1f} s ({100 * v / res.wall_s:.0f}%)" for k, v in sec.items()))
+    print(f"per join around n={early.start + 5}: {1e3 * per['early']:.0f} ms (truss {1e3 * per['early_truss']:.0f}); "
+          f"last ten (n={late.start + 1}..{n}): {1e3 * per['late']:.0f} ms (truss {1e3 * per['late_truss']:.0f}); "
+          f"ratio {ratio:.2f} (target <= 2.5)")
+    print(f"1-minute load before {load0:.2f}, after {os.getloadavg()[0]:.2f}, on {os.cpu_count()} cpus")
+    return {"robots": n, "seed": args.tower_seed, "wall_s": res.wall_s, "cpu_s": cpu, "seconds": sec,
+            "per_join_s": per, "ratio": ratio, "maxrss_bytes": rss, "height": res.metric(),
+            "loadavg_before": load0}
+
+
 @section("video")
 def bench_video(args: argparse.Namespace) -> dict:
     """The wall time ``--video`` adds to a 30-robot tower (same seed, with and without)."""
@@ -599,7 +682,7 @@ def main(argv: list[str] | None = None) -> int:
                         help="fem: also time the direct solve (method='direct') on each size")
     parser.add_argument("--fem-grow", type=int, nargs="*", default=[100, 1000],
                         help="fem: growing-pile sizes, cold vs warm-started solves (none: skip)")
-    parser.add_argument("--fem-grow-steps", type=int, default=5,
+    parser.add_argument("--fem-grow-steps", type=int, default=20,
                         help="fem: robots that join one by one in the growing pile")
     parser.add_argument("--gait-walks", type=int, default=5, help="walks per world for the gait section")
     parser.add_argument("--gait-repeats", type=int, default=5,
@@ -609,6 +692,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--tower-repeats", type=int, default=3, help="100-robot towers timed (seeds 0..)")
     parser.add_argument("--tower-max", type=int, default=200, help="robots in the growth-cost tower run")
     parser.add_argument("--crowd-seeds", type=int, default=3, help="seeds per K in the crowd section")
+    parser.add_argument("--robots", type=int, default=None,
+                        help="tower: one tower of this many robots instead (its wall time and cost per join)")
+    parser.add_argument("--tower-seed", type=int, default=7, help="tower --robots: the seed")
     parser.add_argument("--video-repeats", type=int, default=3, help="runs per case in the video section")
     parser.add_argument("--render-robots", type=int, default=100, help="frozen robots for the render section")
     parser.add_argument("--render-size", type=int, nargs=2, default=[640, 480], metavar=("W", "H"),
@@ -626,6 +712,9 @@ def main(argv: list[str] | None = None) -> int:
             or args.fem_grow_steps < 1:
         print("bench.py: --repeats, --fem-sizes, --fem-grow, --fem-grow-steps and --fem-slope "
               "must be positive", file=sys.stderr)
+        return 2
+    if args.robots is not None and args.robots < 1 or args.tower_seed < 0:
+        print("bench.py: --robots must be positive and --tower-seed >= 0", file=sys.stderr)
         return 2
     if min(args.gait_walks, args.gait_repeats, args.gait_pile) < 1:
         print("bench.py: --gait-walks, --gait-repeats and --gait-pile must be positive", file=sys.stderr)

@@ -69,6 +69,7 @@ DIRECT_BELOW = 100
 #: coarse factorization 4-5 times cheaper, which is what counts on large piles
 #: (measured on the benchmark's towers: even at about 500 robots, 1.5x faster at 1000).
 PAIRS_FROM = 8000
+LOCAL_RINGS = 4
 #: Solves one preconditioner serves (the first included) before it is rebuilt.
 REUSE_SOLVES = 50
 #: ... or rebuilt once a solve needs more than this many times the iterations
@@ -243,6 +244,9 @@ class _TwoLevel:
         # the local coarse level: the later tetrahedra and the factorized ones whose blocks changed since
         base = self.dblk_lu
         loc = np.concatenate([np.flatnonzero((dblk[:self.n_lu] != base).any(axis=(1, 2))), np.arange(self.n_lu, n)])
+        for _ in range(LOCAL_RINGS if len(loc) else 0):    # and their neighbours, LOCAL_RINGS deep
+            loc = np.union1d(loc, k.indices[np.concatenate([np.arange(a, b) for a, b in
+                                                            zip(k.indptr[loc], k.indptr[loc + 1])])])
         if len(loc):
             dofs = (12 * loc[:, None] + np.arange(12)).ravel()
             new.loc, new.k_loc = dofs, _block_rows(k, loc)          # its rows (K is symmetric: and columns)
