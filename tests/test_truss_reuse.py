@@ -46,8 +46,9 @@ PILE = ([site(i, j, 0, t) for i, j, t in [(0, 0, 0), (0, 0, 1), (0, 1, 0), (1, 0
 
 @pytest.fixture(autouse=True)
 def builds(monkeypatch):
-    """CG at every size; counts of fresh preconditioners built and of grown ones."""
+    """CG and reuse at every size; counts of fresh preconditioners built and of grown ones."""
     monkeypatch.setattr(truss_solver, "DIRECT_BELOW", 0)
+    monkeypatch.setattr(truss_solver, "REUSE_FROM", 0)
     count = {"fresh": 0, "grown": 0}
     real_init, real_grown = truss_solver._TwoLevel.__init__, truss_solver._TwoLevel.grown
 
@@ -63,8 +64,14 @@ def builds(monkeypatch):
     return count
 
 
-def grow(placements, start: int, builds, prev=None):
-    """Solve the structures of the first ``start`` .. all ``placements``, each from the last result."""
+def grow(placements, start: int, builds):
+    """Solve the structures of the first ``start`` .. all ``placements``, each from the last result.
+
+    The first from the solve of one robot fewer (not counted in ``builds``).
+    """
+    prev = solve(structure(placements[:start - 1]))
+    assert prev.reuse is None                               # not warm-started: nothing to reuse
+    builds.update(fresh=0, grown=0)
     results = []
     for m in range(start, len(placements) + 1):
         prev = solve(structure(placements[:m]), guess=prev)
@@ -77,6 +84,14 @@ def check_against_fresh(placements, start: int, results) -> None:
         s = structure(placements[:m])
         assert_same_result(r, solve(s, method="direct"))
         assert_same_result(r, solve(s))
+
+
+def test_below_reuse_from_or_without_a_guess_nothing_is_reused(builds, monkeypatch):
+    prev = solve(structure(PILE[:-1]))
+    assert prev.reuse is None
+    monkeypatch.setattr(truss_solver, "REUSE_FROM", 4 * len(PILE) + 1)
+    r = solve(structure(PILE), guess=solve(structure(PILE[:-1]), guess=prev))
+    assert r.reuse is None and builds == {"fresh": 3, "grown": 0}
 
 
 def test_joins_reuse_the_preconditioner_and_give_the_fresh_answers(builds):
@@ -110,14 +125,14 @@ def test_grounding_a_floating_robot_builds_a_fresh_one(builds):
 
 
 def test_after_a_fallback_to_the_direct_solve_the_next_solve_starts_afresh(builds, monkeypatch):
-    first = solve(structure(PILE[:-2]))
+    first = solve(structure(PILE[:-2]), guess=solve(structure(PILE[:-3])))
     with monkeypatch.context() as m:
         m.setattr(truss_solver, "CG_MAXITER", 1)               # CG cannot finish: the direct solve answers
         fell_back = solve(structure(PILE[:-1]), guess=first)
     assert fell_back.iterations is None and fell_back.reuse is None
-    assert builds == {"fresh": 2, "grown": 1}               # the grown one failed, then a fresh one
+    assert builds == {"fresh": 3, "grown": 1}               # the grown one failed, then a fresh one
     after = solve(structure(PILE), guess=fell_back)
-    assert after.reuse.solves == 1 and builds["fresh"] == 3
+    assert after.reuse.solves == 1 and builds["fresh"] == 4
     assert_same_result(fell_back, solve(structure(PILE[:-1]), method="direct"))
     assert_same_result(after, solve(structure(PILE), method="direct"))
 
@@ -125,7 +140,8 @@ def test_after_a_fallback_to_the_direct_solve_the_next_solve_starts_afresh(build
 def test_a_guess_from_another_structure_is_not_reused(builds):
     moved = [(c + [0.0, 0.0, 0.0], sp) for c, sp in PILE]
     moved[0] = site(5, 5, 0)                                # robot 0 elsewhere: the old preconditioner is not its
-    prev = solve(structure(PILE))
+    prev = solve(structure(PILE), guess=solve(structure(PILE[:-1])))
+    assert prev.reuse.solves == 1
     r = solve(structure(moved), guess=prev)
-    assert builds == {"fresh": 2, "grown": 0} and r.reuse.solves == 1
+    assert builds == {"fresh": 3, "grown": 0} and r.reuse.solves == 1
     assert_same_result(r, solve(structure(moved), method="direct"))

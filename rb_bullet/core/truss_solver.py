@@ -24,17 +24,19 @@ Reuse across joins. A join adds a robot's four tetrahedra and its bonds: K
 grows by a few block rows and a few of its old diagonal blocks stiffen. The
 preconditioner of the last solve (``Reuse``, handed back with every
 iterative answer) is therefore kept and grown, not rebuilt: the coarse
-factorization of the tetrahedra it was built for stays as it is, each later
-tetrahedron gets its own exact 6x6 coarse block (its rigid motions; the
-coupling to the factorized ones is left to CG), and the block smoother is
-recomputed only for the blocks that changed. It remains a symmetric
-positive definite preconditioner of the new K, so CG still converges to the
-same tolerance and the answer is the same; it is only a little less
-effective, and it is rebuilt when its iterations rise (``REUSE_GROWTH``),
-after ``REUSE_SOLVES`` solves, when the grounded tetrahedra are not the old
-ones followed by new ones (a floating robot grounded, a collapse), and
-after a failed CG (then CG is rerun with a fresh one before the direct
-solve).
+factorization stays as it was built; the tetrahedra added since, those
+whose blocks changed since and their neighbours (``LOCAL_RINGS`` deep) get
+a local coarse level of their own rigid motions, exact and small, applied
+before and after the factorized one (a symmetric block Gauss-Seidel step
+on the coarse level); the block smoother is recomputed for the blocks that
+changed. It remains a symmetric preconditioner of the new K and CG stops
+on the same true-residual test, so the answer is the same to the same
+tolerance; it is only less effective than a fresh one (about 1.5-2 times
+the iterations), and it is rebuilt when its iterations rise
+(``REUSE_GROWTH``), after ``REUSE_SOLVES`` solves, when the grounded
+tetrahedra are not the old ones followed by new ones (a floating robot
+grounded, a collapse) or have moved, and when CG fails with it (then CG
+is rerun with a fresh one before the direct solve).
 
 It knows blocks, not robots: the model (``core.truss``) builds the element
 blocks and reads the forces back.
@@ -64,12 +66,29 @@ CG_BACKWARD_TOL = 1e-15
 CG_MAXITER = 200
 #: Below this many free tetrahedra (25 robots) the direct solve is as fast: use it.
 DIRECT_BELOW = 100
-#: From this many free tetrahedra (500 robots) on, the coarse level takes
-#: bonded sphere tetrahedra two by two: about 3 times the iterations, but a
-#: coarse factorization 4-5 times cheaper, which is what counts on large piles
-#: (measured on the benchmark's towers: even at about 500 robots, 1.5x faster at 1000).
-PAIRS_FROM = 8000
+#: From this many free tetrahedra (500 robots) on, a preconditioner built
+#: for one solve takes bonded sphere tetrahedra two by two as its coarse
+#: aggregates: about 3 times the iterations, but a coarse factorization 4-5
+#: times cheaper (measured on the benchmark's towers: even at about 500
+#: robots, 1.5x faster at 1000).
+PAIRS_FROM = 2000
+#: ... and one built to replace a reused one (``Reuse``), from this many (2000
+#: robots): its factorization is paid once in many joins, and single
+#: tetrahedra, with half the iterations, are the faster up to at least 1000
+#: robots (the benchmark's growing pile at 1000: 16 against 29 iterations,
+#: 0.56 against 0.78 s of CPU per join); 2000 robots is a guess, not measured.
+PAIRS_FROM_REUSED = 8000
+#: How far the local coarse level of a grown preconditioner reaches: the
+#: blocks that changed since its factorization, and their neighbours this
+#: many blocks deep (on the growing pile at 1000 robots: 0 rings, 13-17
+#: iterations; 3, 11-12; 5, 10-11; a fresh one, 7).
 LOCAL_RINGS = 4
+#: From this many free tetrahedra (500 robots) on, a warm-started solve (a
+#: structure growing a robot at a time) reuses the last solve's
+#: preconditioner; below, building one afresh is the cheaper (the growing pile
+#: at 100 robots: 31 ms of CPU per join fresh, 74 ms grown; at 1000, 856 ms
+#: against 445 ms).
+REUSE_FROM = 2000
 #: Solves one preconditioner serves (the first included) before it is rebuilt.
 REUSE_SOLVES = 50
 #: ... or rebuilt once a solve needs more than this many times the iterations
@@ -384,20 +403,23 @@ def solve_free(k, dblk, off, rows, cols, n_arms, centers, nodes, f, method, x0, 
     ``tets`` (F,) the free tetrahedra's numbers in the caller's numbering and
     ``reuse`` what the last solve left (``Reuse``, or None): its
     preconditioner is grown and used when it ``fits``. The ``Reuse`` returned
-    is None after a direct solve.
+    is None after a direct solve and for a solve that is not warm-started or
+    has fewer than ``REUSE_FROM`` free tetrahedra.
     """
     n_free = len(dblk)
     if method == "auto" and n_free >= DIRECT_BELOW:
         tets = np.arange(n_free) if tets is None else tets
+        grows = n_free >= REUSE_FROM and x0 is not None     # warm-started: a growing structure, reuse pays
         x0 = np.zeros_like(f) if x0 is None else x0
         tries = []
-        if reuse is not None and reuse.fits(tets, centers):
+        if grows and reuse is not None and reuse.fits(tets, centers):
             tries.append(reuse)
         tries.append(None)                          # a fresh preconditioner
         for old in tries:
             try:
                 if old is None:
-                    agg = _aggregates(n_free, rows, cols, n_arms, pairs=n_free >= PAIRS_FROM)
+                    pairs = n_free >= (PAIRS_FROM_REUSED if grows else PAIRS_FROM)
+                    agg = _aggregates(n_free, rows, cols, n_arms, pairs=pairs)
                     pre = _TwoLevel(k, dblk, off, rows, cols, centers, agg, nodes)
                 else:
                     pre = old.pre.grown(k, dblk)
@@ -410,6 +432,8 @@ def solve_free(k, dblk, off, rows, cols, n_arms, centers, nodes, f, method, x0, 
                 _check_backward_error(k, f, u)
             except StructureError:
                 continue                            # let a fresh one, or the direct solve, decide
+            if not grows:
+                return u, iterations, None
             if old is None:
                 return u, iterations, Reuse(pre, tets, centers, iterations)
             reused = Reuse(pre, tets, centers, old.first_iterations, old.solves + 1)
