@@ -36,10 +36,19 @@ def run(args) -> int:
     from rb_bullet.core import config, output
     from rb_bullet.sim import build
 
-    sc = config.get(args.scenario).with_overrides(robots=args.robots, seed=args.seed)
-    args.record.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        sc = config.get(args.scenario).with_overrides(robots=args.robots, seed=args.seed)
+    except ValueError as exc:
+        print(f"join_cost.py: {exc}", file=sys.stderr)
+        return 2
     state = {"fem": 0.0, "cpu": time.process_time()}
-    with open(args.record, "w") as fh:
+    try:
+        args.record.parent.mkdir(parents=True, exist_ok=True)
+        fh = open(args.record, "w")
+    except OSError as exc:
+        print(f"join_cost.py: cannot write the record {args.record}: {exc.strerror}", file=sys.stderr)
+        return 2
+    with fh:
         def on_robot(res, world):
             row, cpu = res.rows[-1], time.process_time()
             line = {"n": row["n"], "wall_s": row["wall_s"], "truss_s": round(res.timing["fem_s"] - state["fem"], 5),
@@ -93,11 +102,13 @@ def plot(args) -> int:
         label = path.name.split(".")[0]
         if end is not None:
             label += f" ({end['robots']} robots, {end['wall_s']:.0f} s)"
-        for key, style in (("wall_s", "-"), ("truss_s", "--")):
+        elif rows:
+            label += f" (stopped at n={rows[-1]['n']})"
+        for key, style, what in (("wall_s", "-", "whole join, wall"), ("cpu_s", "-.", "whole join, CPU"),
+                                 ("truss_s", "--", "truss, wall")):
             pts = windows(rows, args.window, key)
             if pts:
-                ax.plot([p[0] for p in pts], [1e3 * p[1] for p in pts], style,
-                        label=f"{label}: {'whole join' if key == 'wall_s' else 'truss'}")
+                ax.plot([p[0] for p in pts], [1e3 * p[1] for p in pts], style, label=f"{label}: {what}")
     ax.set_xlabel("robots in the structure (n)")
     ax.set_ylabel(f"ms per joined robot (median of {args.window})")
     ax.set_yscale("log")

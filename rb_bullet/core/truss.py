@@ -173,9 +173,8 @@ class TrussResult:
         unknowns: the size of the linear system solved: the displacement
             components of every node of the grounded robots' tetrahedra (48
             per robot); 0 when nothing was solved.
-        reuse: the iterative solve's preconditioner, which a solve given
-            this result as its ``guess`` grows and reuses
-            (``truss_solver.Reuse``); None after a direct solve.
+        reuse: the preconditioner that a solve given this result as its
+            ``guess`` grows and reuses (``truss_solver.Reuse``), or None.
     """
 
     sensed_force: np.ndarray
@@ -355,8 +354,7 @@ def solve(structure: Structure, params: TrussParams = TrussParams(), strict: boo
             robot i; robots past its end start at 0, so the result of the
             structure before a robot joined is a good guess. It changes
             only how many iterations are needed, never the answer (beyond
-            ``truss_solver.CG_RTOL``); ignored by the direct solve. A
-            ``TrussResult``'s preconditioner (``reuse``) is reused too.
+            ``truss_solver.CG_RTOL``), its ``reuse`` neither; ignored by the direct solve.
         method: ``"auto"`` (conjugate gradients, falling back to the
             direct solve; direct for very small structures) or
             ``"direct"`` (sparse LU).
