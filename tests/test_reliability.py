@@ -309,11 +309,16 @@ def test_ctrl_c_while_bullet_is_silenced_comes_after_the_descriptors_are_back():
 
     before = [os.fstat(fd).st_ino for fd in (1, 2)]
     inside = []
-    with pytest.raises(KeyboardInterrupt):
-        with _quiet_stdio():
-            os.kill(os.getpid(), signal.SIGINT)
-            time.sleep(0.05)  # a signal not held would raise here
-            inside.append([os.fstat(fd).st_ino for fd in (1, 2)])
+    # Python's own Ctrl-C handler, whatever this process inherited (a shell's background job starts with SIGINT ignored)
+    handler = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            with _quiet_stdio():
+                os.kill(os.getpid(), signal.SIGINT)
+                time.sleep(0.05)  # a signal not held would raise here
+                inside.append([os.fstat(fd).st_ino for fd in (1, 2)])
+    finally:
+        signal.signal(signal.SIGINT, handler)
     assert inside and inside[0] != before, "the descriptors were not silenced"
     assert [os.fstat(fd).st_ino for fd in (1, 2)] == before
 
