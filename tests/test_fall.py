@@ -20,7 +20,7 @@ from rb_bullet.core.layout import layout
 from rb_bullet.core.structure import Structure
 from rb_bullet.sim import build
 from rb_bullet.sim.fall import FallParams, fall, mass_properties
-from rb_bullet.sim.world import CHUNK, FALL_CHUNK, World
+from rb_bullet.sim.world import CHUNK, MAX_SHAPES, World, pb
 
 INFO = {"stop_reason": "reversal", "side": 0, "flips": 0, "crossed": False}
 
@@ -87,14 +87,14 @@ def test_a_cantilever_breaks_at_its_root_falls_to_the_floor_and_rebonds():
 def test_a_fall_lands_on_every_frozen_robot():
     """A robot dropped onto the 7th frozen robot of a row lands on it.
 
-    Bullet collides with only the first 16 shapes of a compound: while a part falls the frozen
-    robots are in bodies of ``FALL_CHUNK``.
+    Bullet collides with only the first 16 shapes of a compound: the frozen robots are in
+    bodies of ``CHUNK``.
     """
     env = layout(config.get("tower")).env
     world = World(env, visual=False)
     try:
         row = [Pose(np.array([5.0 * i, 0.0, 1.0]), np.eye(3)) for i in range(7)]
-        world.set_frozen(row, chunk=FALL_CHUNK)
+        world.set_frozen(row)
         drop = Pose(row[6].p + np.array([0.0, 0.0, 4.0]), rot_z(math.pi / 3))
         out = fall(world, {0: drop}, [[0]], FallParams())
     finally:
@@ -102,6 +102,31 @@ def test_a_fall_lands_on_every_frozen_robot():
     R, t = out.moved[0]
     assert (drop.spheres() @ R.T + t)[:, 2].min() > 2.0  # on the frozen robot, not through it to the floor
     assert out.penetration <= 0.05 and out.rested
+
+
+def test_every_frozen_sphere_collides_as_robots_join_one_by_one():
+    """Twenty robots frozen one at a time (as joins add them): a ball dropped on each one rests on it.
+
+    With more than ``MAX_SHAPES`` spheres in one body, Bullet would let the ball through the
+    sixth robot onwards (measured with 16 robots a body).
+    """
+    env = layout(config.get("tower")).env
+    world = World(env, visual=False)
+    try:
+        row = [Pose(np.array([5.0 * i, 0.0, 10.0]), np.eye(3)) for i in range(20)]
+        for pose in row:
+            world.add_frozen(pose)
+        assert CHUNK * 3 <= MAX_SHAPES and len(world._chunks) == -(-20 // CHUNK)
+        bc = world.bc
+        ball = bc.createCollisionShape(pb.GEOM_SPHERE, radius=1.0)
+        tops = [pose.spheres()[0] + np.array([0.0, 0.0, 2.5]) for pose in row]
+        balls = [bc.createMultiBody(1.0, ball, basePosition=list(t)) for t in tops]
+        for _ in range(60):
+            bc.stepSimulation()
+        z = np.array([bc.getBasePositionAndOrientation(b)[0][2] for b in balls])
+    finally:
+        world.close()
+    assert (z > 10.0 + 1.5).all(), np.flatnonzero(z <= 11.5)
 
 
 def test_mass_properties_of_one_robot_are_the_urdf_sums():
@@ -147,7 +172,6 @@ def test_without_a_strength_nothing_new_is_written():
     sc = config.get("tower").with_overrides(robots=3, seed=1)
     res = build.run(sc)
     assert "bond_strength" not in res.summary() and "bonds_broken" not in output.growth_csv(res)
-    assert CHUNK == 16  # the frozen robots' bodies as before
 
 
 def test_bonds_too_weak_for_one_robot_lose_every_robot_and_the_run_goes_on():

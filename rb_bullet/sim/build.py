@@ -24,7 +24,7 @@ from ..core.structure import Structure
 from . import crowd
 from .climber import Climber, ExecParams
 from .fall import FallParams, fall
-from .world import FALL_CHUNK, World
+from .world import World
 
 log = logging.getLogger(__name__)
 
@@ -149,7 +149,7 @@ def _faller(world: World, fp: FallParams, on_fall):
         if on_fall is not None:
             on_fall(res, world, None)
         loose = {i for p in parts for i in p}
-        world.set_frozen([p for i, p in enumerate(poses) if i not in loose], chunk=FALL_CHUNK)
+        world.set_frozen([p for i, p in enumerate(poses) if i not in loose])
         step = None if on_fall is None else (lambda w, bodies: on_fall(res, w, bodies))
         out = fall(world, {i: poses[i] for i in loose}, parts, fp, on_step=step)
         return out.moved, out.lost, out.penetration

@@ -6,14 +6,14 @@ bonds) becomes one dynamic multibody that stays rigid: its intact bonds are
 rigid, so the part moves as one body (the limit of stiff fixed constraints
 between its robots, without their drift). Bullet collides with only the
 first 16 shapes of one compound (``world.MAX_SHAPES``), so the part's robots
-are grouped ``world.FALL_CHUNK`` at a time: the first group is the base, each
+are grouped ``world.CHUNK`` at a time: the first group is the base, each
 other group a link on a fixed joint. Each group's mass and inertia are the
 sum of its robots' URDF links (``core.robot``: center 0.1, three knuckles
 0.01 and three spheres of mass 1, each a solid sphere) by the parallel-axis
 theorem, in its principal frame at its center of mass. The collision shapes
 are the robots' spheres, as the frozen robots' (``sim.world``); a part
 collides with the environment, the grounded robots (static, regrouped
-``FALL_CHUNK`` to a body meanwhile) and the other falling parts.
+``CHUNK`` to a body meanwhile) and the other falling parts.
 
 Parts fall under gravity (1 radius / tau^2) with a time step of
 ``FallParams.dt`` until every part is at rest (speed below ``rest_speed``
@@ -35,7 +35,7 @@ import numpy as np
 from ..core import robot
 from ..core.checks import integer, number
 from ..core.kinematics import matrix_to_quat, quat_to_matrix
-from .world import FALL_CHUNK, World, pb
+from .world import CHUNK, World, pb
 
 FALL_COLOR = (0.85, 0.15, 0.15, 1.0)
 
@@ -133,7 +133,7 @@ class _Part:
     """One loose part as a dynamic Bullet multibody.
 
     Bullet collides with only the first ``world.MAX_SHAPES`` shapes of a compound, so the
-    part's robots are grouped ``FALL_CHUNK`` at a time: the first group is the base, each other
+    part's robots are grouped ``CHUNK`` at a time: the first group is the base, each other
     one a link on a fixed joint (exact in Bullet's reduced coordinates: the part stays rigid),
     each with its own robots' mass and inertia in its principal frame.
     """
@@ -141,7 +141,7 @@ class _Part:
     def __init__(self, world: World, ids: list[int], poses, fp: FallParams):
         bc = world.bc
         self.ids = ids
-        groups = [poses[k:k + FALL_CHUNK] for k in range(0, len(poses), FALL_CHUNK)]
+        groups = [poses[k:k + CHUNK] for k in range(0, len(poses), CHUNK)]
         props = [mass_properties(g) for g in groups]
         frames = []
         for _, _, inertia in props:

@@ -98,12 +98,12 @@ with _quiet_stdio():
 
 ENV_COLOR = (0.72, 0.72, 0.70, 1.0)
 FROZEN_COLOR = (0.55, 0.55, 0.60, 1.0)
-#: Frozen robots per merged collision body.
-CHUNK = 16
-#: Shapes of one ``createCollisionShapeArray`` body that Bullet collides with; the rest it ignores.
+#: Shapes of one ``createCollisionShapeArray`` body that Bullet collides with; the rest it ignores
+#: (PyBullet's compound limit, ``MAX_COMPOUND_COLLISION_SHAPES``; measured: a ball dropped onto the
+#: 17th sphere of such a body falls through it).
 MAX_SHAPES = 16
-#: Frozen robots per collision body while a part falls: every one of their spheres collides.
-FALL_CHUNK = MAX_SHAPES // robot.N_SPHERES
+#: Frozen robots per merged collision body: every one of their spheres collides.
+CHUNK = MAX_SHAPES // robot.N_SPHERES
 #: Default time step, in tau = sqrt(radius / g).
 DT = 1.0 / 15.0
 
@@ -232,11 +232,11 @@ class World:
         """Freeze exactly the robots at ``poses`` (robot i at ``poses[i]``), in place of all frozen before.
 
         After a collapse: the robots that fell are taken out while they fall, and put back where
-        they came to rest; the lost ones are gone. ``chunk``: robots per collision body. Bullet
-        collides with at most the first ``MAX_SHAPES`` shapes of a body made by
-        ``createCollisionShapeArray`` (measured: a ball dropped onto the 17th sphere of such a
-        body falls through), so a fall uses ``FALL_CHUNK``, where every frozen sphere collides.
+        they came to rest; the lost ones are gone. ``chunk``: robots per collision body, at most
+        ``CHUNK`` (Bullet collides with only the first ``MAX_SHAPES`` shapes of a body).
         """
+        if not 1 <= chunk <= CHUNK:
+            raise ValueError(f"chunk must be 1 to {CHUNK} robots (Bullet collides with {MAX_SHAPES} shapes)")
         self.chunk = chunk
         for chunk in self._chunks:
             self.bc.removeBody(chunk[0])
