@@ -197,7 +197,10 @@ def test_lookahead_beats_greedy_on_piles():
     greedy = _summits(GaitParams(policy="greedy"), seeds)
     assert look == _stored_summits(GaitParams(), seeds)
     assert greedy == _stored_summits(GaitParams(policy="greedy"), seeds)
-    assert sum(look) >= sum(greedy) + 3, f"look-ahead {sum(look)}, greedy {sum(greedy)} of {len(seeds)}"
+    assert sum(look) > sum(greedy), f"look-ahead {sum(look)}, greedy {sum(greedy)} of {len(seeds)}"
+    # the claim itself rests on the stored table's 20 starts, whose sample above walks again
+    stored_look, stored_greedy = (_stored_row("pile", g)["success"] for g in (GaitParams(), GaitParams(policy="greedy")))
+    assert stored_look >= stored_greedy + 5, f"stored: look-ahead {stored_look}, greedy {stored_greedy} of 20"
 
 
 def test_always_two_flips_ahead_reaches_the_summit():
