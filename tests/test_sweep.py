@@ -57,6 +57,23 @@ def test_grid_ids_are_stable_and_distinct():
     assert sweep.RunSpec("tower", 4, 0, 1.0, 3.0, 5).run_id != specs[0].run_id
 
 
+def test_active_runs_have_their_own_ids_and_fields(tmp_path):
+    """``--active K`` cells: ids apart from the paper's loop (whose ids stay), records with the crowd's fields."""
+    plain, = sweep.grid("tower", 1, robots=3)
+    one, two = sweep.grid("tower", 1, robots=3, active=[1, 2])
+    assert plain.active is None and plain.run_id == sweep.RunSpec("tower", 3, 0, 10.0, 3.0, 5).run_id
+    assert len({plain.run_id, one.run_id, two.run_id}) == 3 and (one.active, two.active) == (1, 2)
+    recs = {r["active"]: r for r in map(sweep.run_one, (one, two))}
+    old = sweep.run_one(plain)
+    assert all(r["error"] is None and r["joined"] == 3 for r in (*recs.values(), old))
+    assert "active" not in old and "sim_time" not in old
+    assert recs[2]["sim_time"] > 0 and isinstance(recs[2]["waits"], int)
+    # one robot at a time through the crowd loop: the paper's loop, step for step
+    assert recs[1]["sim_steps"] == old["sim_steps"] and recs[1]["spheres"] == old["spheres"]
+    assert recs[1]["sim_time"] == pytest.approx(old["sim_steps"] / 15.0)
+    assert sweep.preset("tower-F", 1, active=4)[0].active == 4
+
+
 def test_grid_scale_and_presets():
     assert [s.F for s in sweep.grid("tower", 1, F=[2.0, 4.0], scale=2.5)] == [5.0, 10.0]
     t = sweep.preset("table1", 2)
@@ -275,6 +292,9 @@ def test_results_score_chain_B_and_J_trends(tmp_path):
     (["tools/sweep.py", "--scenario", "tower", "--B", "1", "--out", "OUT"], "--B"),
     (["tools/sweep.py", "--scenario", "tower", "--J", "0", "--out", "OUT"], "--J"),
     (["tools/sweep.py", "--scenario", "tower", "--seeds", "-2", "--out", "OUT"], "--seeds"),
+    (["tools/sweep.py", "--scenario", "tower", "--active", "2,0", "--out", "OUT"], "--active"),
+    (["tools/sweep.py", "--scenario", "tower", "--active", "1.5", "--out", "OUT"], "--active"),
+    (["tools/sweep.py", "--scenario", "tower", "--active", "65", "--out", "OUT"], "active"),
     (["tools/sweep.py", "--scenario", "tower", "--out", "/nonexistent/dir/x"], "parent folder"),
     (["tools/figures.py", "--records", "/nonexistent", "--out", "OUT"], "not a folder"),
     (["tools/results.py", "--records", "/nonexistent"], "not a folder"),

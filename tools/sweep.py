@@ -75,6 +75,8 @@ def parser() -> Parser:
     g.add_argument("--seed-start", type=nonneg_int, default=0, help="first seed (default 0)")
     g.add_argument("--robots", type=pos_int, help="robot budget per run (default: the scenario file's)")
     g.add_argument("--scale", type=pos_float, default=1.0, help="multiply every F by this (default 1)")
+    g.add_argument("--active", help="robots climbing at once, comma separated (integers >= 1; default: "
+                                    "one at a time, the paper's loop; see docs/crowd.md)")
     g.add_argument("--model", action="append", metavar="KEY=VALUE",
                    help="a reading of the paper for every run (repeatable; see docs/fidelity.md)")
     ap.add_argument("--out", metavar="DIR", help="sweep folder (records/ is created inside)")
@@ -101,13 +103,15 @@ def specs_from_args(args) -> list[sweep.RunSpec]:
         text = getattr(args, name)
         if text is not None:
             lists[name] = _list(kind, name)(text)
+    active = None if args.active is None else _list(pos_int, "active")(args.active)
     if args.preset:
         if lists:
             raise ScenarioError(f"--preset fixes the parameters; drop --{', --'.join(lists)}")
-        return sweep.preset(args.preset, seeds, scale=args.scale, robots=args.robots, model=readings)
+        return sweep.preset(args.preset, seeds, scale=args.scale, robots=args.robots, model=readings, active=active)
     if not args.scenario:
         raise ScenarioError("name a --scenario or a --preset (or --list-presets)")
-    return sweep.grid(args.scenario, seeds, robots=args.robots, scale=args.scale, model=readings, **lists)
+    return sweep.grid(args.scenario, seeds, robots=args.robots, scale=args.scale, model=readings, active=active,
+                      **lists)
 
 
 def _git_rev() -> str | None:

@@ -70,6 +70,7 @@ class RunSpec:
     J: int
     gap: float | None = None
     model: tuple = ()   # the readings that differ from the defaults, ((name, value), ...) sorted
+    active: int | None = None  # robots climbing at once (``--active K``); None: the paper's loop
 
     @property
     def run_id(self) -> str:
@@ -89,6 +90,8 @@ def run_id(fields: dict) -> str:
     model = dict(fields.get("model") or ())
     if model:  # the default model's runs keep the ids they always had
         canon["model"] = model
+    if fields.get("active") is not None:  # and so do the paper's one-at-a-time runs
+        canon["active"] = int(fields["active"])
     text = json.dumps(canon, sort_keys=True, separators=(",", ":"))
     return hashlib.sha1(text.encode()).hexdigest()[:12]
 
@@ -100,7 +103,7 @@ def _as_list(v) -> list:
 
 
 def grid(scenario: str, seeds: int | Iterable[int], robots: int | None = None, F=None, B=None, J=None,
-         gap=None, scale: float = 1.0, model: dict | None = None) -> list[RunSpec]:
+         gap=None, scale: float = 1.0, model: dict | None = None, active=None) -> list[RunSpec]:
     """The specs of one grid cell family, ordered seed-major (every cell's seed 0 first).
 
     Args:
@@ -110,6 +113,7 @@ def grid(scenario: str, seeds: int | Iterable[int], robots: int | None = None, F
         F, B, J, gap: a value, a list of values, or None for the scenario file's value.
         scale: multiplies every F (the scale-of-F study); 1 for the paper's F.
         model: readings of the paper (``config.Model`` fields) for every run; None for the defaults.
+        active: robots climbing at once (``--active K``): a value, a list, or None for the paper's loop.
 
     Raises:
         ScenarioError (a ValueError) naming a bad scenario or value.
@@ -135,10 +139,10 @@ def grid(scenario: str, seeds: int | Iterable[int], robots: int | None = None, F
     if gap is not None and base.structure != "bridge":
         raise ScenarioError(f"gap applies to a bridge only, not a {base.structure}")
     cells = []
-    for f, b, j, g in product(_as_list(F), _as_list(B), _as_list(J), _as_list(gap)):
+    for f, b, j, g, k in product(_as_list(F), _as_list(B), _as_list(J), _as_list(gap), _as_list(active)):
         if f is not None or scale != 1.0:
             f = (base.params.F if f is None else f) * scale
-        sc = base.with_overrides(robots=robots, F=f, B=b, J=j, gap=g, model=model or {})  # validates all
+        sc = base.with_overrides(robots=robots, F=f, B=b, J=j, gap=g, model=model or {}, active=k)  # validates
         cells.append(sc)
     if len(seeds) * len(cells) > MAX_RUNS:
         raise ScenarioError(f"a grid of at most {MAX_RUNS} runs, got {len(seeds) * len(cells)}")
@@ -147,12 +151,12 @@ def grid(scenario: str, seeds: int | Iterable[int], robots: int | None = None, F
         for sc in cells:
             specs.append(RunSpec(scenario, sc.robots, s, sc.params.F, sc.params.B, sc.params.J,
                                  sc.environment.gap if sc.structure == "bridge" else None,
-                                 tuple(sorted(sc.model.changed().items()))))
+                                 tuple(sorted(sc.model.changed().items())), sc.active))
     return specs
 
 
 def preset(name: str, seeds: int | Iterable[int], scale: float = 1.0, robots: int | None = None,
-           model: dict | None = None) -> list[RunSpec]:
+           model: dict | None = None, active=None) -> list[RunSpec]:
     """The paper's matrix cells (``paper/experiments.md``) by name; see ``PRESETS``."""
     from ..core.config import ScenarioError
 
@@ -160,7 +164,7 @@ def preset(name: str, seeds: int | Iterable[int], scale: float = 1.0, robots: in
         raise ScenarioError(f"unknown preset {name!r}; choose one of {', '.join(PRESETS)}")
     specs = []
     for kw in PRESETS[name]:
-        specs += grid(seeds=seeds, scale=scale, robots=robots, model=model, **kw)
+        specs += grid(seeds=seeds, scale=scale, robots=robots, model=model, active=active, **kw)
     return _seed_major(specs)
 
 
@@ -206,20 +210,24 @@ def run_one(spec: RunSpec) -> dict:
     ``peak_stress`` per robot added) and ``spheres`` (the final structure's
     sphere centers, ``[[x, y, z], ...]`` rounded to 0.01 sphere radii), and
     ``error`` (None, or the exception's one-line message); ``model`` (the
-    readings that differ from the defaults) when there are any.
+    readings that differ from the defaults) when there are any; with ``active``:
+    ``active``, ``sim_time`` (tau) and ``waits``.
     """
     limit_threads()
     rec = {"run_id": spec.run_id, "scenario": spec.scenario, "seed": spec.seed, "robots": spec.robots,
            **spec.params()}
     if spec.model:
         rec["model"] = dict(spec.model)
+    if spec.active is not None:
+        rec["active"] = spec.active
     t0 = time.perf_counter()
     try:
         from ..core.config import get
         from ..sim import build
 
         sc = get(spec.scenario).with_overrides(robots=spec.robots, seed=spec.seed, F=spec.F,
-                                               B=spec.B, J=spec.J, gap=spec.gap, model=dict(spec.model))
+                                               B=spec.B, J=spec.J, gap=spec.gap, model=dict(spec.model),
+                                               active=spec.active)
         res = build.run(sc)
         rec.update(_metrics(res))
         rec["error"] = None
@@ -240,6 +248,8 @@ def _metrics(res) -> dict:
     for reason, count in s["stop_reasons"].items():
         out[f"stop_{reason}"] = count
     out.update({"sim_steps": s["sim_steps"], "wall_s": s["wall_s"], "version": s["version"]})
+    if "active" in s:
+        out.update({"sim_time": s["sim_time"], "waits": s["waits"]})
     out["growth"] = {"n": [r["n"] for r in res.rows], "value": [r[metric] for r in res.rows],
                      "peak_stress": [r["peak_stress"] for r in res.rows]}
     sp = res.structure.spheres.reshape(-1, 3)
