@@ -199,7 +199,8 @@ def test_lookahead_beats_greedy_on_piles():
     assert greedy == _stored_summits(GaitParams(policy="greedy"), seeds)
     assert sum(look) > sum(greedy), f"look-ahead {sum(look)}, greedy {sum(greedy)} of {len(seeds)}"
     # the claim itself rests on the stored table's 20 starts, whose sample above walks again
-    stored_look, stored_greedy = (_stored_row("pile", g)["success"] for g in (GaitParams(), GaitParams(policy="greedy")))
+    stored_look, stored_greedy = (_stored_row("pile", g)["success"]
+                                  for g in (GaitParams(), GaitParams(policy="greedy")))
     assert stored_look >= stored_greedy + 5, f"stored: look-ahead {stored_look}, greedy {stored_greedy} of 20"
 
 
