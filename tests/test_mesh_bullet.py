@@ -100,3 +100,51 @@ def test_users_slab_and_pillar_scenario(tmp_path):
     strip = ("wall_s",)
     assert json.dumps({k: v for k, v in summary.items() if k not in strip}, sort_keys=True) == \
         json.dumps({k: v for k, v in again.items() if k not in strip}, sort_keys=True)
+
+
+CANTILEVER = """
+[scenario]
+name = "slab-cantilever"
+structure = "cantilever"
+robots = 8
+seed = 2
+
+[params]
+F = 10.0
+
+[environment]
+kind = "mesh"
+path = "slab.obj"
+
+[goal]
+point = [45.0, 0.0, 10.0]
+
+[spawn]
+area = [[-14.0, -6.0], [-6.0, 6.0]]
+"""
+
+
+def test_a_cantilever_from_a_mesh_slab(tmp_path):
+    """A cantilever out from a sharp-edged slab (a box mesh, top z = 0, edge x = 0): robots reach past the edge."""
+    terrain.write_obj(tmp_path / "slab.obj", *terrain.box_union([((-30.0, -15.0, -3.0), (0.0, 15.0, 0.0))]))
+    (tmp_path / "slab.toml").write_text(CANTILEVER)
+    sc = load(tmp_path / "slab.toml")
+    res = run(sc)
+    s = res.summary()
+    assert s["joined"] == s["robots"] == 8
+    spheres = res.structure.spheres.reshape(-1, 3)
+    assert float(sc.environment.mesh().sdf(spheres).min()) >= 0.95
+    assert s["reach"] > 5.0 and spheres[:, 0].max() > 5.0   # out over the edge (10.5 here), not only on the slab
+    assert res.structure.connected_to_env().all()
+
+
+def test_a_sweep_over_a_bundled_mesh_scenario(tmp_path):
+    """``tools/sweep.py --scenario stairs``: the grid and its records work on a mesh environment as on primitives."""
+    from rb_bullet.experiments import sweep
+
+    specs = sweep.grid("stairs", 2, robots=2)
+    recs = [sweep.run_one(s) for s in specs]
+    assert [r["error"] for r in recs] == [None, None]
+    assert all(r["joined"] == 2 and r["structure"] == "tower" and len(r["spheres"]) == 6 for r in recs)
+    assert recs[0]["spheres"] != recs[1]["spheres"]   # two seeds, two runs
+    assert sweep.run_one(specs[0])["spheres"] == recs[0]["spheres"]
