@@ -139,6 +139,21 @@ def test_reversal_undo_walks_on_where_progress_stops():
     assert choose(pose, [0, 1, 2], obs, goal, undo, 1.0, visited=here | {pose_key(flip.pose)}) == (None, "reversal")
 
 
+def test_gap_measure_faces_or_axes():
+    """The bridge's gap between the cylinders' faces (the default) or their axes (faces 2 r closer)."""
+    r = config.get("bridge").environment.cylinder_radius
+    faces = layout(config.get("bridge").with_overrides(gap=25.0))
+    axes = layout(config.get("bridge").with_overrides(gap=25.0, model={"gap_measure": "axes"}))
+    assert faces.edges == [-(12.5 + r), 12.5 + r] and axes.edges == [-12.5, 12.5]
+    # the faces: where the environment's surface crosses the line between the axes at the edges' height
+    for lay, face in ((faces, 12.5), (axes, 12.5 - r)):
+        assert float(lay.env.sdf(np.array([[face, 0.0, -r]]))[0]) == pytest.approx(0.0, abs=1e-9)
+        assert float(lay.env.sdf(np.array([[0.0, 0.0, -r]]))[0]) == pytest.approx(face, abs=1e-9)
+    assert axes.goals[0][0] == pytest.approx(faces.goals[0][0] - r)   # the goal keeps its place beyond the edge
+    with pytest.raises(ScenarioError, match="gap must exceed"):
+        layout(config.get("bridge").with_overrides(gap=2.0, model={"gap_measure": "axes"}))
+
+
 def test_sweep_ids_keep_the_default_model_and_tell_readings_apart():
     base = sweep.grid("tower", 1, robots=3, F=10.0)[0]
     assert base.model == () and base.run_id == sweep.run_id(

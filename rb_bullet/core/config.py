@@ -55,6 +55,7 @@ READINGS = {
     "recruit_contacts": ("nearest", "all"),
     "policy": POLICIES,
     "measure": ("sphere", "center"),
+    "gap_measure": ("faces", "axes"),
 }
 #: Sphere weights in one unit of ``force_unit``, and sphere radii in one unit of ``moment_unit``.
 WEIGHT_UNITS = {"sphere": 1.0, "robot": float(robot.N_SPHERES)}
@@ -131,6 +132,11 @@ class Model:
         policy: the flip choice (``core.policy``).
         measure: the robot's distance to the goal: its ``sphere`` nearest
             the goal, or its ``center``.
+        gap_measure: what a bridge's gap spans: the edge cylinders' facing
+            ``faces`` (the gap a robot must span) or their ``axes`` (the
+            faces then ``gap - 2 r`` apart; the paper measures "to sphere
+            centers", and a sphere resting on an edge's top sits over its
+            axis).
     """
 
     force_unit: str = "sphere"
@@ -141,6 +147,7 @@ class Model:
     recruit_contacts: str = "nearest"
     policy: str = "lookahead"
     measure: str = "sphere"
+    gap_measure: str = "faces"
 
     def __post_init__(self):
         for name, allowed in READINGS.items():

@@ -43,7 +43,9 @@ def layout(sc: Scenario) -> Layout:
       (axis at x = 0, z = -r); the goal is given relative to the edge's top (0, 0, 0).
     * bridge: two such ledges facing each other, their cylinders' outer faces
       ``gap`` apart (edges at x = -/+(gap/2 + r)); robots from each side target the
-      far ledge's top, the goal's x measured beyond the far edge.
+      far ledge's top, the goal's x measured beyond the far edge. With the model's
+      ``gap_measure = "axes"`` the cylinders' axes are ``gap`` apart instead (edges at
+      x = -/+gap/2, faces ``gap - 2 r`` apart).
     * a ``mesh`` environment replaces the plane or ledges by the mesh and keeps
       the rest: the goals and edges are where they would be (a chain's depth and
       a cantilever's reach measured from x = 0, z = 0; a bridge's sides from
@@ -59,7 +61,13 @@ def layout(sc: Scenario) -> Layout:
     elif sc.structure in ("chain", "cantilever"):
         lay = Layout(Environment(mesh or ledge(0.0, +1, r)), [g], [0.0], radius=r)
     else:
-        half = sc.environment.gap / 2.0 + r
+        if sc.model.gap_measure == "axes":
+            if sc.environment.gap <= 2.0 * r:
+                raise ScenarioError(f"with gap_measure = axes the gap must exceed the cylinders' diameter "
+                                    f"({2.0 * r:g}), got {sc.environment.gap:g}")
+            half = sc.environment.gap / 2.0
+        else:
+            half = sc.environment.gap / 2.0 + r
         env = Environment(mesh or ledge(-half, +1, r) + ledge(+half, -1, r))
         goal_l = np.array([half + g[0], g[1], g[2]])
         goal_r = np.array([-half - g[0], g[1], g[2]])
