@@ -126,7 +126,8 @@ def test_cli_active_fields(tmp_path):
 
 
 @pytest.mark.parametrize("path, run_id", [("fidelity-bj-robot", "449ee03c4b95"), ("fidelity-matrix", "179c61243947"),
-                                          ("fidelity-gap-axes-s0-9", "a085a8d2f952")])
+                                          ("fidelity-gap-axes-s0-9", "a085a8d2f952"),
+                                          ("results-matrix", "6e67312c4b4f")])
 def test_one_active_reruns_stored_sweep_records(path, run_id):
     """Records of the one-at-a-time loop (docs/records) rerun with ``active = 1``: same steps, stress, spheres."""
     from rb_bullet.experiments import archive
