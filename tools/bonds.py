@@ -120,6 +120,10 @@ def cmd_figure(args) -> int:
                 ax.annotate(f"{100 * lost:.0f}%", (F, S), textcoords="offset points", xytext=(7, 5), fontsize=7)
         ax.set_xscale("log")
         ax.set_yscale("log")
+        # every strength and peak in view, with room for the largest markers and their labels
+        ys = [r["S"] for r in rs if r["S"] > 0] + [v for p in peaks for v in p if np.isfinite(v)]
+        ax.set_ylim(min(ys) / 1.4, max(ys) * 1.4)
+        ax.set_xlim(min(Fs) / 1.3, max(Fs) * 1.4)
         ax.set_xticks(Fs, [f"{F:g}" for F in Fs])
         ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
         ax.set_xlabel("threshold force F (sphere weights)")
