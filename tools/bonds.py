@@ -1,7 +1,7 @@
 r"""Bond strength against F: which (F, S) build without a failure, and what exceeding S costs.
 
     python tools/bonds.py run --scenario tower --robots 60 --F 1,2.5,5,10,25 --S 0,75,150,300 \
-        --seeds 3 --out docs/records/bonds-tower.jsonl.gz [--workers 2]
+        --seeds 10 --out docs/records/bonds-tower.jsonl.gz [--workers 2]
     python tools/bonds.py figure docs/records/bonds-*.jsonl.gz --out docs/figures/bonds_FS.png
     python tools/bonds.py table docs/records/bonds-*.jsonl.gz       # the table of docs/bonds.md
 
@@ -130,7 +130,7 @@ def cmd_figure(args) -> int:
         ax.set_ylabel("bond strength S (weight / radius$^2$)")
         n = rs[0]["robots"]
         ax.set_title(f"{name} ({n} robots{f', gap {gap:g}' if gap else ''}), {len({r['seed'] for r in rs})} seeds")
-        ax.legend(loc="lower right", fontsize=7)
+        ax.legend(loc="best", fontsize=7)
     fig.text(0.5, 0.005, "color: share of runs without a broken bond (green all, red none)\n"
              "size and label: robots lost, % of those added", ha="center", fontsize=7)
     fig.tight_layout(rect=(0, 0.06, 1, 1))
