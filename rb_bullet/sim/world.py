@@ -134,8 +134,7 @@ class World:
         self.visual = visual
         self.frozen_bodies: list[int] = []   # visual bodies, one per frozen robot (visual=True)
         self.frozen_poses: list[Pose] = []
-        self._chunks: list = []              # [collision body, robot ids]
-        self.chunk = CHUNK                   # robots per chunk as they are added
+        self._chunks: list = []              # [collision body, robot ids], up to CHUNK robots each
         self._sphere_col = None
         self._obstacles: Obstacles | None = None
         self.sim_steps = 0
@@ -195,7 +194,7 @@ class World:
         """
         self.frozen_poses.append(pose.copy())
         self._obstacles = None
-        if not self._chunks or len(self._chunks[-1][1]) >= self.chunk:
+        if not self._chunks or len(self._chunks[-1][1]) >= CHUNK:
             self._chunks.append([None, []])
         chunk = self._chunks[-1]
         chunk[1].append(len(self.frozen_poses) - 1)
@@ -228,16 +227,13 @@ class World:
         self.frozen_bodies.append(body)
         return body
 
-    def set_frozen(self, poses, chunk: int = CHUNK) -> None:
+    def set_frozen(self, poses) -> None:
         """Freeze exactly the robots at ``poses`` (robot i at ``poses[i]``), in place of all frozen before.
 
         After a collapse: the robots that fell are taken out while they fall, and put back where
-        they came to rest; the lost ones are gone. ``chunk``: robots per collision body, at most
-        ``CHUNK`` (Bullet collides with only the first ``MAX_SHAPES`` shapes of a body).
+        they came to rest; the lost ones are gone. They are merged ``CHUNK`` to a collision body,
+        as joined robots are.
         """
-        if not 1 <= chunk <= CHUNK:
-            raise ValueError(f"chunk must be 1 to {CHUNK} robots (Bullet collides with {MAX_SHAPES} shapes)")
-        self.chunk = chunk
         for chunk in self._chunks:
             self.bc.removeBody(chunk[0])
         for body in self.frozen_bodies:
