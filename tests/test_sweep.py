@@ -208,6 +208,33 @@ def test_analysis_fits_and_stall():
     assert an.stall_n([1, 2, 3, 4, 20]) == 5
 
 
+
+def _column(top, spacing=1.0):
+    """A record whose spheres form one vertical column from z = 1 to ``top``."""
+    return {"spheres": [[0.0, 0.0, float(z)] for z in np.arange(1.0, top + 1e-9, spacing)]}
+
+
+def test_profile_alignments_sum_structures_as_they_say():
+    short, tall = _column(11.0), _column(21.0)
+    # one structure: both alignments see the same profile
+    for from_top in (True, False):
+        a, b = an.profile([tall], from_top=from_top, align="common"), an.profile([tall], from_top=from_top,
+                                                                                   align="own")
+        assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1]) and a[2] == b[2] == 20.0
+    # own: each from its own top, the fit stops at the shorter's length; a column counts 3 (band 1) inside
+    d, c, dfit = an.profile([short, tall], align="own")
+    assert dfit == 10.0 and c[5] == 6 and c[15] == 3
+    # common: both at the same heights from the taller's top, so only the tall one's top 9 radii count
+    # there, and the fit reaches the base
+    d, c, dfit = an.profile([short, tall], align="common")
+    assert dfit == 20.0 and c[5] == 3 and c[15] == 6 and d[-1] == 20.0
+    # a chain from its lowest tip, the part above z_limit ignored
+    hang = [{"spheres": [[0.0, 0.0, -z] for z in np.arange(1.0, top + 1e-9)]} for top in (11.0, 21.0)]
+    d, c, dfit = an.profile(hang, from_top=False, z_limit=-3.0, align="common")
+    assert dfit == 18.0 and c[5] == 3 and c[15] == 6
+    with pytest.raises(ValueError, match="align"):
+        an.profile([tall], align="tops")
+
 # -- figures and command lines ------------------------------------------------------------------------------
 
 def _synthetic(F, seed, n=30):
@@ -235,7 +262,7 @@ def test_figures_from_synthetic_records(tmp_path):
     names = sorted(p.name for p in out.glob("*.png"))
     assert names == ["final_vs_F_tower.png", "growth_tower.png", "tower_profile.png"]
     from matplotlib import image
-    size = {"final_vs_F_tower.png": (440, 1100), "growth_tower.png": (440, 1100), "tower_profile.png": (495, 660)}
+    size = {"final_vs_F_tower.png": (440, 1100), "growth_tower.png": (440, 1100), "tower_profile.png": (495, 1210)}
     for n in names:
         assert (out / n).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
         img = image.imread(out / n)[..., :3]               # (height, width, rgb) in [0, 1]
@@ -260,6 +287,7 @@ def test_results_from_synthetic_records(tmp_path):
     # synthetic heights ~ sqrt(F) and stress ~ F: both laws reproduce; the chain's runs all raised
     assert "| tower | final height ~ sqrt(F) | ~F^0.5 (R^2 1.000) | F^0.50" in text
     assert "**does not** (every run raised `RuntimeError: boom`" in text
+    assert "summed at common heights: F=1: d^" in text and "(each from its own extreme: 1: " in text
 
 
 def test_results_score_chain_B_and_J_trends(tmp_path):

@@ -9,6 +9,9 @@ Per structure found (tower, chain, cantilever; B=3, J=5):
                            one curve per F (where the B and J cells were swept)
 and for the tower:
   tower_profile.png        spheres within 1 of a height, summed over final towers, against distance from the top
+                           (at common heights, the scorecard's, and each tower from its own top)
+and for the chain:
+  chain_profile.png        the same from the chain's tip, below z = -3
 Bad input: one line on stderr, exit status 2.
 """
 from __future__ import annotations
@@ -99,29 +102,38 @@ def final_figure(fam: dict, structure: str, path: Path) -> None:
     plt.close(fig)
 
 
-def profile_figure(fam: dict, path: Path) -> None:
+def profile_figure(fam: dict, path: Path, structure: str = "tower") -> None:
+    """The cross-section profile, summed at common heights (left, the scorecard's) and from each own extreme."""
     import matplotlib.pyplot as plt
     import numpy as np
 
-    fig, ax = plt.subplots(figsize=(6, 4.5), constrained_layout=True)
-    for F, recs in fam.items():
-        d, count, d_common = an.profile(recs, from_top=True)
-        keep = d >= 1
-        fit = an.profile_fit(d, count, d_common)
-        line, = ax.plot(d[keep], count[keep], "o", ms=3,
-                        label=None if np.isfinite(fit["p"]) else f"F={F:g}: too short to fit (d<={d_common:.0f})")
-        if np.isfinite(fit["p"]):
-            xs = np.linspace(1, d_common, 30)
-            ax.plot(xs, fit["a"] * xs ** fit["p"], "-", color=line.get_color(),
-                    label=f"F={F:g}: d^{fit['p']:.2f}, R^2={fit['r2']:.3f} (d<={d_common:.0f})")
-    ax.set_xscale("log")
-    ax.set_yscale("log")
-    _plain_log(ax)
-    ax.set_xlabel("distance from the top, d (sphere radii)")
-    ax.set_ylabel("spheres within 1 of the height, summed over towers")
-    ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=7)
-    ax.set_title("tower cross-section profile (paper: ~ d^2)")
+    kw = dict(from_top=True) if structure == "tower" else dict(from_top=False, z_limit=-3.0)
+    where = "top" if structure == "tower" else "tip"
+    target = 2.0 if structure == "tower" else 1.75
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.5), constrained_layout=True, sharey=True)
+    titles = {"common": f"summed at common heights, d from the {where} of all",
+              "own": f"each {structure} from its own {where}"}
+    for ax, align in zip(axes, an.PROFILE_ALIGNS):
+        for F, recs in fam.items():
+            d, count, d_fit = an.profile(recs, align=align, **kw)
+            keep = d >= 1
+            fit = an.profile_fit(d, count, d_fit)
+            line, = ax.plot(d[keep], count[keep], "o", ms=3,
+                            label=None if np.isfinite(fit["p"]) else f"F={F:g}: too short to fit (d<={d_fit:.0f})")
+            if np.isfinite(fit["p"]):
+                xs = np.linspace(1, d_fit, 30)
+                ax.plot(xs, fit["a"] * xs ** fit["p"], "-", color=line.get_color(),
+                        label=f"F={F:g}: d^{fit['p']:.2f}, R^2={fit['r2']:.3f} (d<={d_fit:.0f})")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        _plain_log(ax)
+        ax.set_xlabel(f"distance from the {where}, d (sphere radii)")
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=7)
+        ax.set_title(titles[align], fontsize=10)
+    n = len(next(iter(fam.values())))
+    axes[0].set_ylabel(f"spheres within 1 of the height, summed over {structure}s")
+    fig.suptitle(f"{structure} cross-section profile, {n} runs per F (paper: ~ d^{target:g})")
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
@@ -202,9 +214,9 @@ def make_figures(records: list[dict], out: Path) -> list[Path]:
             p = out / f"bj_{structure}.png"
             bj_figure(cells, structure, p)
             written.append(p)
-        if structure == "tower":
-            p = out / "tower_profile.png"
-            profile_figure(fam, p)
+        if structure in ("tower", "chain"):
+            p = out / f"{structure}_profile.png"
+            profile_figure(fam, p, structure)
             written.append(p)
     return written
 

@@ -31,8 +31,12 @@ RULES = """Verdicts. An exponent p (log-log least squares over cell means) **rep
 |p - p_paper| <= 0.25 max(1, p_paper) (whatever R^2), and otherwise **does not**. "After N=25" laws
 are fitted to the mean growth curve over 25 <= N <= 100 at each F; the verdict uses the median
 exponent and R^2 over F (for "stress ~ N", R^2 of the straight-line fit). Profiles: spheres
-within 1 of heights 1 apart, summed over a cell's final structures, fitted over 1 <= d <= the
-shortest structure's length (so that every structure contributes to every fitted point).
+within 1 of heights 1 apart, summed over a cell's final structures at the same heights ("a given
+height across all final towers"), d from the highest top of them all (a chain: the lowest tip),
+fitted over 1 <= d <= the distance to the base (`--profile-align common`, the default); the
+exponent with each structure measured from its own extreme, fitted over 1 <= d <= the shortest
+structure's length, is given beside it (`own`). Summed at common heights, the exponent grows
+with the number of structures summed (the taller ones' tops thin the profile's top).
 A trend (taller with smaller J, ...) reproduces when it holds for every pair of neighbouring
 cells (J=1000 to J=5, which the paper calls close, also holds when within 10%), partly when for most; a trend with a law (~1/B) reproduces only if its exponent does at each F. "Stalls at N": per run, the first n after which the reach grows by
 less than 2 sphere radii (one sphere diameter) over the rest of the run (`analysis.stall_n`);
@@ -123,15 +127,22 @@ def late_growth(recs, structure, field, target, kind, paper_r2, text, scale, n0=
     return claim(structure, text, paper, ours, _runs(f), verdict)
 
 
-def shape_profile(rs, structure):
+PROFILE_ALIGN = "common"  # how the shape claims sum structures: analysis.PROFILE_ALIGNS (--profile-align)
+
+
+def shape_profile(rs, structure, align=None):
     """The profile the shape claims fit: ``analysis.profile`` as the scorecard takes it.
 
     The tower from its top; the chain from its tip (its lowest center),
-    ignoring the part near the edge (above z = -3).
+    ignoring the part near the edge (above z = -3). ``align`` (default
+    ``PROFILE_ALIGN``): ``common`` sums every structure at the same height
+    from the highest top (or lowest tip) of them all, the paper's words;
+    ``own`` measures each from its own.
     """
+    align = align or PROFILE_ALIGN
     if structure == "tower":
-        return an.profile(rs, from_top=True)
-    return an.profile(rs, from_top=False, z_limit=-3.0)
+        return an.profile(rs, from_top=True, align=align)
+    return an.profile(rs, from_top=False, z_limit=-3.0, align=align)
 
 
 def cell_reproduces(row) -> bool:
@@ -146,20 +157,26 @@ def profile_claim(recs, structure, target, paper_r2, text, scale):
     f = fam(recs, structure, scale)
     if not f:
         return claim(structure, text, f"~d^{target:g} (mean R^2 {paper_r2})", "-", "none", "not run")
-    fits = []
+    fits, other = [], []
+    alt = next(a for a in an.PROFILE_ALIGNS if a != PROFILE_ALIGN)
     for F, rs in f.items():
         d, c, dc = shape_profile(rs, structure)
         fit = an.profile_fit(d, c, dc)
         if np.isfinite(fit["p"]):
             fits.append((F, fit["p"], fit["r2"], an.fixed_power_r2(d[(d >= 1) & (d <= dc)],
                                                                    c[(d >= 1) & (d <= dc)], target)))
+        p_alt = an.profile_fit(*shape_profile(rs, structure, alt))["p"]
+        if np.isfinite(p_alt):
+            other.append(f"{F:g}: {p_alt:.2f}")
     if not fits:
         return claim(structure, text, f"~d^{target:g}", "-", _runs(f), "not run", "structures too short to fit")
     ours = "; ".join(f"F={F:g}: d^{p:.2f} (R^2 {r2:.3f}; R^2 at p={target:g}: {r2f:.3f})" for F, p, r2, r2f in fits)
     p_med = float(np.median([x[1] for x in fits]))
     r2_mean = float(np.mean([x[2] for x in fits]))
+    how = {"common": "summed at common heights", "own": "each from its own extreme"}
     return claim(structure, text, f"~d^{target:g} (mean R^2 {paper_r2})",
-                 f"{ours}; median p {p_med:.2f}, mean R^2 {r2_mean:.3f}", _runs(f),
+                 f"{how[PROFILE_ALIGN]}: {ours}; median p {p_med:.2f}, mean R^2 {r2_mean:.3f}"
+                 f" ({how[alt]}: " + (", ".join(other) or "too short") + ")", _runs(f),
                  exp_verdict(p_med, r2_mean, target))
 
 
@@ -492,6 +509,12 @@ def render(records, scale, figures: Path | None, out: Path, note: str | None, ro
     return "\n".join(L)
 
 
+def set_profile_align(align: str) -> None:
+    """How the shape claims sum structures from now on (``analysis.PROFILE_ALIGNS``)."""
+    global PROFILE_ALIGN
+    PROFILE_ALIGN = align
+
+
 def main(argv=None) -> int:
     ap = Parser(prog="tools/results.py", description="Regenerate docs/results.md from sweep records.")
     ap.add_argument("--records", nargs="+", required=True, metavar="DIR",
@@ -499,9 +522,13 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default="docs/results.md", help="the Markdown file to write (default docs/results.md)")
     ap.add_argument("--figures", default="docs/figures", help="folder of the figures to link (default docs/figures)")
     ap.add_argument("--scale", type=pos_float, default=1.0, help="also score at F = S x the paper's F")
+    ap.add_argument("--profile-align", choices=an.PROFILE_ALIGNS, default=PROFILE_ALIGN,
+                    help="how the shape claims sum structures: at common heights from the highest top "
+                         "(the paper's words; default) or each from its own top")
     ap.add_argument("--note", help="a paragraph to include (e.g. the code version the runs used)")
     ap.add_argument("--note-file", metavar="PATH", help="include this Markdown file's text (after --note)")
     args = ap.parse_args(argv)
+    set_profile_align(args.profile_align)
     from rb_bullet.core.atomic import atomic_write
     from rb_bullet.experiments.archive import load_checked
 

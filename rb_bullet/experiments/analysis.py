@@ -111,34 +111,65 @@ def linear_fit(x, y) -> dict:
     return {"m": float(m), "c": float(c), "r2": r_squared(y, m * x + c), "n": int(len(x))}
 
 
+PROFILE_ALIGNS = ("common", "own")
+
+
 def profile(records: list[dict], from_top: bool = True, band: float = 1.0, step: float = 1.0,
-            z_limit: float | None = None) -> tuple[np.ndarray, np.ndarray, float]:
+            z_limit: float | None = None, align: str = "common") -> tuple[np.ndarray, np.ndarray, float]:
     """The paper's cross-section: spheres within ``band`` of a height, summed over final structures.
 
-    For each structure, heights are taken every ``step`` from its extreme
-    sphere center (the top for a tower, ``from_top``; the tip, its lowest
-    center, for a chain) toward the base; ``d`` is the distance from that
-    extreme. Spheres beyond ``z_limit`` (a chain's part above the edge) are
-    ignored. Returns ``(d, count, d_common)``: count summed over structures
-    at each d, and the largest d that every structure reaches (fits use
-    1 <= d <= d_common, where no structure has run out).
+    Heights are taken every ``step`` from an extreme sphere center (the top
+    for a tower, ``from_top``; the tip, the lowest center, for a chain)
+    toward the base; ``d`` is the distance from that extreme. Spheres beyond
+    ``z_limit`` (a chain's part above the edge) are ignored.
+
+    ``align`` is how the structures are put together, a choice the paper
+    leaves to its words ("summing the number of spheres within distance 1
+    of a given height across all final towers ... proportional to the
+    square of the distance from the top"):
+
+    - ``common`` (the default, the words read literally): a given height is
+      the same height in every structure, and the top is the summed
+      profile's top, the most extreme center of them all. Fits then use
+      1 <= d <= the distance from that top to the base (the least extreme
+      center), so the taller structures' tops, which the shorter ones do
+      not reach, are part of the profile.
+    - ``own``: each structure is measured from its own extreme, and fits
+      use 1 <= d <= the shortest structure's length, where every structure
+      contributes to every point.
+
+    Returns ``(d, count, d_fit)``: the count summed over structures at each
+    d, and the largest d a fit should use.
     """
-    per, reach = [], []
+    if align not in PROFILE_ALIGNS:
+        raise ValueError(f"align must be one of {', '.join(PROFILE_ALIGNS)}, not {align!r}")
+    zs = []
     for r in records:
         z = np.array([p[2] for p in r["spheres"]], float)
         if z_limit is not None:
             z = z[z <= z_limit] if not from_top else z[z >= z_limit]
-        if len(z) == 0:
-            continue
+        if len(z):
+            zs.append(z)
+    if not zs:
+        return np.zeros(0), np.zeros(0), 0.0
+    sign = 1.0 if from_top else -1.0  # a height d from the extreme is ext - sign * d
+    if align == "common":
+        tops, bottoms = [z.max() for z in zs], [z.min() for z in zs]
+        ext, base = (max(tops), min(bottoms)) if from_top else (min(bottoms), max(tops))
+        length = abs(ext - base)
+        d = np.arange(0.0, length + 1e-9, step)
+        h = ext - sign * d
+        tot = sum(np.sum(np.abs(z[None, :] - h[:, None]) <= band, axis=1) for z in zs)
+        return d, np.asarray(tot, float), float(length)
+    per, reach = [], []
+    for z in zs:
         ext = z.max() if from_top else z.min()
         base = z.min() if from_top else z.max()
         length = abs(ext - base)
         d = np.arange(0.0, length + 1e-9, step)
-        h = ext - d if from_top else ext + d
+        h = ext - sign * d
         per.append(np.sum(np.abs(z[None, :] - h[:, None]) <= band, axis=1))
         reach.append(length)
-    if not per:
-        return np.zeros(0), np.zeros(0), 0.0
     m = max(len(c) for c in per)
     tot = np.zeros(m)
     for c in per:
