@@ -313,6 +313,29 @@ def test_results_score_chain_B_and_J_trends(tmp_path):
     assert "**reproduces**" in rows["smaller J longer (as the tower, J=5 close to J=1000)"]
 
 
+def test_shapes_tool_from_synthetic_towers(tmp_path):
+    """tools/shapes.py: both profiles for every k; summed at common heights, towers of several heights steepen."""
+    store = sweep.RecordStore(tmp_path / "sw")
+    for seed, top in enumerate((11.0, 15.0, 21.0, 31.0)):
+        rec = _synthetic(10.0, seed)
+        rec["spheres"] = _column(top)["spheres"]
+        store.write(rec)
+    out, fig = tmp_path / "shapes.md", tmp_path / "k.png"
+    r = subprocess.run([sys.executable, "tools/shapes.py", "--records", str(tmp_path / "sw"), "--out", str(out),
+                        "--figure", str(fig), "--draws", "5"], cwd=ROOT, env=TOOLS_ENV, capture_output=True,
+                       text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    rows = {tuple(c.strip() for c in ln.split("|")[1:4]): ln for ln in out.read_text().splitlines()
+            if ln.startswith("| 10 |")}
+    assert set(rows) == {("10", "4", "common"), ("10", "4", "own")}
+    # one column counts 3 at almost every d (p about 0, the base's 2 bend it); four of different heights
+    # summed at common heights do not
+    cells = rows[("10", "4", "common")].split("|")[4:-1]
+    assert abs(float(cells[0].split()[0])) < 0.1 and float(cells[-1].split()[0]) > 0.3
+    assert abs(float(rows[("10", "4", "own")].split("|")[-2].split()[0])) < 0.1
+    assert fig.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and "(k.png)" in out.read_text()
+
+
 @pytest.mark.parametrize("args, match", [
     (["tools/sweep.py", "--scenario", "nope", "--out", "OUT"], "unknown scenario"),
     (["tools/sweep.py", "--preset", "nope", "--out", "OUT"], "unknown preset"),
@@ -326,6 +349,10 @@ def test_results_score_chain_B_and_J_trends(tmp_path):
     (["tools/sweep.py", "--scenario", "tower", "--out", "/nonexistent/dir/x"], "parent folder"),
     (["tools/figures.py", "--records", "/nonexistent", "--out", "OUT"], "not a folder"),
     (["tools/results.py", "--records", "/nonexistent"], "not a folder"),
+    (["tools/results.py", "--records", "OUT", "--profile-align", "tops"], "--profile-align"),
+    (["tools/shapes.py", "--records", "/nonexistent"], "not a folder"),
+    (["tools/shapes.py", "--records", "OUT", "--draws", "0"], "--draws"),
+    (["tools/shapes.py", "--records", "OUT", "--out", "/nonexistent/dir/x.md"], "parent folder"),
 ])
 def test_bad_input_one_line_exit_2(args, match, tmp_path):
     args = [a.replace("OUT", str(tmp_path / "o")) for a in args]
