@@ -29,7 +29,9 @@ from rb_bullet.experiments import sweep
 def test_defaults_are_the_adopted_model():
     m = Model()
     assert m.changed() == {}
-    assert {k: getattr(m, k) for k in READINGS} == {k: v[0] for k, v in READINGS.items()}
+    assert {k: getattr(m, k) for k in READINGS} == config.DEFAULTS
+    assert set(config.RECORD_BASE) == set(READINGS) and all(config.RECORD_BASE[k] == v[0] for k, v in READINGS.items())
+    assert m.recorded() == {k: v for k, v in config.DEFAULTS.items() if v != config.RECORD_BASE[k]}
     assert m.gait() == config.GaitParams()
     assert truss_params(m) == TrussParams()
     assert m.weight_unit == 1.0 and Model(force_unit="robot").weight_unit == 3.0
@@ -51,6 +53,25 @@ def test_scenario_file_model_section():
         parse({"scenario": {"structure": "tower"}, "model": {"axial": 3}})
     over = sc.with_overrides(model={"reversal": "progress"})
     assert over.model.changed() == {"force_unit": "robot"}
+
+
+def test_records_name_readings_against_the_record_base(monkeypatch):
+    """A record's model is relative to RECORD_BASE, so it keeps its meaning when a default changes."""
+    from rb_bullet.experiments.archive import reading
+
+    # a bridge reading is recorded for bridges only
+    bridge = sweep.grid("bridge", seeds=1, robots=4, F=10.0, gap=25.0, model={"gap_measure": "axes"})
+    tower = sweep.grid("tower", seeds=1, robots=4, F=10.0, model={"gap_measure": "axes"})
+    assert dict(bridge[0].model) == {"gap_measure": "axes"} and tower[0].model == ()
+    assert tower[0].run_id == sweep.grid("tower", seeds=1, robots=4, F=10.0)[0].run_id
+    old_bridge, new_bridge = {"gap": 25.0}, {"gap": 25.0, "model": {"gap_measure": "axes"}}
+    assert reading(old_bridge) == "default" and reading(new_bridge) == "gap_measure=axes"
+    # were the default the axes, the same records would read the other way round, and a tower's not at all
+    monkeypatch.setitem(config.DEFAULTS, "gap_measure", "axes")
+    assert reading(old_bridge) == "gap_measure=faces" and reading(new_bridge) == "default"
+    assert reading({"gap": None}) == "default"
+    assert Model(gap_measure="axes").changed() == {} and Model(gap_measure="axes").recorded() == {
+        "gap_measure": "axes"}
 
 
 def test_parse_readings():

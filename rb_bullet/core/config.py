@@ -45,7 +45,7 @@ POLICIES = ("lookahead", "greedy", "naive", "search")
 JOINTS = ("2dof", "hinge")
 MEASURES = ("center", "sphere")
 #: Where the paper is silent, the readings the model can take (``Model``; docs/fidelity.md):
-#: each choice's name and its values, today's default first.
+#: each choice's name and its values, the record baseline (``RECORD_BASE``) first.
 READINGS = {
     "force_unit": ("sphere", "robot"),
     "moment_unit": ("radius", "diameter"),
@@ -57,6 +57,15 @@ READINGS = {
     "measure": ("sphere", "center"),
     "gap_measure": ("faces", "axes"),
 }
+#: What every stored record's ``model`` is relative to: a record (and its run id) names the readings that
+#: differ from these, the model's readings when records began, so that a record keeps its meaning when a
+#: default changes.
+RECORD_BASE = {k: v[0] for k, v in READINGS.items()}
+#: The adopted readings (``Model``'s defaults): the README's "How the model maps to the paper" gives the
+#: evidence for each.
+DEFAULTS = dict(RECORD_BASE)
+#: Readings only a bridge uses (left out of the records of other structures).
+BRIDGE_ONLY = ("gap_measure",)
 #: Sphere weights in one unit of ``force_unit``, and sphere radii in one unit of ``moment_unit``.
 WEIGHT_UNITS = {"sphere": 1.0, "robot": float(robot.N_SPHERES)}
 LENGTH_UNITS = {"radius": 1.0, "diameter": 2.0}
@@ -139,15 +148,15 @@ class Model:
             axis).
     """
 
-    force_unit: str = "sphere"
-    moment_unit: str = "radius"
-    moment_about: str = "center"
-    axial: str = "magnitude"
-    reversal: str = "progress"
-    recruit_contacts: str = "nearest"
-    policy: str = "lookahead"
-    measure: str = "sphere"
-    gap_measure: str = "faces"
+    force_unit: str = DEFAULTS["force_unit"]
+    moment_unit: str = DEFAULTS["moment_unit"]
+    moment_about: str = DEFAULTS["moment_about"]
+    axial: str = DEFAULTS["axial"]
+    reversal: str = DEFAULTS["reversal"]
+    recruit_contacts: str = DEFAULTS["recruit_contacts"]
+    policy: str = DEFAULTS["policy"]
+    measure: str = DEFAULTS["measure"]
+    gap_measure: str = DEFAULTS["gap_measure"]
 
     def __post_init__(self):
         for name, allowed in READINGS.items():
@@ -165,7 +174,12 @@ class Model:
 
     def changed(self) -> dict[str, str]:
         """The readings that differ from the defaults, by name (empty for the defaults)."""
-        return {k: getattr(self, k) for k in READINGS if getattr(self, k) != READINGS[k][0]}
+        return {k: getattr(self, k) for k in READINGS if getattr(self, k) != DEFAULTS[k]}
+
+    def recorded(self, bridge: bool = True) -> dict[str, str]:
+        """The readings a record names: those that differ from ``RECORD_BASE`` (a bridge's only if ``bridge``)."""
+        return {k: getattr(self, k) for k in READINGS
+                if getattr(self, k) != RECORD_BASE[k] and (bridge or k not in BRIDGE_ONLY)}
 
     def gait(self, **kw) -> "GaitParams":
         """``GaitParams`` with this model's policy, measure and reversal rule (``kw`` sets the rest)."""

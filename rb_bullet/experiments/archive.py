@@ -55,9 +55,17 @@ def load(*paths: str | Path) -> list[dict]:
 
 
 def reading(rec: dict) -> str:
-    """A record's reading of the paper as text: ``key=value`` of each non-default choice, or ``default``."""
-    m = rec.get("model") or {}
-    return ", ".join(f"{k}={v}" for k, v in sorted(m.items())) or "default"
+    """A record's reading of the paper as text: ``key=value`` of each choice not today's default, or ``default``.
+
+    A record's ``model`` is relative to ``config.RECORD_BASE``; readings only a
+    bridge uses do not count for other structures.
+    """
+    from ..core.config import BRIDGE_ONLY, DEFAULTS, RECORD_BASE
+
+    m = {**RECORD_BASE, **(rec.get("model") or {})}
+    bridge = rec.get("gap") is not None
+    diff = {k: v for k, v in m.items() if v != DEFAULTS[k] and (bridge or k not in BRIDGE_ONLY)}
+    return ", ".join(f"{k}={v}" for k, v in sorted(diff.items())) or "default"
 
 
 def load_checked(paths, one_reading: bool = False) -> list[dict]:

@@ -69,7 +69,7 @@ class RunSpec:
     B: float
     J: int
     gap: float | None = None
-    model: tuple = ()   # the readings that differ from the defaults, ((name, value), ...) sorted
+    model: tuple = ()   # the readings that differ from config.RECORD_BASE, ((name, value), ...) sorted
     active: int | None = None  # robots climbing at once (``--active K``); None: the paper's loop
 
     @property
@@ -88,7 +88,7 @@ def run_id(fields: dict) -> str:
              "F": float(fields["F"]), "B": float(fields["B"]), "J": int(fields["J"]),
              "gap": None if fields.get("gap") is None else float(fields["gap"])}
     model = dict(fields.get("model") or ())
-    if model:  # the default model's runs keep the ids they always had
+    if model:  # runs under config.RECORD_BASE keep the ids they always had
         canon["model"] = model
     if fields.get("active") is not None:  # and so do the paper's one-at-a-time runs
         canon["active"] = int(fields["active"])
@@ -151,7 +151,7 @@ def grid(scenario: str, seeds: int | Iterable[int], robots: int | None = None, F
         for sc in cells:
             specs.append(RunSpec(scenario, sc.robots, s, sc.params.F, sc.params.B, sc.params.J,
                                  sc.environment.gap if sc.structure == "bridge" else None,
-                                 tuple(sorted(sc.model.changed().items())), sc.active))
+                                 tuple(sorted(sc.model.recorded(sc.structure == "bridge").items())), sc.active))
     return specs
 
 
@@ -210,7 +210,7 @@ def run_one(spec: RunSpec) -> dict:
     ``peak_stress`` per robot added) and ``spheres`` (the final structure's
     sphere centers, ``[[x, y, z], ...]`` rounded to 0.01 sphere radii), and
     ``error`` (None, or the exception's one-line message); ``model`` (the
-    readings that differ from the defaults) when there are any; with ``active``:
+    readings that differ from ``config.RECORD_BASE``) when there are any; with ``active``:
     ``active``, ``sim_time`` (tau) and ``waits``.
     """
     limit_threads()
@@ -222,11 +222,13 @@ def run_one(spec: RunSpec) -> dict:
         rec["active"] = spec.active
     t0 = time.perf_counter()
     try:
-        from ..core.config import get
+        from ..core.config import RECORD_BASE, get
         from ..sim import build
 
+        # every reading set: a record means what it meant when it was written, whatever the defaults are now
         sc = get(spec.scenario).with_overrides(robots=spec.robots, seed=spec.seed, F=spec.F,
-                                               B=spec.B, J=spec.J, gap=spec.gap, model=dict(spec.model),
+                                               B=spec.B, J=spec.J, gap=spec.gap,
+                                               model={**RECORD_BASE, **dict(spec.model)},
                                                active=spec.active)
         res = build.run(sc)
         rec.update(_metrics(res))
