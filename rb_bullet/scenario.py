@@ -42,6 +42,7 @@ from .cli import (  # noqa: E402
     pos_int,
 )
 from .core.config import (  # noqa: E402
+    DEFAULTS,
     JOINTS,
     POLICIES,
     READINGS,
@@ -105,7 +106,8 @@ def parser() -> Parser:
                     help=f"flip choice (default: the scenario's model.policy, {POLICIES[0]})")
     ap.add_argument("--model", action="append", metavar="KEY=VALUE",
                     help="a reading of the paper (repeatable): " + "; ".join(
-                        f"{k} = {' | '.join(v)}" for k, v in READINGS.items()) + " (docs/fidelity.md)")
+                        f"{k} = {' | '.join(v)} (default {DEFAULTS[k]})" for k, v in READINGS.items())
+                    + " (docs/fidelity.md)")
     ap.add_argument("--joints", default=JOINTS[0], choices=JOINTS, help=f"pivot joints (default {JOINTS[0]})")
     ap.add_argument("--active", type=pos_int, metavar="K",
                     help=f"robots climbing at once, 1..{MAX_ACTIVE} (default: one at a time, the paper's loop; "

@@ -58,9 +58,28 @@ def test_fidelity_renders_the_stored_screen(tmp_path):
                        env={"PYTHONPATH": str(REPO), "PATH": "/usr/bin:/bin"}, timeout=120)
     assert p.returncode == 0, p.stderr
     text = out.read_text()
-    rows = [line for line in text.splitlines() if line.startswith("| default |")]
-    assert rows and "0/3" in rows[0]                        # the default reading crosses no gap-25 bridge at F=10
-    assert "| force_unit=robot |" in text and "| reversal=undo |" in text
+    # those bridges' gaps were measured between the faces, the default then
+    rows = [line for line in text.splitlines() if line.startswith("| gap_measure=faces |")]
+    assert rows and "0/3" in rows[0]                        # it crosses no gap-25 bridge at F=10
+    assert "| force_unit=robot, gap_measure=faces |" in text and "| gap_measure=faces, reversal=undo |" in text
+
+
+def test_fidelity_pairs_bridges_with_the_other_structures_of_their_reading():
+    """A bridge-only reading leaves towers as they are: each bridge group gets the towers of its reading."""
+    sys.path.insert(0, str(REPO / "tools"))
+    try:
+        import fidelity
+    finally:
+        sys.path.remove(str(REPO / "tools"))
+
+    def rec(i, scenario, gap=None, **model):
+        return {"run_id": f"{i:012x}", "scenario": scenario, "gap": gap, "model": model, "error": None}
+
+    recs = [rec(1, "tower"), rec(2, "bridge", 25.0, gap_measure="axes"), rec(3, "bridge", 25.0),
+            rec(4, "tower", force_unit="robot"), rec(5, "bridge", 25.0, force_unit="robot")]
+    groups = {k: sorted(int(r["run_id"], 16) for r in v) for k, v in fidelity.by_reading(recs).items()}
+    assert groups == {"default": [1, 2], "force_unit=robot": [4],
+                      "force_unit=robot, gap_measure=faces": [4, 5], "gap_measure=faces": [1, 3]}
 
 
 def test_a_truncated_pack_and_mixed_readings_are_one_line(tmp_path):

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from rb_bullet.core import output
-from rb_bullet.core.config import get
+from rb_bullet.core.config import RECORD_BASE, get
 from rb_bullet.core.crowd import CrowdParams
 from rb_bullet.sim import build, crowd
 from rb_bullet.sim.climber import STOP_REASONS
@@ -126,15 +126,16 @@ def test_cli_active_fields(tmp_path):
 
 
 @pytest.mark.parametrize("path, run_id", [("fidelity-bj-robot", "449ee03c4b95"), ("fidelity-matrix", "179c61243947"),
-                                          ("fidelity-gap-axes-s0-9", "a085a8d2f952"),
-                                          ("results-matrix", "6e67312c4b4f")])
+                                          ("results-matrix", "a085a8d2f952"), ("results-matrix", "6e67312c4b4f"),
+                                          ("fidelity-gap-faces-s0-9", "6085be8f612a")])
 def test_one_active_reruns_stored_sweep_records(path, run_id):
     """Records of the one-at-a-time loop (docs/records) rerun with ``active = 1``: same steps, stress, spheres."""
     from rb_bullet.experiments import archive
 
     rec = next(r for r in archive.read(REPO / "docs" / "records" / f"{path}.jsonl.gz") if r["run_id"] == run_id)
     sc = get(rec["scenario"]).with_overrides(robots=rec["robots"], seed=rec["seed"], F=rec["F"], B=rec["B"],
-                                              J=rec["J"], gap=rec["gap"], model=dict(rec.get("model") or {}))
+                                              J=rec["J"], gap=rec["gap"],
+                                              model={**RECORD_BASE, **(rec.get("model") or {})})
     res = build.run(dataclasses.replace(sc, active=1))
     assert res.sim_steps == rec["sim_steps"] and res.structure.n_robots == rec["joined"]
     # to 1e-6: the stored records predate solver changes that move the stress in its ninth digit

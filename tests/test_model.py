@@ -64,14 +64,16 @@ def test_records_name_readings_against_the_record_base(monkeypatch):
     tower = sweep.grid("tower", seeds=1, robots=4, F=10.0, model={"gap_measure": "axes"})
     assert dict(bridge[0].model) == {"gap_measure": "axes"} and tower[0].model == ()
     assert tower[0].run_id == sweep.grid("tower", seeds=1, robots=4, F=10.0)[0].run_id
+    # a bridge of the record base (faces) and one under today's default (axes): their readings
     old_bridge, new_bridge = {"gap": 25.0}, {"gap": 25.0, "model": {"gap_measure": "axes"}}
-    assert reading(old_bridge) == "default" and reading(new_bridge) == "gap_measure=axes"
-    # were the default the axes, the same records would read the other way round, and a tower's not at all
-    monkeypatch.setitem(config.DEFAULTS, "gap_measure", "axes")
     assert reading(old_bridge) == "gap_measure=faces" and reading(new_bridge) == "default"
-    assert reading({"gap": None}) == "default"
-    assert Model(gap_measure="axes").changed() == {} and Model(gap_measure="axes").recorded() == {
-        "gap_measure": "axes"}
+    assert reading({"gap": None}) == "default"   # a tower's record reads as the default whatever the gap's reading
+    assert Model().changed() == {} and Model().recorded() == {"gap_measure": "axes"}
+    faces = Model(gap_measure="faces")
+    assert faces.changed() == {"gap_measure": "faces"} and faces.recorded() == {}
+    # were the default the faces again, the same records would read the other way round
+    monkeypatch.setitem(config.DEFAULTS, "gap_measure", "faces")
+    assert reading(old_bridge) == "default" and reading(new_bridge) == "gap_measure=axes"
 
 
 def test_parse_readings():
@@ -161,10 +163,11 @@ def test_reversal_undo_walks_on_where_progress_stops():
 
 
 def test_gap_measure_faces_or_axes():
-    """The bridge's gap between the cylinders' faces (the default) or their axes (faces 2 r closer)."""
+    """The bridge's gap between the cylinders' axes (the default) or their faces (axes 2 r further apart)."""
     r = config.get("bridge").environment.cylinder_radius
-    faces = layout(config.get("bridge").with_overrides(gap=25.0))
-    axes = layout(config.get("bridge").with_overrides(gap=25.0, model={"gap_measure": "axes"}))
+    assert config.get("bridge").model.gap_measure == "axes"
+    faces = layout(config.get("bridge").with_overrides(gap=25.0, model={"gap_measure": "faces"}))
+    axes = layout(config.get("bridge").with_overrides(gap=25.0))
     assert faces.edges == [-(12.5 + r), 12.5 + r] and axes.edges == [-12.5, 12.5]
     # the faces: where the environment's surface crosses the line between the axes at the edges' height
     for lay, face in ((faces, 12.5), (axes, 12.5 - r)):
@@ -172,7 +175,8 @@ def test_gap_measure_faces_or_axes():
         assert float(lay.env.sdf(np.array([[0.0, 0.0, -r]]))[0]) == pytest.approx(face, abs=1e-9)
     assert axes.goals[0][0] == pytest.approx(faces.goals[0][0] - r)   # the goal keeps its place beyond the edge
     with pytest.raises(ScenarioError, match="gap must exceed"):
-        layout(config.get("bridge").with_overrides(gap=2.0, model={"gap_measure": "axes"}))
+        layout(config.get("bridge").with_overrides(gap=2.0))
+    assert layout(config.get("bridge").with_overrides(gap=2.0, model={"gap_measure": "faces"})).edges == [-2.0, 2.0]
 
 
 def test_sweep_ids_keep_the_default_model_and_tell_readings_apart():
@@ -192,7 +196,7 @@ def test_cli_model_reaches_the_summary(tmp_path):
                        capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr
     model = json.loads((out / "summary.json").read_text())["model"]
-    assert model == {**{k: v[0] for k, v in READINGS.items()}, "force_unit": "robot", "reversal": "undo"}
+    assert model == {**config.DEFAULTS, "force_unit": "robot", "reversal": "undo"}
     bad = subprocess.run([sys.executable, "-m", "rb_bullet.scenario", "tower", "--model", "force_unit=kg",
                           "--out", str(tmp_path / "bad")], capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and "model.force_unit must be one of" in bad.stderr

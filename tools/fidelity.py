@@ -35,10 +35,27 @@ SCREEN = (("tower", "tower", 10.0, 100, None), ("chain", "chain", 10.0, 100, Non
 
 
 def by_reading(records: list[dict]) -> dict[str, list[dict]]:
-    """Finished records grouped by reading, the default first, then by name."""
-    out: dict[str, list[dict]] = {}
+    """Finished records grouped by reading, the default first, then by name.
+
+    A bridge-only reading (``config.BRIDGE_ONLY``: how the gap is measured)
+    leaves towers, chains and cantilevers as they are, so each group of
+    bridges is joined by the other structures' records of the same reading
+    without it: today's default towers, say, count both for the default and
+    for ``gap_measure=faces``.
+    """
+    from rb_bullet.core.config import BRIDGE_ONLY
+
+    def strip(name: str) -> str:
+        kept = [kv for kv in name.split(", ") if kv.split("=")[0] not in BRIDGE_ONLY]
+        return ", ".join(kept) if kept and kept != ["default"] else "default"
+
+    bridges: dict[str, list[dict]] = {}
+    others: dict[str, list[dict]] = {}
     for r in an.ok(records):
-        out.setdefault(reading(r), []).append(r)
+        (bridges if r.get("gap") is not None else others).setdefault(reading(r), []).append(r)
+    out = {name: list(rs) for name, rs in others.items()}
+    for name, rs in bridges.items():
+        out[name] = out.get(name, []) + ([] if name in others else list(others.get(strip(name), []))) + rs
     return dict(sorted(out.items(), key=lambda kv: (kv[0] != "default", kv[0])))
 
 
@@ -56,14 +73,20 @@ def shape(rs: list[dict], structure: str) -> float:
 def screen_row(rs: list[dict]) -> list[str] | None:
     cell = {}
     for label, scenario, F, robots, gap in SCREEN:
-        cell[label] = [r for r in an.select(rs, scenario=scenario, F=F, robots=robots)
-                       if gap is None or r.get("gap") == gap]
+        if gap is None:
+            cell[label] = an.select(rs, scenario=scenario, F=F, robots=robots, B=3.0, J=5)
+        else:  # a bridge: the screen's budget, else the smallest larger one (crossed if within the screen's)
+            runs = [r for r in an.ok(rs) if r["scenario"] == scenario and r["F"] == F and r.get("gap") == gap
+                    and r["robots"] >= robots and r["B"] == 3.0 and r["J"] == 5]
+            least = min((r["robots"] for r in runs), default=None)
+            cell[label] = [r for r in runs if r["robots"] == least]
     if not all(cell.values()):
         return None
     t, ch, ca, b = (cell[k] for k in ("tower", "chain", "cantilever", "bridge"))
     g = an.growth(ch)
     grow = float(np.mean(g[:, -1] - g[:, 24])) if g.shape[1] > 25 else float("nan")
-    crossed = sorted(r["robots_to_cross"] for r in b if r.get("crossed"))
+    cap = SCREEN[-1][3]
+    crossed = sorted(r["robots_to_cross"] for r in b if r.get("crossed") and r["robots_to_cross"] <= cap)
     return [f"{np.mean([r['value'] for r in t]):.1f}", f"{shape(t, 'tower'):.2f}", f"{reversal_share(t):.0f}",
             f"{np.mean([r['value'] for r in ch]):.1f}", f"{shape(ch, 'chain'):.2f}", f"{reversal_share(ch):.0f}",
             f"{grow:.1f}", f"{np.median([an.stall_n(r['growth']['value']) for r in ca]):.0f}",
@@ -93,34 +116,30 @@ def score_row(rs: list[dict], paper_rows: list[dict]) -> list[str] | None:
             str(min(len(r) for r in an.cells(rs).values()))]
 
 
-def render(records: list[dict], note: str | None, command: str) -> str:
-    groups = by_reading(records)
-    paper_rows = t1.read_paper()
-    L = ["# Fidelity: the readings of the paper, side by side", "",
-         f"Generated on {time.strftime('%Y-%m-%d')} from {len(records)} sweep records by `{command}`. "
-         "Do not edit the tables by hand: rerun the command.", ""]
-    if note:
-        L += [note, ""]
-    L += ["## The screen", "",
-          "Four cells of the paper's matrix at its own F, for every reading tried: the tower (F=10, 100 robots), "
-          "the chain (F=10, 100 robots), the cantilever (F=5, 60 robots) and the bridge (F=10, gap 25, within 60 "
-          "robots); B=3, J=5. Tower: mean height, shape exponent (spheres near a height against the distance from "
-          "the top; the paper: 2), percent of robots stopped by reversal. Chain: mean depth, shape exponent from "
-          "the tip, the part above z = -3 left out as the scorecard does (the paper: 1.75), reversal percent, "
-          "mean depth gained after N=25. Cantilever: median stall N "
-          "(the paper: about 20). Bridge: runs crossed, and at which N (the paper: 100% within 100, median 17.8).",
-          "", "| reading | tower height | tower shape | tower rev % | chain depth | chain shape | chain rev % | "
-          "chain gain after 25 | cantilever stall N | bridge crossed | seeds |",
-          "|---|---|---|---|---|---|---|---|---|---|---|"]
+def tables(groups: dict[str, list[dict]], paper_rows: list[dict], level: str = "##") -> list[str]:
+    """The screen and the scorecard tables of one code version's records, grouped by reading."""
+    L = [f"{level} The screen", "",
+         "Four cells of the paper's matrix at its own F, for every reading tried: the tower (F=10, 100 robots), "
+         "the chain (F=10, 100 robots), the cantilever (F=5, 60 robots) and the bridge (F=10, gap 25, within 60 "
+         "robots: where no run had that budget, the runs of the smallest larger one, crossed if they crossed within "
+         "60); B=3, J=5. Tower: mean height, shape exponent "
+         "(spheres near a height against the distance from the top, summed at common heights as the scorecard "
+         "does; the paper: 2), percent of robots stopped by reversal. Chain: mean depth, shape exponent from "
+         "the tip, the part above z = -3 left out as the scorecard does (the paper: 1.75), reversal percent, "
+         "mean depth gained after N=25. Cantilever: median stall N "
+         "(the paper: about 20). Bridge: runs crossed, and at which N (the paper: 100% within 100, median 17.8).",
+         "", "| reading | tower height | tower shape | tower rev % | chain depth | chain shape | chain rev % | "
+         "chain gain after 25 | cantilever stall N | bridge crossed | seeds |",
+         "|---|---|---|---|---|---|---|---|---|---|---|"]
     for name, rs in groups.items():
         row = screen_row(rs)
         if row:
             L.append(f"| {name} | " + " | ".join(row) + " |")
-    L += ["", "## The scorecard at the paper's F", "",
+    L += ["", f"{level} The scorecard at the paper's F", "",
           "`tools/results.py`'s rules (see `docs/results.md`) on the F cells of the matrix: towers, chains "
           "and cantilevers at F = 1, 2.5, 5, 10, 25 (B=3, J=5; cantilevers of 60 robots) and Table 1's F rows "
-          "(F = 5, 10, 25 over gaps 20, 25, 30, within 100 robots). The B and J cells were not run for the "
-          "readings but F in robot weights, so their claims read 'not run' and are not counted. "
+          "(F = 5, 10, 25 over gaps 20, 25, 30, within 100 robots), with the B and J cells where a reading has "
+          "them (claims without their cells read 'not run' and are not counted). "
           "Claims: reproduce / partly / do not, "
           "of the claims run. Shapes at F = 2.5, 5, 10, 25 (the paper: tower 2, chain 1.75); cantilever stall "
           "N at F = 1, 2.5, 5, 10, 25 (the paper: about 5, 17, 20, then still lengthening).", "",
@@ -131,6 +150,26 @@ def render(records: list[dict], note: str | None, command: str) -> str:
         row = score_row(rs, paper_rows)
         if row:
             L.append(f"| {name} | " + " | ".join(row) + " |")
+    return L
+
+
+def render(records: list[dict], note: str | None, command: str, before: list[dict] | None = None) -> str:
+    paper_rows = t1.read_paper()
+    n = len(records) + len(before or [])
+    L = ["# Fidelity: the readings of the paper, side by side", "",
+         f"Generated on {time.strftime('%Y-%m-%d')} from {n} sweep records by `{command}`. "
+         "Do not edit the tables by hand: rerun the command.", ""]
+    if note:
+        L += [note, ""]
+    if before:
+        L += ["## On the current code", ""]
+        L += tables(by_reading(records), paper_rows, "###")
+        L += ["", "## On the code before d106fce", "",
+              "The same tables from the records made before every joined sphere collided in Bullet (`--before`): "
+              "they compare readings with each other, not with the current code's.", ""]
+        L += tables(by_reading(before), paper_rows, "###")
+    else:
+        L += tables(by_reading(records), paper_rows)
     return "\n".join(L) + "\n"
 
 
@@ -139,6 +178,8 @@ def main(argv=None) -> int:
     ap.add_argument("--records", nargs="+", required=True, metavar="PATH",
                     help="sweep folders or packed records (.jsonl.gz)")
     ap.add_argument("--out", default="docs/fidelity.md", help="the Markdown file to write")
+    ap.add_argument("--before", nargs="+", metavar="PATH",
+                    help="records of the code before d106fce, in tables of their own")
     ap.add_argument("--note-file", metavar="PATH", help="Markdown to include before the tables")
     args = ap.parse_args(argv)
     from rb_bullet.core.atomic import atomic_write
@@ -147,6 +188,7 @@ def main(argv=None) -> int:
     out = Path(args.out)
     try:
         records = load_checked(args.records)
+        before = load_checked(args.before) if args.before else None
         if not out.resolve().parent.is_dir():
             raise ValueError(f"--out {out}: parent folder does not exist")
         note = Path(args.note_file).read_text().strip() if args.note_file else None
@@ -156,7 +198,7 @@ def main(argv=None) -> int:
         die(f"no finished records under {', '.join(args.records)}")
     command = "python tools/fidelity.py " + " ".join(sys.argv[1:] if argv is None else argv)
     try:
-        atomic_write(out, render(records, note, command))
+        atomic_write(out, render(records, note, command, before))
     except OSError as e:
         die(f"--out {out}: cannot write it: {e.strerror or e}")
     print(f"wrote {out}")

@@ -62,8 +62,9 @@ READINGS = {
 #: default changes.
 RECORD_BASE = {k: v[0] for k, v in READINGS.items()}
 #: The adopted readings (``Model``'s defaults): the README's "How the model maps to the paper" gives the
-#: evidence for each.
-DEFAULTS = dict(RECORD_BASE)
+#: evidence for each. A bridge's gap is measured between the edge cylinders' axes (the paper: distances
+#: "are measured to sphere centers"; Table 1 scores 3 of 21 cells against 2 for the faces, docs/fidelity.md).
+DEFAULTS = {**RECORD_BASE, "gap_measure": "axes"}
 #: Readings only a bridge uses (left out of the records of other structures).
 BRIDGE_ONLY = ("gap_measure",)
 #: Sphere weights in one unit of ``force_unit``, and sphere radii in one unit of ``moment_unit``.
@@ -141,11 +142,11 @@ class Model:
         policy: the flip choice (``core.policy``).
         measure: the robot's distance to the goal: its ``sphere`` nearest
             the goal, or its ``center``.
-        gap_measure: what a bridge's gap spans: the edge cylinders' facing
-            ``faces`` (the gap a robot must span) or their ``axes`` (the
-            faces then ``gap - 2 r`` apart; the paper measures "to sphere
-            centers", and a sphere resting on an edge's top sits over its
-            axis).
+        gap_measure: what a bridge's gap spans: the edge cylinders'
+            ``axes`` (the default: the faces are then ``gap - 2 r`` apart;
+            the paper measures "to sphere centers", and a sphere resting on
+            an edge's top sits over its axis) or their facing ``faces``
+            (the gap a robot must span; the default before 0.2).
     """
 
     force_unit: str = DEFAULTS["force_unit"]
