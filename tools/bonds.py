@@ -48,7 +48,10 @@ def run_one(spec: dict) -> dict:
     kw = {"robots": spec["robots"], "F": spec["F"], "seed": spec["seed"],
           "bond_strength": spec["S"] or None}
     if spec.get("gap"):
+        # the gap between the edge cylinders' faces, the default when the stored records were made (before
+        # 0.2): a resumed or rerun grid stays the grid of docs/bonds.md
         kw["gap"] = spec["gap"]
+        kw["model"] = {"gap_measure": "faces"}
     sc = get(spec["scenario"]).with_overrides(**kw)
     res = build.run(sc)
     s = res.summary()

@@ -41,15 +41,16 @@ def layout(sc: Scenario) -> Layout:
     * tower: the plane z = 0; goal as given.
     * chain, cantilever: a ledge whose top is z = 0, ending at x = 0 in a cylinder
       (axis at x = 0, z = -r); the goal is given relative to the edge's top (0, 0, 0).
-    * bridge: two such ledges facing each other, their cylinders' outer faces
-      ``gap`` apart (edges at x = -/+(gap/2 + r)); robots from each side target the
-      far ledge's top, the goal's x measured beyond the far edge. With the model's
-      ``gap_measure = "axes"`` the cylinders' axes are ``gap`` apart instead (edges at
-      x = -/+gap/2, faces ``gap - 2 r`` apart).
+    * bridge: two such ledges facing each other, their cylinders' axes ``gap``
+      apart (the model's ``gap_measure = "axes"``, the default: edges at x =
+      -/+gap/2, faces ``gap - 2 r`` apart); robots from each side target the far
+      ledge's top, the goal's x measured beyond the far edge. With ``gap_measure =
+      "faces"`` the cylinders' outer faces are ``gap`` apart instead (edges at
+      x = -/+(gap/2 + r)).
     * a ``mesh`` environment replaces the plane or ledges by the mesh and keeps
       the rest: the goals and edges are where they would be (a chain's depth and
       a cantilever's reach measured from x = 0, z = 0; a bridge's sides from
-      x = -/+(gap/2 + r)), so a mesh is placed (``offset``) with its edge there.
+      its edges, as above), so a mesh is placed (``offset``) with its edge there.
 
     A spawn area with no surface under it is refused here.
     """
