@@ -264,11 +264,12 @@ def test_a_mesh_runs_view_draws_the_mesh(tmp_path):
 
 
 def test_a_bridge_on_a_mesh_starts_each_side_in_its_area(tmp_path):
-    """Side 0 in the area, side 1 in its mirror image (x negated); both lowered onto the blocks' tops."""
+    """Side 0 in the area, side 1 in its mirror image (x negated); both lowered onto the blocks' tops (edges at the
+    blocks' ends: gap 12 between the axes)."""
     terrain.write_obj(tmp_path / "two.obj", *terrain.box_union([((-40, -15, -10), (-6, 15, 0)),
                                                                 ((6, -15, -10), (40, 15, 0))]))
     sc = parse({"scenario": {"structure": "bridge"},
-                "environment": {"kind": "mesh", "path": str(tmp_path / "two.obj"), "gap": 10.0},
+                "environment": {"kind": "mesh", "path": str(tmp_path / "two.obj"), "gap": 12.0},
                 "goal": {"point": [5.0, 0.0, 1.0]}, "spawn": {"area": [[-24.0, -4.0], [-16.0, 4.0]]}})
     lay = layout(sc)
     assert lay.sides == 2 and lay.edges == [-6.0, 6.0]
