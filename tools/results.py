@@ -30,7 +30,9 @@ RULES = """Verdicts. An exponent p (log-log least squares over cell means) **rep
 |p - p_paper| <= 0.1 max(1, p_paper) and R^2 >= 0.9, is **partly** reproduced when
 |p - p_paper| <= 0.25 max(1, p_paper) (whatever R^2), and otherwise **does not**. "After N=25" laws
 are fitted to the mean growth curve over 25 <= N <= 100 at each F; the verdict uses the median
-exponent and R^2 over F (for "stress ~ N", R^2 of the straight-line fit). Profiles: spheres
+exponent and R^2 over F; a law the paper states as "grew linearly" (the tower's stress) or "~log N"
+(the chain's) is judged as the log laws are, by the median R^2 of the straight line in N (or in log
+N), an intercept allowed, rising at every F: reproduces from R^2 0.9, partly from 0.7. Profiles: spheres
 within 1 of heights 1 apart, summed over a cell's final structures at the same heights ("a given
 height across all final towers"), d from the highest top of them all (a chain: the lowest tip),
 fitted over 1 <= d <= the distance to the base (`--profile-align common`, the default); the
@@ -95,7 +97,12 @@ def final_law(recs, structure, field, target, paper_r2, text, scale):
 
 
 def late_growth(recs, structure, field, target, kind, paper_r2, text, scale, n0=25):
-    """After N = n0: power law (kind 'power', exponent target) or linear in log N (kind 'log')."""
+    """After N = n0: a power law (kind 'power'), a straight line ('linear') or linear in log N ('log').
+
+    'power' is judged by its exponent against ``target``; "grew linearly" ('linear', an intercept
+    allowed) and 'log' claims by the R^2 of the straight line and a rising slope; the power law's
+    exponent is reported beside it.
+    """
     f = fam(recs, structure, scale)
     if not f:
         return claim(structure, text, f"R^2 {paper_r2}", "-", "none", "not run")
@@ -108,22 +115,25 @@ def late_growth(recs, structure, field, target, kind, paper_r2, text, scale, n0=
             continue
         if kind == "power":
             fit = an.power_fit(n[keep], m[keep])
-            per.append((F, fit["p"], an.linear_fit(n[keep], m[keep])["r2"] if target == 1 else fit["r2"]))
+            per.append((F, fit["p"], fit["r2"], 1.0))
         else:
-            lin = an.linear_fit(np.log(n[keep]), m[keep])
-            per.append((F, an.power_fit(n[keep], m[keep])["p"], lin["r2"]))
+            lin = an.linear_fit(n[keep] if kind == "linear" else np.log(n[keep]), m[keep])
+            per.append((F, an.power_fit(n[keep], m[keep])["p"], lin["r2"], lin["m"]))
     if not per:
         return claim(structure, text, f"R^2 {paper_r2}", "-", _runs(f), "not run", "runs shorter than N=25")
-    ours = "; ".join(f"F={F:g}: N^{p:.2f}, R^2 {r2:.3f}" for F, p, r2 in per)
-    p_med = float(np.median([p for _, p, _ in per]))
-    r2_med = float(np.median([r for _, _, r in per]))
+    ours = "; ".join(f"F={F:g}: N^{p:.2f}, R^2 {r2:.3f}" for F, p, r2, _ in per)
+    p_med = float(np.median([p for _, p, _, _ in per]))
+    r2_med = float(np.median([r for _, _, r, _ in per]))
     if kind == "power":
         verdict = exp_verdict(p_med, r2_med, target)
         paper = f"~N^{target:g} (R^2 {paper_r2})"
     else:
-        verdict = "reproduces" if r2_med >= 0.9 else "partly" if r2_med >= 0.7 else "does not"
-        paper = f"~log N (R^2 {paper_r2})"
-        ours += " (R^2 of the fit linear in log N)"
+        rising = all(slope > 0 for *_, slope in per)
+        verdict = ("reproduces" if r2_med >= 0.9 else "partly" if r2_med >= 0.7 else "does not") if rising \
+            else "does not"
+        paper = f"~{'N' if kind == 'linear' else 'log N'} (R^2 {paper_r2})"
+        ours += f" (R^2 of the straight line in {'N' if kind == 'linear' else 'log N'}" + \
+            ("" if rising else "; not rising at every F") + ")"
     return claim(structure, text, paper, ours, _runs(f), verdict)
 
 
@@ -342,7 +352,7 @@ def scorecard(recs, scale, paper_rows):
     c = []
     c.append(final_law(recs, "tower", "value", 0.5, "1.000", "final height ~ sqrt(F)", scale))
     c.append(final_law(recs, "tower", "peak_stress", 1.0, "0.999", "final peak stress ~ F", scale))
-    c.append(late_growth(recs, "tower", "peak_stress", 1.0, "power", "0.870", "after N=25, stress ~ N", scale))
+    c.append(late_growth(recs, "tower", "peak_stress", 1.0, "linear", "0.870", "after N=25, stress ~ N", scale))
     c.append(late_growth(recs, "tower", "value", 0.5, "power", "0.983", "after N=25, height ~ sqrt(N)", scale))
     c.append(profile_claim(recs, "tower", 2.0, "0.992", "spheres near a height ~ (distance from top)^2", scale))
     for field, name in (("peak_stress", "stress"), ("value", "height")):
