@@ -264,8 +264,10 @@ def test_a_mesh_runs_view_draws_the_mesh(tmp_path):
 
 
 def test_a_bridge_on_a_mesh_starts_each_side_in_its_area(tmp_path):
-    """Side 0 in the area, side 1 in its mirror image (x negated); both lowered onto the blocks' tops (edges at the
-    blocks' ends: gap 12 between the axes)."""
+    """Side 0 in the area, side 1 in its mirror image (x negated); both lowered onto the blocks' tops.
+
+    The edges are at the blocks' ends: a gap of 12 between the axes.
+    """
     terrain.write_obj(tmp_path / "two.obj", *terrain.box_union([((-40, -15, -10), (-6, 15, 0)),
                                                                 ((6, -15, -10), (40, 15, 0))]))
     sc = parse({"scenario": {"structure": "bridge"},
