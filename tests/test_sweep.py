@@ -286,6 +286,9 @@ def test_results_from_synthetic_records(tmp_path):
     text = out.read_text()
     # synthetic heights ~ sqrt(F) and stress ~ F: both laws reproduce; the chain's runs all raised
     assert "| tower | final height ~ sqrt(F) | ~F^0.5 (R^2 1.000) | F^0.50" in text
+    # stress = F n: a straight line in N at every F, judged by its R^2 and slope ("grew linearly")
+    row = next(ln for ln in text.splitlines() if ln.startswith("| tower | after N=25, stress ~ N |"))
+    assert "(R^2 of the straight line in N)" in row and "**reproduces**" in row
     assert "**does not** (every run raised `RuntimeError: boom`" in text
     assert "summed at common heights: F=1: d^" in text and "(each from its own extreme: 1: " in text
 
@@ -389,3 +392,23 @@ def test_progress_bar_only_on_a_terminal():
     for ran in (1, 2):
         show(sweep.SweepReport(total=3, skipped=1, ran=ran))
     assert "2/2" in term.getvalue()
+
+
+def test_a_falling_line_does_not_grow_linearly():
+    """'grew linearly' needs a rising straight line: a perfect but falling one does not reproduce it."""
+    sys.path.insert(0, str(ROOT / "tools"))
+    try:
+        import results
+    finally:
+        sys.path.remove(str(ROOT / "tools"))
+    def family(sign):
+        out = []
+        for F in (2.5, 5.0):
+            for seed in range(2):
+                r = _synthetic(F, seed)
+                out.append({**r, "growth": {**r["growth"], "peak_stress": [1000.0 + sign * 5 * n for n in range(1, 31)]}})
+        return results.late_growth(out, "tower", "peak_stress", 1.0, "linear", "0.870", "stress ~ N", 1.0)
+
+    up, down = family(+1), family(-1)
+    assert up["verdict"] == "reproduces" and down["verdict"] == "does not"
+    assert "not rising at every F" in down["ours"]
