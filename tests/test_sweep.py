@@ -406,7 +406,8 @@ def test_a_falling_line_does_not_grow_linearly():
         for F in (2.5, 5.0):
             for seed in range(2):
                 r = _synthetic(F, seed)
-                out.append({**r, "growth": {**r["growth"], "peak_stress": [1000.0 + sign * 5 * n for n in range(1, 31)]}})
+                stress = [1000.0 + sign * 5 * n for n in range(1, 31)]
+                out.append({**r, "growth": {**r["growth"], "peak_stress": stress}})
         return results.late_growth(out, "tower", "peak_stress", 1.0, "linear", "0.870", "stress ~ N", 1.0)
 
     up, down = family(+1), family(-1)
