@@ -353,6 +353,7 @@ def test_shapes_tool_from_synthetic_towers(tmp_path):
     (["tools/figures.py", "--records", "/nonexistent", "--out", "OUT"], "not a folder"),
     (["tools/results.py", "--records", "/nonexistent"], "not a folder"),
     (["tools/results.py", "--records", "OUT", "--profile-align", "tops"], "--profile-align"),
+    (["tools/results.py", "--records", "OUT", "--second", "/nonexistent"], "not a folder"),
     (["tools/shapes.py", "--records", "/nonexistent"], "not a folder"),
     (["tools/shapes.py", "--records", "OUT", "--draws", "0"], "--draws"),
     (["tools/shapes.py", "--records", "OUT", "--out", "/nonexistent/dir/x.md"], "parent folder"),
@@ -392,6 +393,30 @@ def test_progress_bar_only_on_a_terminal():
     for ran in (1, 2):
         show(sweep.SweepReport(total=3, skipped=1, ran=ran))
     assert "2/2" in term.getvalue()
+
+
+def test_results_score_a_second_set_of_seeds_beside_the_first(tmp_path):
+    first, second = sweep.RecordStore(tmp_path / "a"), sweep.RecordStore(tmp_path / "b")
+    for F in (1.0, 2.5, 5.0, 10.0, 25.0):
+        for seed in range(2):
+            first.write(_synthetic(F, seed))
+            second.write(_synthetic(F, seed + 10))
+    out = tmp_path / "r.md"
+    r = subprocess.run([sys.executable, "tools/results.py", "--records", str(tmp_path / "a"), "--second",
+                        str(tmp_path / "b"), "--out", str(out), "--figures", ""], cwd=ROOT, env=TOOLS_ENV,
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    text = out.read_text()
+    assert "seeds 10-11" in text
+    row = next(ln for ln in text.splitlines() if ln.startswith("| tower | final height ~ sqrt(F) | **"))
+    assert row.count("**reproduces**") == 2
+    # another reading in --second is refused, in one line
+    other = sweep.RecordStore(tmp_path / "c")
+    other.write({**_synthetic(10.0, 3), "model": {"force_unit": "robot"}})
+    r = subprocess.run([sys.executable, "tools/results.py", "--records", str(tmp_path / "a"), "--second",
+                        str(tmp_path / "c"), "--out", str(tmp_path / "x.md")], cwd=ROOT, env=TOOLS_ENV,
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "another reading" in r.stderr and not (tmp_path / "x.md").exists()
 
 
 def test_a_falling_line_does_not_grow_linearly():

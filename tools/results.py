@@ -448,8 +448,35 @@ def errors_note(records) -> list[str]:
     return out
 
 
+def second_set(cards, rows, second, paper_rows) -> list[str]:
+    """The scorecard again on a second set of runs (other seeds), claim by claim beside the first."""
+    cards2, rows2 = scorecard(an.ok(second), 1.0, paper_rows)
+    annotate(cards2, second, 1.0)
+    by = {(c["section"], c["claim"]): c for c in cards2}
+    seeds = sorted({r["seed"] for r in an.ok(second)})
+    L = ["## A second set of seeds", "",
+         f"The same scorecard on {len(second)} other runs of the same cells (`--second`; seeds "
+         f"{seeds[0]}-{seeds[-1]}), beside the one above: whether the verdicts hold when the seeds change.", "",
+         "| structure | claim | verdict | ours | second set: verdict | second set: ours |",
+         "|---|---|---|---|---|---|"]
+    same = 0
+    for c in cards:
+        c2 = by.get((c["section"], c["claim"]))
+        if c2 is None:
+            continue
+        same += c2["verdict"] == c["verdict"]
+        L.append(f"| {c['section']} | {c['claim']} | **{c['verdict']}** | {c['ours']} | **{c2['verdict']}** | "
+                 f"{c2['ours']} |")
+    counts = {v: sum(c["verdict"] == v for c in cards2) for v in ("reproduces", "partly", "does not", "not run")}
+    good = [sum(cell_reproduces(r) for r in rs if r["ours"]) for rs in (rows, rows2)]
+    L += ["", "Second set: " + ", ".join(f"{v} {n}" for v, n in counts.items()) +
+          f"; the same verdict for {same} of {len(cards)} claims; Table 1 cells reproducing: {good[1]} "
+          f"(first set {good[0]}).", "", t1.markdown(rows2), ""]
+    return L
+
+
 def render(records, scale, figures: Path | None, out: Path, note: str | None, roots=(),
-           command: str = "python tools/results.py") -> str:
+           command: str = "python tools/results.py", second=None) -> str:
     recs = an.ok(records)
     paper_rows = t1.read_paper()
     cards, rows = scorecard(recs, 1.0, paper_rows)
@@ -500,6 +527,8 @@ def render(records, scale, figures: Path | None, out: Path, note: str | None, ro
           "", t1.markdown(rows), ""]
     if scaled:
         L += [f"At F x {scale:g}:", "", t1.markdown(scaled[1]), ""]
+    if second:
+        L += second_set(cards, rows, second, paper_rows)
     L += ["## The scale of F", "",
           "Reference (one, for every scenario): Table 1, F=10, B=3, J=5, gap 25, the paper's Weibull median of 17.8 "
           "robots; the scale is our F at which our median is 17.8, divided by 10 (log-log interpolation between "
@@ -532,6 +561,8 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default="docs/results.md", help="the Markdown file to write (default docs/results.md)")
     ap.add_argument("--figures", default="docs/figures", help="folder of the figures to link (default docs/figures)")
     ap.add_argument("--scale", type=pos_float, default=1.0, help="also score at F = S x the paper's F")
+    ap.add_argument("--second", nargs="+", metavar="DIR",
+                    help="records of the same cells on other seeds: the scorecard again, beside the first")
     ap.add_argument("--profile-align", choices=an.PROFILE_ALIGNS, default=PROFILE_ALIGN,
                     help="how the shape claims sum structures: at common heights from the highest top "
                          "(the paper's words; default) or each from its own top")
@@ -541,12 +572,16 @@ def main(argv=None) -> int:
     set_profile_align(args.profile_align)
     from rb_bullet.core.atomic import atomic_write
     from rb_bullet.experiments.archive import load_checked
+    from rb_bullet.experiments.archive import reading as archive_reading
 
     out = Path(args.out)
     if not out.resolve().parent.is_dir():
         die(f"--out {out}: parent folder does not exist")
     try:
         records = load_checked(args.records, one_reading=True)
+        second = load_checked(args.second, one_reading=True) if args.second else None
+        if second and {archive_reading(r) for r in second} != {archive_reading(r) for r in records}:
+            raise ValueError("--second holds another reading of the paper than --records")
     except ValueError as e:
         die(str(e))
     if not records:
@@ -561,7 +596,7 @@ def main(argv=None) -> int:
         a if " " not in a else repr(a) for a in (sys.argv[1:] if argv is None else argv))
     fig = Path(args.figures) if args.figures else None
     atomic_write(out, render(records, args.scale, fig if fig and fig.is_dir() else None, out,
-                             "\n\n".join(note) or None, args.records, command) + "\n")
+                             "\n\n".join(note) or None, args.records, command, second) + "\n")
     print(f"wrote {out}")
     return 0
 
