@@ -125,7 +125,8 @@ def test_cli_active_fields(tmp_path):
     assert "2 active: sim time" in p.stdout
 
 
-@pytest.mark.parametrize("path, run_id", [("fidelity-bj-robot", "449ee03c4b95"), ("fidelity-matrix", "179c61243947"),
+@pytest.mark.parametrize("path, run_id", [("before-d106fce/fidelity-bj-robot", "449ee03c4b95"),
+                                          ("before-d106fce/fidelity-matrix", "179c61243947"),
                                           ("results-matrix", "a085a8d2f952"), ("results-matrix", "6e67312c4b4f"),
                                           ("fidelity-gap-faces-s0-9", "6085be8f612a")])
 def test_one_active_reruns_stored_sweep_records(path, run_id):

@@ -1,7 +1,7 @@
 r"""Regenerate ``docs/fidelity.md``: the readings of the paper, side by side, from sweep records.
 
-    python tools/fidelity.py --records docs/records/fidelity-*.jsonl.gz --out docs/fidelity.md \\
-        --note-file docs/fidelity_note.md
+    python tools/fidelity.py --records docs/records/results-matrix.jsonl.gz docs/records/fidelity-*.jsonl.gz \\
+        --before docs/records/before-d106fce/*.jsonl.gz --out docs/fidelity.md --note-file docs/fidelity_note.md
 
 Records are grouped by the reading they ran under (their ``model`` field:
 the ``config.Model`` choices that differ from the defaults). Two tables:
@@ -102,6 +102,10 @@ def score_row(rs: list[dict], paper_rows: list[dict]) -> list[str] | None:
     run = [c for c in cards if c["verdict"] != "not run"]
     v = {c["claim"]: c for c in cards}
     count = {k: sum(c["verdict"] == k for c in run) for k in ("reproduces", "partly", "does not")}
+    # the same on the F cells alone (B=3, J=5), which every reading here has
+    fcards = [c for c in scorecard([r for r in rs if r["B"] == 3.0 and r["J"] == 5], 1.0, paper_rows)[0]
+              if c["verdict"] != "not run"]
+    fcount = {k: sum(c["verdict"] == k for c in fcards) for k in ("reproduces", "partly", "does not")}
     done = [r for r in rows if r["ours"]]
     good = sum(cell_reproduces(r) for r in done)
     fams = {s: fam(rs, s) for s in ("tower", "chain", "cantilever")}  # the scorecard's F families
@@ -109,6 +113,7 @@ def score_row(rs: list[dict], paper_rows: list[dict]) -> list[str] | None:
     stall = [np.median([an.stall_n(r["growth"]["value"]) for r in f]) for f in fams["cantilever"].values()]
     rev = [reversal_share([r for f in fams[s].values() for r in f]) for s in ("tower", "chain")]
     return [f"{count['reproduces']} / {count['partly']} / {count['does not']} of {len(run)}",
+            f"{fcount['reproduces']} / {fcount['partly']} / {fcount['does not']} of {len(fcards)}",
             f"{good} of {len(done)}",
             ", ".join(f"{p:.2f}" for p in shapes["tower"]), ", ".join(f"{p:.2f}" for p in shapes["chain"]),
             ", ".join(f"{s:.0f}" for s in stall), f"{rev[0]:.0f} / {rev[1]:.0f}",
@@ -141,11 +146,12 @@ def tables(groups: dict[str, list[dict]], paper_rows: list[dict], level: str = "
           "(F = 5, 10, 25 over gaps 20, 25, 30, within 100 robots), with the B and J cells where a reading has "
           "them (claims without their cells read 'not run' and are not counted). "
           "Claims: reproduce / partly / do not, "
-          "of the claims run. Shapes at F = 2.5, 5, 10, 25 (the paper: tower 2, chain 1.75); cantilever stall "
+          "of the claims run; the same on the F cells alone (B=3, J=5), which every reading has. "
+          "Shapes at F = 2.5, 5, 10, 25 (the paper: tower 2, chain 1.75); cantilever stall "
           "N at F = 1, 2.5, 5, 10, 25 (the paper: about 5, 17, 20, then still lengthening).", "",
-          "| reading | claims | Table 1 cells | tower shape | chain shape | cantilever stall N | "
-          "rev % tower / chain | F=10, 25 keep lengthening | seeds (fewest in a cell) |",
-          "|---|---|---|---|---|---|---|---|---|"]
+          "| reading | claims | claims of the F cells | Table 1 cells | tower shape | chain shape | "
+          "cantilever stall N | rev % tower / chain | F=10, 25 keep lengthening | seeds (fewest in a cell) |",
+          "|---|---|---|---|---|---|---|---|---|---|"]
     for name, rs in groups.items():
         row = score_row(rs, paper_rows)
         if row:
