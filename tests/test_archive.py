@@ -53,7 +53,8 @@ def test_fidelity_bad_input(tmp_path):
 
 def test_fidelity_renders_the_stored_screen(tmp_path):
     out = tmp_path / "f.md"
-    p = subprocess.run([sys.executable, "tools/fidelity.py", "--records", "docs/records/before-d106fce/fidelity-screen.jsonl.gz",
+    screen = "docs/records/before-d106fce/fidelity-screen.jsonl.gz"
+    p = subprocess.run([sys.executable, "tools/fidelity.py", "--records", screen,
                         "--out", str(out)], cwd=REPO, capture_output=True, text=True,
                        env={"PYTHONPATH": str(REPO), "PATH": "/usr/bin:/bin"}, timeout=120)
     assert p.returncode == 0, p.stderr
