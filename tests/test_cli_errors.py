@@ -64,6 +64,7 @@ SCENARIO_ROWS = [
     (["scenario", "tower", "--J", "0"], "--J: must be a positive integer"),
     (["scenario", "tower", "--J", "2.5"], "--J: not an integer: '2.5'"),
     (["scenario", "bridge", "--gap", "-1"], "--gap: must be > 0"),
+    (["scenario", "bridge", "--gap", "1.5"], "gap must exceed the cylinders' diameter (2), got 1.5"),
     (["scenario", "bridge", "--gap", "1e6"], "gap must be <= 200"),
     (["scenario", "tower", "--gap", "5"], "--gap applies to a bridge only, not a tower"),
     (["scenario", "tower", "--active", "0"], "--active: must be a positive integer, got 0"),
