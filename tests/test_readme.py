@@ -43,6 +43,11 @@ PAPER_CLAIMS = [
     ("7 claims reproduce, 16 partly and 2 do not", "Verdicts: ", ["reproduces 7, partly 16, does not 2, not run 0"]),
     ("(median R^2 0.74) with a large intercept (a power law N^0.13-0.28)", "| tower | after N=25, stress",
      ["F=1: N^0.13", "F=5: N^0.28", "R^2 0.739 (R^2 of the straight line in N)", "**partly**"]),
+    ("the scorecard gives 7 / 14 / 4, the same verdict for 21 of 25 claims and the same 3 Table 1 cells",
+     "Second set: ", ["reproduces 7, partly 14, does not 4, not run 0; the same verdict for 21 of 25 claims; "
+                      "Table 1 cells reproducing: 3 (first set 3)"]),
+    ("its length law F^0.64 against F^0.70", "| chain | length ~ F^0.75 | **reproduces** | F^0.70",
+     ["| **partly** | F^0.64 (R^2"]),
     ("grows as d^2.02 from the top (median over F: d^2.53 at F = 1 to d^1.56 at F = 25", "| tower | spheres near",
      ["F=1: d^2.53 ", "F=25: d^1.56 ", "median p 2.02, mean R^2 0.883", "**partly**"]),
     ("d^1.72 at F = 2.5 and 5, d^1.05-1.16 at F = 10 and 25", "| chain | shape ~",
