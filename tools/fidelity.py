@@ -22,7 +22,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from results import cell_reproduces, fam, scorecard, shape_profile
+from results import cell_reproduces, fam, scorecard, shape_profile, tally
 
 from rb_bullet.cli import Parser, die
 from rb_bullet.experiments import analysis as an
@@ -99,21 +99,19 @@ def score_row(rs: list[dict], paper_rows: list[dict]) -> list[str] | None:
     if len(fcells) < 24:  # the F cells: 5 towers, 5 chains, 5 cantilevers, 9 bridges
         return None
     cards, rows = scorecard(rs, 1.0, paper_rows)
-    run = [c for c in cards if c["verdict"] != "not run"]
     v = {c["claim"]: c for c in cards}
-    count = {k: sum(c["verdict"] == k for c in run) for k in ("reproduces", "partly", "does not")}
-    # the same on the F cells alone (B=3, J=5), which every reading here has
-    fcards = [c for c in scorecard([r for r in rs if r["B"] == 3.0 and r["J"] == 5], 1.0, paper_rows)[0]
-              if c["verdict"] != "not run"]
-    fcount = {k: sum(c["verdict"] == k for c in fcards) for k in ("reproduces", "partly", "does not")}
+    # the claims run, on every cell and on the F cells alone (B=3, J=5), which every reading here has
+    count = tally(cards)
+    fcount = tally(scorecard([r for r in rs if r["B"] == 3.0 and r["J"] == 5], 1.0, paper_rows)[0])
+    claims = [f"{n['reproduces']} / {n['partly']} / {n['does not']} of {len(cards) - n['not run']}"
+              for n in (count, fcount)]
     done = [r for r in rows if r["ours"]]
     good = sum(cell_reproduces(r) for r in done)
     fams = {s: fam(rs, s) for s in ("tower", "chain", "cantilever")}  # the scorecard's F families
     shapes = {s: [shape(f, s) for F, f in fams[s].items() if F > 1.0] for s in ("tower", "chain")}
     stall = [np.median([an.stall_n(r["growth"]["value"]) for r in f]) for f in fams["cantilever"].values()]
     rev = [reversal_share([r for f in fams[s].values() for r in f]) for s in ("tower", "chain")]
-    return [f"{count['reproduces']} / {count['partly']} / {count['does not']} of {len(run)}",
-            f"{fcount['reproduces']} / {fcount['partly']} / {fcount['does not']} of {len(fcards)}",
+    return [*claims,
             f"{good} of {len(done)}",
             ", ".join(f"{p:.2f}" for p in shapes["tower"]), ", ".join(f"{p:.2f}" for p in shapes["chain"]),
             ", ".join(f"{s:.0f}" for s in stall), f"{rev[0]:.0f} / {rev[1]:.0f}",

@@ -107,15 +107,13 @@ def profile_figure(fam: dict, path: Path, structure: str = "tower") -> None:
     import matplotlib.pyplot as plt
     import numpy as np
 
-    kw = dict(from_top=True) if structure == "tower" else dict(from_top=False, z_limit=-3.0)
-    where = "top" if structure == "tower" else "tip"
-    target = 2.0 if structure == "tower" else 1.75
+    where, target = an.SHAPES[structure]["from"], an.SHAPES[structure]["paper"]
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.5), constrained_layout=True, sharey=True)
     titles = {"common": f"summed at common heights, d from the {where} of all",
               "own": f"each {structure} from its own {where}"}
     for ax, align in zip(axes, an.PROFILE_ALIGNS):
         for F, recs in fam.items():
-            d, count, d_fit = an.profile(recs, align=align, **kw)
+            d, count, d_fit = an.shape_profile(recs, structure, align)
             keep = d >= 1
             fit = an.profile_fit(d, count, d_fit)
             line, = ax.plot(d[keep], count[keep], "o", ms=3,
@@ -214,7 +212,7 @@ def make_figures(records: list[dict], out: Path) -> list[Path]:
             p = out / f"bj_{structure}.png"
             bj_figure(cells, structure, p)
             written.append(p)
-        if structure in ("tower", "chain"):
+        if structure in an.SHAPES:
             p = out / f"{structure}_profile.png"
             profile_figure(fam, p, structure)
             written.append(p)

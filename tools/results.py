@@ -47,6 +47,14 @@ is "still lengthening" has its stall N in the last 20% of its robots. Table 1 ce
 15 points and median within 30% (or both '-') reproduces; SR within 30 points is partly."""  # noqa: E501 (Markdown text: one paragraph per line)
 
 
+VERDICTS = ("reproduces", "partly", "does not", "not run")
+
+
+def tally(cards) -> dict[str, int]:
+    """How many claims got each verdict (``VERDICTS``)."""
+    return {v: sum(c["verdict"] == v for c in cards) for v in VERDICTS}
+
+
 def exp_verdict(p, r2, target) -> str:
     if p is None or not np.isfinite(p):
         return "not run"
@@ -149,10 +157,7 @@ def shape_profile(rs, structure, align=None):
     from the highest top (or lowest tip) of them all, the paper's words;
     ``own`` measures each from its own.
     """
-    align = align or PROFILE_ALIGN
-    if structure == "tower":
-        return an.profile(rs, from_top=True, align=align)
-    return an.profile(rs, from_top=False, z_limit=-3.0, align=align)
+    return an.shape_profile(rs, structure, align or PROFILE_ALIGN)
 
 
 def cell_reproduces(row) -> bool:
@@ -467,7 +472,7 @@ def second_set(cards, rows, second, paper_rows) -> list[str]:
         same += c2["verdict"] == c["verdict"]
         L.append(f"| {c['section']} | {c['claim']} | **{c['verdict']}** | {c['ours']} | **{c2['verdict']}** | "
                  f"{c2['ours']} |")
-    counts = {v: sum(c["verdict"] == v for c in cards2) for v in ("reproduces", "partly", "does not", "not run")}
+    counts = tally(cards2)
     good = [sum(cell_reproduces(r) for r in rs if r["ours"]) for rs in (rows, rows2)]
     L += ["", "Second set: " + ", ".join(f"{v} {n}" for v, n in counts.items()) +
           f"; the same verdict for {same} of {len(cards)} claims; Table 1 cells reproducing: {good[1]} "
@@ -519,7 +524,7 @@ def render(records, scale, figures: Path | None, out: Path, note: str | None, ro
             extra = f" {sc_['verdict']}: {sc_['ours']} |" if sc_ and sc_["verdict"] != "not run" else " not run |"
         L.append(f"| {c['section']} | {c['claim']} | {c['paper']} | {c['ours']} | {c['runs']} | "
                  f"**{c['verdict']}**{why} |{extra}")
-    counts = {v: sum(c["verdict"] == v for c in cards) for v in ("reproduces", "partly", "does not", "not run")}
+    counts = tally(cards)
     L += ["", "Verdicts: " + ", ".join(f"{v} {n}" for v, n in counts.items()), ""]
     L += ["## Table 1 (bridges), ours beside the paper's", "",
           "Ours: Weibull (loc 0) fit to the robots needed, runs that did not cross right-censored at the run's robot "

@@ -27,14 +27,11 @@ from rb_bullet.cli import Parser, die
 from rb_bullet.experiments import analysis as an
 from rb_bullet.experiments.sweep import PAPER_F
 
-#: The structures with a shape claim: (profile keywords, the paper's exponent, what d is measured from).
-SHAPES = {"tower": (dict(from_top=True), 2.0, "top"), "chain": (dict(from_top=False, z_limit=-3.0), 1.75, "tip")}
 KS = (1, 3, 5, 10, 20, 30, 50, 100)
 
 
 def exponent(rs: list[dict], structure: str, align: str) -> float:
-    kw = SHAPES[structure][0]
-    return an.profile_fit(*an.profile(rs, align=align, **kw))["p"]
+    return an.profile_fit(*an.shape_profile(rs, structure, align))["p"]
 
 
 def draws(rs: list[dict], structure: str, align: str, k: int, n: int, rng) -> np.ndarray:
@@ -48,7 +45,7 @@ def draws(rs: list[dict], structure: str, align: str, k: int, n: int, rng) -> np
 def table(records: list[dict], n_draws: int, seed: int) -> dict:
     """{structure: {F: {"runs": n, align: [(k, median, p10, p90), ...]}}}."""
     out = {}
-    for structure in SHAPES:
+    for structure in an.SHAPES:
         rng = np.random.default_rng(seed)
         cells = {}
         for F in PAPER_F:
@@ -80,7 +77,7 @@ def figure(tab: dict, path: Path) -> None:
     fig, axes = plt.subplots(1, len(tab), figsize=(5.5 * len(tab), 5.4), constrained_layout=True, squeeze=False)
     color = {F: f"C{i}" for i, F in enumerate(PAPER_F)}
     for ax, (structure, cells) in zip(axes[0], tab.items()):
-        target = SHAPES[structure][1]
+        target = an.SHAPES[structure]["paper"]
         for F, row in cells.items():
             if not row["common"]:
                 continue
@@ -89,7 +86,8 @@ def figure(tab: dict, path: Path) -> None:
             ax.fill_between(k, lo, hi, color=color[F], alpha=0.15, lw=0)
             if row["own"]:
                 k2, m2 = (np.array(v) for v in zip(*[(a, b) for a, b, _, _ in row["own"]]))
-                ax.plot(k2, m2, "x--", ms=4, color=color[F], alpha=0.7, label=f"F={F:g}, own {SHAPES[structure][2]}")
+                ax.plot(k2, m2, "x--", ms=4, color=color[F], alpha=0.7,
+                        label=f"F={F:g}, own {an.SHAPES[structure]['from']}")
         ax.axhline(target, color="k", lw=1, ls=":", label=f"paper: d^{target:g} (100 runs)")
         ax.set_xscale("log")
         ks = sorted({k for row in cells.values() for k, *_ in row["common"]})
@@ -116,7 +114,7 @@ def render(tab: dict, n_draws: int, command: str, figure_rel: str | None) -> str
          "each structure from its own extreme, fitted where every one contributes. Median exponent, "
          "10-90% of the draws in brackets.", ""]
     for structure, cells in tab.items():
-        target = SHAPES[structure][1]
+        target = an.SHAPES[structure]["paper"]
         ks = sorted({k for row in cells.values() for a in an.PROFILE_ALIGNS for k, *_ in row[a]})
         L += [f"## {structure} (paper: d^{target:g})", "",
               "| F | runs | profile | " + " | ".join(f"k={k}" for k in ks) + " |",

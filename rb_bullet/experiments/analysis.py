@@ -177,6 +177,18 @@ def profile(records: list[dict], from_top: bool = True, band: float = 1.0, step:
     return np.arange(m) * step, tot, float(min(reach))
 
 
+#: The structures with a shape claim (ReactiveBuild, sections 4.1, 4.2): the ``profile`` arguments that
+#: measure them (a tower from its top; a chain from its tip, the part near the edge, above z = -3, left
+#: out), what d is measured from, and the paper's exponent (towers d^2, chains d^1.75, mean R^2 0.992).
+SHAPES = {"tower": {"profile": {"from_top": True}, "from": "top", "paper": 2.0},
+          "chain": {"profile": {"from_top": False, "z_limit": -3.0}, "from": "tip", "paper": 1.75}}
+
+
+def shape_profile(records: list[dict], structure: str, align: str = "common") -> tuple[np.ndarray, np.ndarray, float]:
+    """``profile`` of a tower's or a chain's final structures, measured as ``SHAPES`` says."""
+    return profile(records, align=align, **SHAPES[structure]["profile"])
+
+
 def profile_fit(d: np.ndarray, count: np.ndarray, d_common: float) -> dict:
     """Power law of count against distance over 1 <= d <= d_common (NaN with fewer than 4 points)."""
     keep = (d >= 1.0) & (d <= d_common) & (count > 0)
