@@ -72,12 +72,17 @@ DIRECT_BELOW = 100
 #: times cheaper (measured on the benchmark's towers: even at about 500
 #: robots, 1.5x faster at 1000).
 PAIRS_FROM = 2000
-#: ... and one built to replace a reused one (``Reuse``), from this many (2000
+#: ... and one built to replace a reused one (``Reuse``), from this many (4000
 #: robots): its factorization is paid once in many joins, and single
-#: tetrahedra, with half the iterations, are the faster up to at least 1000
-#: robots (the benchmark's growing pile at 1000: 16 against 29 iterations,
-#: 0.56 against 0.78 s of CPU per join); 2000 robots is a guess, not measured.
-PAIRS_FROM_REUSED = 8000
+#: tetrahedra, with half the iterations, are the faster as far as measured
+#: (the benchmark's growing pile at 1000 robots: 16 against 29 iterations,
+#: 0.56 against 0.78 s of CPU per join; at 2500, 10-13 against 23-27
+#: iterations, 2.2-2.6 against 3.0-3.9 s per join, the fresh factorization
+#: 7.9 against 4.1 s, so 2.5 against 3.4 s per join over a rebuild's 50
+#: solves; with pairs from 2000 robots a slender 3000-robot tower's grown
+#: preconditioners needed 75-120 iterations). Past 4000 robots, not measured,
+#: pairs keep the coarse factorization's size in bounds.
+PAIRS_FROM_REUSED = 16000
 #: How far the local coarse level of a grown preconditioner reaches: the
 #: blocks that changed since its factorization, and their neighbours this
 #: many blocks deep (on the growing pile at 1000 robots: 0 rings, 13-17
