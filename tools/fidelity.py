@@ -119,6 +119,31 @@ def score_row(rs: list[dict], paper_rows: list[dict]) -> list[str] | None:
             str(min(len(r) for r in an.cells(rs).values()))]
 
 
+def by_f_rows(rs: list[dict]) -> list[list[str]] | None:
+    """Per F (B=3, J=5): the F cells' figures that the readings move, or None without all 15 cells.
+
+    Tower height and percent stopped by reversal; chain depth, reversal
+    percent and depth gained after N = 25; the cantilever's median stall N
+    and its mean reach; the gap-25 bridges crossed within 100 robots (where
+    the reading has them).
+    """
+    fams = {s: fam(rs, s) for s in ("tower", "chain", "cantilever")}
+    if any(len(f) < 5 for f in fams.values()):
+        return None
+    out = []
+    for F in sorted(fams["tower"]):
+        t, ch, ca = (fams[s][F] for s in ("tower", "chain", "cantilever"))
+        g = an.growth(ch)
+        gain = float(np.mean(g[:, -1] - g[:, 24])) if g.shape[1] > 25 else float("nan")
+        b = an.select(rs, structure="bridge", F=F, B=3.0, J=5, gap=25.0)
+        crossed = sum(1 for r in b if r.get("crossed") and r["robots_to_cross"] < 100)
+        out.append([f"{F:g}", f"{np.mean([r['value'] for r in t]):.1f}", f"{reversal_share(t):.0f}",
+                    f"{np.mean([r['value'] for r in ch]):.1f}", f"{reversal_share(ch):.0f}", f"{gain:.1f}",
+                    f"{np.median([an.stall_n(r['growth']['value']) for r in ca]):.0f}",
+                    f"{np.mean([r['value'] for r in ca]):.1f}", f"{crossed}/{len(b)}" if b else "-"])
+    return out
+
+
 def tables(groups: dict[str, list[dict]], paper_rows: list[dict], level: str = "##") -> list[str]:
     """The screen and the scorecard tables of one code version's records, grouped by reading."""
     L = [f"{level} The screen", "",
@@ -154,6 +179,20 @@ def tables(groups: dict[str, list[dict]], paper_rows: list[dict], level: str = "
         row = score_row(rs, paper_rows)
         if row:
             L.append(f"| {name} | " + " | ".join(row) + " |")
+    rows = {name: by_f_rows(rs) for name, rs in groups.items()}
+    if any(rows.values()):
+        L += ["", f"{level} The F cells, F by F", "",
+              "For each reading with the F cells (B=3, J=5; means over the seeds unless said): tower height and "
+              "percent of its robots stopped by reversal; chain depth, reversal percent and depth gained after "
+              "N = 25; the cantilever's median stall N (the paper: about 5, 17, 20 for F = 1, 2.5, 5, still "
+              "lengthening at 10 and 25) and mean reach; gap-25 bridges crossed with fewer than 100 robots (the paper: "
+              "F = 5, 22%; F = 10 and 25, 100%).", "",
+              "| reading | F | tower height | tower rev % | chain depth | chain rev % | chain gain after 25 | "
+              "cantilever stall N | cantilever reach | bridge 25 crossed |",
+              "|---|---|---|---|---|---|---|---|---|---|"]
+        for name, r in rows.items():
+            for row in r or []:
+                L.append(f"| {name} | " + " | ".join(row) + " |")
     return L
 
 
