@@ -97,3 +97,27 @@ def test_a_truncated_pack_and_mixed_readings_are_one_line(tmp_path):
         assert p.returncode == 2 and msg in p.stderr and "Traceback" not in p.stderr, p.stderr
     assert not (tmp_path / "r.md").exists()
     assert len(archive.load_checked([mixed])) == 4       # fidelity.py reads several readings
+
+
+def test_fidelity_f_by_f_rows_are_the_records_figures():
+    """The F-by-F table: one row per F from the stored records, each figure recomputed here; None when incomplete."""
+    import numpy as np
+    sys.path.insert(0, str(REPO / "tools"))
+    try:
+        import fidelity
+    finally:
+        sys.path.remove(str(REPO / "tools"))
+    recs = [r for r in archive.load_checked([str(REPO / "docs/records/fidelity-robot-undo-s0-9.jsonl.gz")])
+            if r["B"] == 3.0 and r["J"] == 5]
+    rows = fidelity.by_f_rows(recs)
+    assert [row[0] for row in rows] == ["1", "2.5", "5", "10", "25"]
+    at10 = dict(zip(["F", "tower", "tower_rev", "chain", "chain_rev", "gain", "stall", "reach", "bridge"], rows[3]))
+    towers = [r for r in recs if r["scenario"] == "tower" and r["F"] == 10.0]
+    assert len(towers) == 10 and at10["tower"] == f"{np.mean([r['value'] for r in towers]):.1f}"
+    rev = 100.0 * sum(r["stop_reversal"] for r in towers) / sum(r["n_robots"] for r in towers)
+    assert at10["tower_rev"] == f"{rev:.0f}"
+    bridges = [r for r in recs if r["scenario"] == "bridge" and r["F"] == 10.0 and r["gap"] == 25.0]
+    crossed = sum(1 for r in bridges if r["crossed"] and r["robots_to_cross"] < 100)
+    assert at10["bridge"] == f"{crossed}/{len(bridges)}" and len(bridges) == 10
+    assert rows[0][-1] == "-"                   # no bridges at F = 1
+    assert fidelity.by_f_rows([r for r in recs if not (r["scenario"] == "chain" and r["F"] == 25.0)]) is None
