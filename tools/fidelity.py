@@ -65,6 +65,17 @@ def reversal_share(rs: list[dict]) -> float:
     return 100.0 * sum(r.get("stop_reversal", 0) for r in rs) / n if n else float("nan")
 
 
+def gain_after_25(chains: list[dict]) -> float:
+    """Mean depth the chains gained from N = 25 to their end (nan if they are not longer than 25)."""
+    g = an.growth(chains)
+    return float(np.mean(g[:, -1] - g[:, 24])) if g.shape[1] > 25 else float("nan")
+
+
+def median_stall(cantilevers: list[dict]) -> float:
+    """Median N at which the cantilevers stopped lengthening (``analysis.stall_n``)."""
+    return float(np.median([an.stall_n(r["growth"]["value"]) for r in cantilevers]))
+
+
 def shape(rs: list[dict], structure: str) -> float:
     """The profile exponent the scorecard fits (``results.shape_profile``)."""
     return an.profile_fit(*shape_profile(rs, structure))["p"]
@@ -83,13 +94,12 @@ def screen_row(rs: list[dict]) -> list[str] | None:
     if not all(cell.values()):
         return None
     t, ch, ca, b = (cell[k] for k in ("tower", "chain", "cantilever", "bridge"))
-    g = an.growth(ch)
-    grow = float(np.mean(g[:, -1] - g[:, 24])) if g.shape[1] > 25 else float("nan")
+    grow = gain_after_25(ch)
     cap = SCREEN[-1][3]
     crossed = sorted(r["robots_to_cross"] for r in b if r.get("crossed") and r["robots_to_cross"] <= cap)
     return [f"{np.mean([r['value'] for r in t]):.1f}", f"{shape(t, 'tower'):.2f}", f"{reversal_share(t):.0f}",
             f"{np.mean([r['value'] for r in ch]):.1f}", f"{shape(ch, 'chain'):.2f}", f"{reversal_share(ch):.0f}",
-            f"{grow:.1f}", f"{np.median([an.stall_n(r['growth']['value']) for r in ca]):.0f}",
+            f"{grow:.1f}", f"{median_stall(ca):.0f}",
             f"{len(crossed)}/{len(b)}" + (f" (N {', '.join(map(str, crossed))})" if crossed else ""),
             str(min(len(v) for v in cell.values()))]
 
@@ -109,7 +119,7 @@ def score_row(rs: list[dict], paper_rows: list[dict]) -> list[str] | None:
     good = sum(cell_reproduces(r) for r in done)
     fams = {s: fam(rs, s) for s in ("tower", "chain", "cantilever")}  # the scorecard's F families
     shapes = {s: [shape(f, s) for F, f in fams[s].items() if F > 1.0] for s in ("tower", "chain")}
-    stall = [np.median([an.stall_n(r["growth"]["value"]) for r in f]) for f in fams["cantilever"].values()]
+    stall = [median_stall(f) for f in fams["cantilever"].values()]
     rev = [reversal_share([r for f in fams[s].values() for r in f]) for s in ("tower", "chain")]
     return [*claims,
             f"{good} of {len(done)}",
@@ -133,14 +143,13 @@ def by_f_rows(rs: list[dict]) -> list[list[str]] | None:
     out = []
     for F in sorted(fams["tower"]):
         t, ch, ca = (fams[s][F] for s in ("tower", "chain", "cantilever"))
-        g = an.growth(ch)
-        gain = float(np.mean(g[:, -1] - g[:, 24])) if g.shape[1] > 25 else float("nan")
+        gain = gain_after_25(ch)
         b = an.select(rs, structure="bridge", F=F, B=3.0, J=5, gap=25.0)
         crossed = sum(1 for r in b if r.get("crossed") and r["robots_to_cross"] < 100)
         out.append([f"{F:g}", f"{np.mean([r['value'] for r in t]):.1f}", f"{reversal_share(t):.0f}",
                     f"{np.mean([r['value'] for r in ch]):.1f}", f"{reversal_share(ch):.0f}", f"{gain:.1f}",
-                    f"{np.median([an.stall_n(r['growth']['value']) for r in ca]):.0f}",
-                    f"{np.mean([r['value'] for r in ca]):.1f}", f"{crossed}/{len(b)}" if b else "-"])
+                    f"{median_stall(ca):.0f}", f"{np.mean([r['value'] for r in ca]):.1f}",
+                    f"{crossed}/{len(b)}" if b else "-"])
     return out
 
 
