@@ -134,7 +134,7 @@ def by_f_rows(rs: list[dict]) -> list[list[str]] | None:
 
     Tower height and percent stopped by reversal; chain depth, reversal
     percent and depth gained after N = 25; the cantilever's median stall N
-    and its mean reach; the gap-25 bridges crossed within 100 robots (where
+    and its mean reach; the gap-25 bridges crossed with fewer than 100 robots (where
     the reading has them).
     """
     fams = {s: fam(rs, s) for s in ("tower", "chain", "cantilever")}
