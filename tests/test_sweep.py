@@ -357,6 +357,12 @@ def test_shapes_tool_from_synthetic_towers(tmp_path):
     (["tools/shapes.py", "--records", "/nonexistent"], "not a folder"),
     (["tools/shapes.py", "--records", "OUT", "--draws", "0"], "--draws"),
     (["tools/shapes.py", "--records", "OUT", "--out", "/nonexistent/dir/x.md"], "parent folder"),
+    (["tools/resolve.py", "--scenario", "nope"], "unknown scenario"),
+    (["tools/resolve.py", "--scenario", "tower", "--truss", "gravity=1"], "--truss"),
+    (["tools/resolve.py", "--scenario", "tower", "--truss", "tet_radius=0.7"], "tet_radius"),
+    (["tools/resolve.py", "--scenario", "tower", "--seeds", "0"], "--seeds"),
+    (["tools/resolve.py", "--scenario", "tower", "--F", "-1"], "F"),
+    (["tools/resolve.py", "--scenario", "tower", "--out", "/nonexistent/dir/x.md"], "parent folder"),
 ])
 def test_bad_input_one_line_exit_2(args, match, tmp_path):
     args = [a.replace("OUT", str(tmp_path / "o")) for a in args]
@@ -365,6 +371,26 @@ def test_bad_input_one_line_exit_2(args, match, tmp_path):
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and match in lines[0] and "Traceback" not in r.stderr
     assert not (tmp_path / "o").exists()
+
+
+def test_resolve_tool_moves_forces_only_when_the_reading_changes(tmp_path):
+    """tools/resolve.py: the model's own tetrahedron size changes nothing; moments in diameters lower forces.
+
+    A cantilever's sensed forces are bending-dominated, and only bending is halved.
+    """
+    out = tmp_path / "resolve.md"
+    r = subprocess.run([sys.executable, "tools/resolve.py", "--scenario", "cantilever", "--robots", "6", "--seeds", "1",
+                        "--truss", "tet_radius=0.25", "--truss", "moment_unit=2", "--out", str(out)],
+                       cwd=ROOT, env=TOOLS_ENV, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    rows = [line.split("|") for line in out.read_text().splitlines() if line.startswith("| cantilever")]
+    assert [c[5].strip() for c in rows] == ["`tet_radius=0.25`", "`moment_unit=2`"]
+    same, diameter = rows
+    assert same[6].strip() == "1.00 [1.00, 1.00]"
+    build, change = (x.strip() for x in same[7].split("/"))
+    assert build == change
+    median = float(diameter[6].split()[0])
+    assert 0.5 <= median < 0.9
 
 
 def test_sweep_command_runs_and_resumes(tmp_path):
