@@ -190,7 +190,11 @@ class World:
         ``CHUNK`` robots each (Bullet's cost per step grows with the number of
         bodies, static or not, and a compound's own tree finds its spheres),
         rebuilt as robots join. Visuals (with ``visual=True``): one static,
-        collision-free body per robot, so each can be recolored.
+        collision-free body per robot, so each can be recolored. Both are
+        static rigid bodies (``useMaximalCoordinates``), not fixed-base
+        multibodies: Bullet's cost per step of a static body is a third to
+        a half of a multibody's (docs/speed.md), and the contacts a climber
+        meets are the same.
         """
         self.frozen_poses.append(pose.copy())
         self._obstacles = None
@@ -208,7 +212,7 @@ class World:
         # without any visual shape exists
         speck = self.bc.createVisualShape(pb.GEOM_SPHERE, radius=1e-3, rgbaColor=[1, 1, 1, 0],
                                           visualFramePosition=list(centers[0]))
-        chunk[0] = self.bc.createMultiBody(0, col, speck)
+        chunk[0] = self.bc.createMultiBody(0, col, speck, useMaximalCoordinates=True)
         if not self.visual:
             return None
         vis = self.bc.createVisualShapeArray(
@@ -222,7 +226,7 @@ class World:
         # the hardware (EGL) renderer draws only bodies with a collision object: give it one that collides
         # with nothing (the chunks do the colliding)
         body = self.bc.createMultiBody(0, self._sphere_col, vis, basePosition=list(pose.p),
-                                       baseOrientation=matrix_to_quat(pose.R))
+                                       baseOrientation=matrix_to_quat(pose.R), useMaximalCoordinates=True)
         self.bc.setCollisionFilterGroupMask(body, -1, 0, 0)
         self.frozen_bodies.append(body)
         return body
