@@ -145,3 +145,18 @@ def test_a_guess_from_another_structure_is_not_reused(builds):
     r = solve(structure(moved), guess=prev)
     assert builds == {"fresh": 3, "grown": 0} and r.reuse.solves == 1
     assert_same_result(r, solve(structure(moved), method="direct"))
+
+
+def test_extra_iterations_add_up_until_a_rebuild_pays(builds):
+    """A grown preconditioner counts the iterations beyond its first solve's; at REUSE_EXCESS it is rebuilt."""
+    results = grow(PILE[:-1], 4, builds)
+    first = results[0].iterations
+    excess = [int(x) for x in np.cumsum([max(0, r.iterations - first) for r in results])]
+    assert excess[-1] > 0, "the grown preconditioner needs more iterations than the fresh one"
+    assert [r.reuse.excess for r in results] == excess
+    assert excess[-1] < truss_solver.REUSE_EXCESS and builds["fresh"] == 1
+    last = results[-1]
+    last.reuse.excess = truss_solver.REUSE_EXCESS          # as if its solves had needed that many more
+    again = solve(structure(PILE), guess=last)
+    assert builds["fresh"] == 2 and again.reuse.solves == 1 and again.reuse.excess == 0
+    assert_same_result(again, solve(structure(PILE), method="direct"))

@@ -102,6 +102,12 @@ REUSE_SOLVES = 50
 #: rising slowly with the joins it has served; rebuilding costs far more).
 REUSE_GROWTH = 2.0
 REUSE_SLACK = 4
+#: ... or once the iterations its solves needed beyond its first's add up to
+#: this many: a rebuild then costs less than the extra iterations it saves (a
+#: fresh preconditioner costs about as much as 12 iterations with it, measured
+#: on a 1000-robot tower: about 225 ms against 19 ms per iteration; a tower's
+#: grown ones need 16-20 iterations where a fresh one needs 9).
+REUSE_EXCESS = 12
 
 
 class StructureError(ValueError):
@@ -335,17 +341,18 @@ class Reuse:
         first_iterations: CG iterations of its first solve.
         iterations: of its last solve.
         solves: solves it has served.
+        excess: the iterations its solves needed beyond ``first_iterations``, summed.
     """
 
-    def __init__(self, pre, tets, centers, first_iterations: int, solves: int = 1):
+    def __init__(self, pre, tets, centers, first_iterations: int, solves: int = 1, excess: int = 0):
         self.pre, self.tets, self.centers = pre, tets, centers
         self.first_iterations = self.iterations = first_iterations
-        self.solves = solves
+        self.solves, self.excess = solves, excess
 
     def fits(self, tets, centers) -> bool:
         """Whether it can serve a system on ``tets``: its tetrahedra first, unmoved, and still effective."""
         n = len(self.tets)
-        return (len(tets) >= n and self.solves < REUSE_SOLVES
+        return (len(tets) >= n and self.solves < REUSE_SOLVES and self.excess < REUSE_EXCESS
                 and self.iterations <= REUSE_GROWTH * self.first_iterations + REUSE_SLACK
                 and np.array_equal(tets[:n], self.tets) and np.array_equal(centers[:n], self.centers))
 
@@ -441,7 +448,8 @@ def solve_free(k, dblk, off, rows, cols, n_arms, centers, nodes, f, method, x0, 
                 return u, iterations, None
             if old is None:
                 return u, iterations, Reuse(pre, tets, centers, iterations)
-            reused = Reuse(pre, tets, centers, old.first_iterations, old.solves + 1)
+            reused = Reuse(pre, tets, centers, old.first_iterations, old.solves + 1,
+                           old.excess + max(0, iterations - old.first_iterations))
             reused.iterations = iterations
             return u, iterations, reused
     return _factor_solve(k, f), None, None
