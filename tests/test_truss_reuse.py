@@ -94,7 +94,8 @@ def test_below_reuse_from_or_without_a_guess_nothing_is_reused(builds, monkeypat
     assert r.reuse is None and builds == {"fresh": 3, "grown": 0}
 
 
-def test_joins_reuse_the_preconditioner_and_give_the_fresh_answers(builds):
+def test_joins_reuse_the_preconditioner_and_give_the_fresh_answers(builds, monkeypatch):
+    monkeypatch.setattr(truss_solver, "REUSE_EXCESS_PER_ROOT_FILL", 1e9)     # no rebuild for extra iterations
     results = grow(PILE, 4, builds)
     assert builds == {"fresh": 1, "grown": len(PILE) - 4}       # one built, then grown at every join
     assert [r.reuse.solves for r in results] == list(range(1, len(PILE) - 2))
@@ -148,15 +149,21 @@ def test_a_guess_from_another_structure_is_not_reused(builds):
 
 
 def test_extra_iterations_add_up_until_a_rebuild_pays(builds):
-    """A grown preconditioner counts the iterations beyond its first solve's; at REUSE_EXCESS it is rebuilt."""
-    results = grow(PILE[:-1], 4, builds)
-    first = results[0].iterations
-    excess = [int(x) for x in np.cumsum([max(0, r.iterations - first) for r in results])]
-    assert excess[-1] > 0, "the grown preconditioner needs more iterations than the fresh one"
-    assert [r.reuse.excess for r in results] == excess
-    assert excess[-1] < truss_solver.REUSE_EXCESS and builds["fresh"] == 1
+    """A grown preconditioner counts the iterations beyond its first solve's; at its excess_limit it is rebuilt."""
+    results = grow(PILE, 4, builds)
+    assert all(r.reuse.excess_limit > 0 for r in results)
+    for prev, r in zip(results, results[1:]):
+        if prev.reuse.excess >= prev.reuse.excess_limit:
+            assert r.reuse.solves == 1 and r.reuse.excess == 0             # rebuilt
+        else:
+            assert r.reuse.solves == prev.reuse.solves + 1
+            first = prev.reuse.first_iterations
+            assert r.reuse.excess == prev.reuse.excess + max(0, r.iterations - first)
+    assert any(r.reuse.excess > 0 for r in results), "grown preconditioners need more iterations than fresh ones"
     last = results[-1]
-    last.reuse.excess = truss_solver.REUSE_EXCESS          # as if its solves had needed that many more
+    last.reuse.excess = last.reuse.excess_limit             # as if its solves had needed that many more
+    fresh_before = builds["fresh"]
     again = solve(structure(PILE), guess=last)
-    assert builds["fresh"] == 2 and again.reuse.solves == 1 and again.reuse.excess == 0
+    assert builds["fresh"] == fresh_before + 1 and again.reuse.solves == 1 and again.reuse.excess == 0
     assert_same_result(again, solve(structure(PILE), method="direct"))
+    check_against_fresh(PILE, 4, results)

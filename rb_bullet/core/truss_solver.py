@@ -44,6 +44,7 @@ blocks and reads the forces back.
 from __future__ import annotations
 
 import copy
+import math
 
 import numpy as np
 from scipy.sparse import bsr_matrix, coo_matrix, csc_matrix, csr_matrix
@@ -103,11 +104,14 @@ REUSE_SOLVES = 50
 REUSE_GROWTH = 2.0
 REUSE_SLACK = 4
 #: ... or once the iterations its solves needed beyond its first's add up to
-#: this many: a rebuild then costs less than the extra iterations it saves (a
-#: fresh preconditioner costs about as much as 12 iterations with it, measured
-#: on a 1000-robot tower: about 225 ms against 19 ms per iteration; a tower's
-#: grown ones need 16-20 iterations where a fresh one needs 9).
-REUSE_EXCESS = 12
+#: what building a fresh one costs, in iterations (ski rental: rebuild once
+#: the extra iterations have cost as much as a rebuild): this factor times the
+#: square root of the mean nonzeros per column of its coarse factors. Measured
+#: at 1000 robots, single tetrahedra as aggregates: a fresh one of the
+#: benchmark's compact pile (266 nonzeros per column) costs 0.91 s, about 28
+#: iterations of 32 ms; of a slender tower (44 per column) 0.21 s, about 12
+#: iterations of 18 ms; the cost grows as the square root of the fill.
+REUSE_EXCESS_PER_ROOT_FILL = 1.7
 
 
 class StructureError(ValueError):
@@ -342,17 +346,20 @@ class Reuse:
         iterations: of its last solve.
         solves: solves it has served.
         excess: the iterations its solves needed beyond ``first_iterations``, summed.
+        excess_limit: the ``excess`` at which it is rebuilt (``REUSE_EXCESS_PER_ROOT_FILL``).
     """
 
     def __init__(self, pre, tets, centers, first_iterations: int, solves: int = 1, excess: int = 0):
         self.pre, self.tets, self.centers = pre, tets, centers
         self.first_iterations = self.iterations = first_iterations
         self.solves, self.excess = solves, excess
+        lu = pre.lu
+        self.excess_limit = REUSE_EXCESS_PER_ROOT_FILL * math.sqrt((lu.L.nnz + lu.U.nnz) / max(lu.shape[0], 1))
 
     def fits(self, tets, centers) -> bool:
         """Whether it can serve a system on ``tets``: its tetrahedra first, unmoved, and still effective."""
         n = len(self.tets)
-        return (len(tets) >= n and self.solves < REUSE_SOLVES and self.excess < REUSE_EXCESS
+        return (len(tets) >= n and self.solves < REUSE_SOLVES and self.excess < self.excess_limit
                 and self.iterations <= REUSE_GROWTH * self.first_iterations + REUSE_SLACK
                 and np.array_equal(tets[:n], self.tets) and np.array_equal(centers[:n], self.centers))
 
