@@ -75,14 +75,8 @@ DIRECT_BELOW = 100
 PAIRS_FROM = 2000
 #: ... and one built to replace a reused one (``Reuse``), from this many (4000
 #: robots): its factorization is paid once in many joins, and single
-#: tetrahedra, with half the iterations, are the faster as far as measured
-#: (the benchmark's growing pile at 1000 robots: 16 against 29 iterations,
-#: 0.56 against 0.78 s of CPU per join; at 2500, 10-13 against 23-27
-#: iterations, 2.2-2.6 against 3.0-3.9 s per join, the fresh factorization
-#: 7.9 against 4.1 s, so 2.5 against 3.4 s per join over a rebuild's 50
-#: solves; with pairs from 2000 robots a slender 3000-robot tower's grown
-#: preconditioners needed 75-120 iterations). Past 4000 robots, not measured,
-#: pairs keep the coarse factorization's size in bounds.
+#: tetrahedra, with half the iterations, are the faster up to there (at 2500
+#: robots 2.5 against 3.4 s per join over a rebuild's 50 solves; docs/speed.md).
 PAIRS_FROM_REUSED = 16000
 #: How far the local coarse level of a grown preconditioner reaches: the
 #: blocks that changed since its factorization, and their neighbours this
@@ -98,19 +92,13 @@ REUSE_FROM = 2000
 #: Solves one preconditioner serves (the first included) before it is rebuilt.
 REUSE_SOLVES = 50
 #: ... or rebuilt once a solve needs more than this many times the iterations
-#: of its first solve, plus ``REUSE_SLACK`` (on the benchmark's growing piles
-#: a grown preconditioner needs about twice the iterations of a fresh one,
-#: rising slowly with the joins it has served; rebuilding costs far more).
+#: of its first solve, plus ``REUSE_SLACK``.
 REUSE_GROWTH = 2.0
 REUSE_SLACK = 4
 #: ... or once the iterations its solves needed beyond its first's add up to
-#: what building a fresh one costs, in iterations (ski rental: rebuild once
-#: the extra iterations have cost as much as a rebuild): this factor times the
-#: square root of the mean nonzeros per column of its coarse factors. Measured
-#: at 1000 robots, single tetrahedra as aggregates: a fresh one of the
-#: benchmark's compact pile (266 nonzeros per column) costs 0.91 s, about 28
-#: iterations of 32 ms; of a slender tower (44 per column) 0.21 s, about 12
-#: iterations of 18 ms; the cost grows as the square root of the fill.
+#: what a fresh one costs (ski rental): this factor times the square root of
+#: its coarse factors' nonzeros per column (at 1000 robots about 28 iterations
+#: on the compact pile, 266 per column; 12 on a slender tower, 44; docs/speed.md).
 REUSE_EXCESS_PER_ROOT_FILL = 1.7
 
 
