@@ -122,7 +122,9 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     for sc in scenarios:
         probes = [probe(sc.with_overrides(seed=seed), changes) for seed in range(args.seeds)]
-        rows.append({"scenario": sc.name, "F": sc.params.F, "robots": probes[0]["robots"], "probes": probes})
+        counts = sorted({p["robots"] for p in probes})
+        robots = str(counts[0]) if len(counts) == 1 else f"{counts[0]}-{counts[-1]}"
+        rows.append({"scenario": sc.name, "F": sc.params.F, "robots": robots, "probes": probes})
         print(f"{sc.name}: {args.seeds} seeds built and re-solved ({time.perf_counter() - t0:.0f} s)", file=sys.stderr)
     command = "python tools/resolve.py " + " ".join(sys.argv[1:] if argv is None else argv)
     text = render(rows, names, command)
