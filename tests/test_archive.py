@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+from rb_bullet.core import config
 from rb_bullet.experiments import archive
 from rb_bullet.experiments.sweep import RecordStore
 
@@ -60,13 +61,17 @@ def test_fidelity_renders_the_stored_screen(tmp_path):
     assert p.returncode == 0, p.stderr
     text = out.read_text()
     # those bridges' gaps were measured between the faces, the default then
-    rows = [line for line in text.splitlines() if line.startswith("| gap_measure=faces |")]
+    # the tables name each group by what differs from today's defaults (moments in diameters, the literal reversal)
+    old = "moment_unit=radius, reversal=progress"
+    rows = [line for line in text.splitlines() if line.startswith(f"| gap_measure=faces, {old} |")]
     assert rows and "0/3" in rows[0]                        # it crosses no gap-25 bridge at F=10
-    assert "| force_unit=robot, gap_measure=faces |" in text and "| gap_measure=faces, reversal=undo |" in text
+    assert f"| force_unit=robot, gap_measure=faces, {old} |" in text
+    assert "| gap_measure=faces, moment_unit=radius |" in text   # the literal reversal: today's
 
 
-def test_fidelity_pairs_bridges_with_the_other_structures_of_their_reading():
+def test_fidelity_pairs_bridges_with_the_other_structures_of_their_reading(monkeypatch):
     """A bridge-only reading leaves towers as they are: each bridge group gets the towers of its reading."""
+    monkeypatch.setattr(config, "DEFAULTS", {**config.RECORD_BASE, "gap_measure": "axes"})
     sys.path.insert(0, str(REPO / "tools"))
     try:
         import fidelity

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from test_recruitment import literal_algorithm2
 
-from rb_bullet.core import config, output, truss
+from rb_bullet.core import config, join, output, truss
 from rb_bullet.core.kinematics import OFFSETS, Pose, rot_axis
 from rb_bullet.core.layout import NoStart, layout, touches_far
 from rb_bullet.sim import build
@@ -51,7 +51,7 @@ def test_recruitment_happens_and_matches_the_fem(tower30):
     reasons = [r["stop_reason"] for r in res.rows]
     assert "recruited" in reasons and "reversal" in reasons
     p = res.scenario.params
-    direct = truss.solve(res.structure, method="direct")
+    direct = truss.solve(res.structure, join.truss_params(res.scenario.model), method="direct")
     assert direct.iterations is None
     assert np.allclose(res.fem.sensed_force, direct.sensed_force, rtol=1e-6, atol=1e-9)
     assert np.allclose(res.fem.bond_stress, direct.bond_stress, rtol=1e-6, atol=1e-9)

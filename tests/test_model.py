@@ -32,8 +32,10 @@ def test_defaults_are_the_adopted_model():
     assert {k: getattr(m, k) for k in READINGS} == config.DEFAULTS
     assert set(config.RECORD_BASE) == set(READINGS) and all(config.RECORD_BASE[k] == v[0] for k, v in READINGS.items())
     assert m.recorded() == {k: v for k, v in config.DEFAULTS.items() if v != config.RECORD_BASE[k]}
-    assert m.gait() == config.GaitParams()
-    assert truss_params(m) == TrussParams()
+    # moments in diameters and the literal reversal, from 0.3 (the README's "How the model maps to the paper")
+    assert (m.moment_unit, m.reversal, m.gap_measure, m.force_unit) == ("diameter", "undo", "axes", "sphere")
+    assert m.gait() == config.GaitParams(reversal="undo") and config.GaitParams().reversal == "progress"
+    assert truss_params(m) == TrussParams(moment_unit=2.0)
     assert m.weight_unit == 1.0 and Model(force_unit="robot").weight_unit == 3.0
     assert Model(moment_unit="diameter").length_unit == 2.0
 
@@ -45,13 +47,13 @@ def test_every_reading_is_validated(key):
 
 
 def test_scenario_file_model_section():
-    sc = parse({"scenario": {"structure": "tower"}, "model": {"force_unit": "robot", "reversal": "undo"}})
-    assert sc.model.changed() == {"force_unit": "robot", "reversal": "undo"}
+    sc = parse({"scenario": {"structure": "tower"}, "model": {"force_unit": "robot", "reversal": "progress"}})
+    assert sc.model.changed() == {"force_unit": "robot", "reversal": "progress"}
     with pytest.raises(ScenarioError, match=r"unknown key model\.unit"):
         parse({"scenario": {"structure": "tower"}, "model": {"unit": "robot"}})
     with pytest.raises(ScenarioError, match=r"model\.axial must be one of"):
         parse({"scenario": {"structure": "tower"}, "model": {"axial": 3}})
-    over = sc.with_overrides(model={"reversal": "progress"})
+    over = sc.with_overrides(model={"reversal": "undo"})
     assert over.model.changed() == {"force_unit": "robot"}
 
 
@@ -62,15 +64,20 @@ def test_records_name_readings_against_the_record_base(monkeypatch):
     # a bridge reading is recorded for bridges only
     bridge = sweep.grid("bridge", seeds=1, robots=4, F=10.0, gap=25.0, model={"gap_measure": "axes"})
     tower = sweep.grid("tower", seeds=1, robots=4, F=10.0, model={"gap_measure": "axes"})
-    assert dict(bridge[0].model) == {"gap_measure": "axes"} and tower[0].model == ()
+    adopted = {"moment_unit": "diameter", "reversal": "undo"}   # today's defaults beyond the record base
+    assert dict(bridge[0].model) == {"gap_measure": "axes", **adopted} and dict(tower[0].model) == adopted
     assert tower[0].run_id == sweep.grid("tower", seeds=1, robots=4, F=10.0)[0].run_id
     # a bridge of the record base (faces) and one under today's default (axes): their readings
-    old_bridge, new_bridge = {"gap": 25.0}, {"gap": 25.0, "model": {"gap_measure": "axes"}}
+    old_bridge = {"gap": 25.0, "model": adopted}
+    new_bridge = {"gap": 25.0, "model": {"gap_measure": "axes", **adopted}}
     assert reading(old_bridge) == "gap_measure=faces" and reading(new_bridge) == "default"
-    assert reading({"gap": None}) == "default"   # a tower's record reads as the default whatever the gap's reading
-    assert Model().changed() == {} and Model().recorded() == {"gap_measure": "axes"}
+    # a tower's record reads as the default whatever the gap's reading
+    assert reading({"gap": None, "model": adopted}) == "default"
+    # a record of the readings before 0.3 names them
+    assert reading({"gap": None}) == "moment_unit=radius, reversal=progress"
+    assert Model().changed() == {} and Model().recorded() == {"gap_measure": "axes", **adopted}
     faces = Model(gap_measure="faces")
-    assert faces.changed() == {"gap_measure": "faces"} and faces.recorded() == {}
+    assert faces.changed() == {"gap_measure": "faces"} and faces.recorded() == adopted
     # were the default the faces again, the same records would read the other way round
     monkeypatch.setitem(config.DEFAULTS, "gap_measure", "faces")
     assert reading(old_bridge) == "default" and reading(new_bridge) == "gap_measure=axes"
@@ -135,13 +142,13 @@ def test_force_unit_robot_is_F_in_robot_weights():
 
     ``sensed_force`` is reported in sphere weights either way.
     """
-    sphere = _join_one({}, F=0.9)
-    robot = _join_one({"force_unit": "robot"}, F=0.3)
-    assert sphere.fem.sensed_force[0] > 0.9                      # recruits: the test means something
+    sphere = _join_one({}, F=0.5)
+    robot = _join_one({"force_unit": "robot"}, F=0.5 / 3)
+    assert sphere.fem.sensed_force[0] > 0.5                      # recruits: the test means something
     np.testing.assert_array_equal(robot.zones, sphere.zones)
     np.testing.assert_allclose(robot.fem.sensed_force, sphere.fem.sensed_force)
     assert robot.zones.max() >= 1
-    assert _join_one({"force_unit": "robot"}, F=0.9).zones.max() < sphere.zones.max()
+    assert _join_one({"force_unit": "robot"}, F=0.5).zones.max() < sphere.zones.max()
 
 
 def test_reversal_undo_walks_on_where_progress_stops():
@@ -181,10 +188,15 @@ def test_gap_measure_faces_or_axes():
 
 def test_sweep_ids_keep_the_default_model_and_tell_readings_apart():
     base = sweep.grid("tower", 1, robots=3, F=10.0)[0]
-    assert base.model == () and base.run_id == sweep.run_id(
+    adopted = {"moment_unit": "diameter", "reversal": "undo"}
+    assert dict(base.model) == adopted and base.run_id == sweep.run_id(
+        {"scenario": "tower", "robots": 3, "seed": 0, "F": 10.0, "B": 3.0, "J": 5, "gap": None, "model": adopted})
+    # the record base's ids stay what they were
+    old = sweep.grid("tower", 1, robots=3, F=10.0, model={"moment_unit": "radius", "reversal": "progress"})[0]
+    assert old.model == () and old.run_id == sweep.run_id(
         {"scenario": "tower", "robots": 3, "seed": 0, "F": 10.0, "B": 3.0, "J": 5, "gap": None})
     robot = sweep.grid("tower", 1, robots=3, F=10.0, model={"force_unit": "robot"})[0]
-    assert robot.model == (("force_unit", "robot"),) and robot.run_id != base.run_id
+    assert robot.model == (("force_unit", "robot"), *sorted(adopted.items())) and robot.run_id != base.run_id
     same = sweep.grid("tower", 1, robots=3, F=10.0, model={"force_unit": "sphere"})[0]
     assert same.run_id == base.run_id
 
@@ -197,6 +209,7 @@ def test_cli_model_reaches_the_summary(tmp_path):
     assert p.returncode == 0, p.stderr
     model = json.loads((out / "summary.json").read_text())["model"]
     assert model == {**config.DEFAULTS, "force_unit": "robot", "reversal": "undo"}
+    assert model["moment_unit"] == "diameter"
     bad = subprocess.run([sys.executable, "-m", "rb_bullet.scenario", "tower", "--model", "force_unit=kg",
                           "--out", str(tmp_path / "bad")], capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and "model.force_unit must be one of" in bad.stderr

@@ -48,6 +48,11 @@ ROBOT_KEYS = ["id", "center", "spheres", "sensed_force", "recruit", "zones", "st
 BOND_KEYS = ["a", "b", "point", "stress"]
 
 
+def _joined(summary: dict) -> int:
+    """The robots a seed-0 run joins: ROBOTS, or fewer where a bridge crossed (the crossing robot the last)."""
+    return summary["robots_to_cross"] if summary.get("crossed") else ROBOTS
+
+
 def _reject_constant(name):
     raise ValueError(f"non-finite number {name} in JSON")
 
@@ -151,7 +156,7 @@ def test_summary_keys(runs):
         + (MESH_KEYS if sc.environment.kind == "mesh" else [])
     assert set(s) == set(need), f"missing {set(need) - set(s)}, not in the contract {set(s) - set(need)}"
     assert s["scenario"] == sc.name and s["structure"] == sc.structure and s["seed"] == 0
-    assert s["robots"] == ROBOTS and s["joined"] == ROBOTS
+    assert s["robots"] == s["joined"] == _joined(s)
     params = {"F", "B", "J"} | ({"gap"} if sc.structure == "bridge" else set())
     assert set(s["params"]) == params
     assert s["params"]["F"] == sc.params.F and s["params"]["B"] == sc.params.B and s["params"]["J"] == sc.params.J
@@ -226,8 +231,9 @@ def test_growth_rows_and_columns(runs):
     metric = get(name).metric
     run = r["a"]
     assert run["columns"] == [c.format(metric=metric) for c in GROWTH_COLUMNS]
-    assert len(run["rows"]) == run["summary"]["robots"] == ROBOTS
-    assert [int(row["n"]) for row in run["rows"]] == list(range(1, ROBOTS + 1))
+    n = _joined(run["summary"])
+    assert len(run["rows"]) == run["summary"]["robots"] == n
+    assert [int(row["n"]) for row in run["rows"]] == list(range(1, n + 1))
     assert sum(int(row["sim_steps"]) for row in run["rows"]) == run["summary"]["sim_steps"]
     assert float(run["rows"][-1][metric]) == pytest.approx(run["summary"][metric])
 

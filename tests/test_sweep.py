@@ -52,16 +52,19 @@ def test_grid_ids_are_stable_and_distinct():
     assert [s.run_id for s in specs] == [s.run_id for s in sweep.grid(**TINY)]
     assert len({s.run_id for s in specs}) == 4
     # the id is a function of the spec's canonical form only: pinned, so stored sweeps stay resumable
-    assert specs[0].run_id == "605dd581487e"
-    assert sweep.RunSpec("tower", 3, 0, 1, 3, 5).run_id == specs[0].run_id  # 1 == 1.0
-    assert sweep.RunSpec("tower", 4, 0, 1.0, 3.0, 5).run_id != specs[0].run_id
+    adopted = (("moment_unit", "diameter"), ("reversal", "undo"))   # the defaults beyond the record base
+    assert specs[0].model == adopted and specs[0].run_id == "6c4ab78ca1ac"
+    assert sweep.RunSpec("tower", 3, 0, 1, 3, 5, model=adopted).run_id == specs[0].run_id  # 1 == 1.0
+    assert sweep.RunSpec("tower", 4, 0, 1.0, 3.0, 5, model=adopted).run_id != specs[0].run_id
+    # a run of the record base keeps the id it had before the defaults changed
+    assert sweep.RunSpec("tower", 3, 0, 1.0, 3.0, 5).run_id == "605dd581487e"
 
 
 def test_active_runs_have_their_own_ids_and_fields(tmp_path):
     """``--active K`` cells: ids apart from the paper's loop (whose ids stay), records with the crowd's fields."""
     plain, = sweep.grid("tower", 1, robots=3)
     one, two = sweep.grid("tower", 1, robots=3, active=[1, 2])
-    assert plain.active is None and plain.run_id == sweep.RunSpec("tower", 3, 0, 10.0, 3.0, 5).run_id
+    assert plain.active is None and plain.run_id == sweep.RunSpec("tower", 3, 0, 10.0, 3.0, 5, model=plain.model).run_id
     assert len({plain.run_id, one.run_id, two.run_id}) == 3 and (one.active, two.active) == (1, 2)
     recs = {r["active"]: r for r in map(sweep.run_one, (one, two))}
     old = sweep.run_one(plain)
@@ -374,23 +377,24 @@ def test_bad_input_one_line_exit_2(args, match, tmp_path):
 
 
 def test_resolve_tool_moves_forces_only_when_the_reading_changes(tmp_path):
-    """tools/resolve.py: the model's own tetrahedron size changes nothing; moments in diameters lower forces.
+    """tools/resolve.py: the model's own tetrahedron size changes nothing; moments in radii raise forces.
 
-    A cantilever's sensed forces are bending-dominated, and only bending is halved.
+    The model counts moments in diameters; a cantilever's sensed forces are bending-dominated, and only
+    bending doubles in radii.
     """
     out = tmp_path / "resolve.md"
     r = subprocess.run([sys.executable, "tools/resolve.py", "--scenario", "cantilever", "--robots", "6", "--seeds", "1",
-                        "--truss", "tet_radius=0.25", "--truss", "moment_unit=2", "--out", str(out)],
+                        "--truss", "tet_radius=0.25", "--truss", "moment_unit=1", "--out", str(out)],
                        cwd=ROOT, env=TOOLS_ENV, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     rows = [line.split("|") for line in out.read_text().splitlines() if line.startswith("| cantilever")]
-    assert [c[5].strip() for c in rows] == ["`tet_radius=0.25`", "`moment_unit=2`"]
-    same, diameter = rows
+    assert [c[5].strip() for c in rows] == ["`tet_radius=0.25`", "`moment_unit=1`"]
+    same, radius = rows
     assert same[6].strip() == "1.00 [1.00, 1.00]"
     build, change = (x.strip() for x in same[7].split("/"))
     assert build == change
-    median = float(diameter[6].split()[0])
-    assert 0.5 <= median < 0.9
+    median = float(radius[6].split()[0])
+    assert 1.1 < median <= 2.0
 
 
 def test_sweep_command_runs_and_resumes(tmp_path):

@@ -7,7 +7,8 @@ For each scenario (its defaults, ``--robots`` and ``--F`` if given) and seed
 solves the truss of the final structure again with one ``TrussParams`` field
 changed at a time (``--truss KEY=VALUE``, repeatable; by default the node
 tetrahedra's size, ``tet_radius``, at 0.05, 0.1, 0.4 and 0.49 sphere radii,
-against the paper-silent 0.25 the model uses, and moments in diameters).
+against the paper-silent 0.25 the model uses, and moments in radii, the
+other length unit: the model counts them in diameters).
 It reports, per scenario and change, the ratio of each robot's sensed force
 to the one the build itself saw (median and 10-90%, over robots sensing
 more than one sphere weight), how many robots would sense at least F (so
@@ -30,7 +31,7 @@ import numpy as np
 
 from rb_bullet.cli import Parser, die
 
-DEFAULT_CHANGES = ("tet_radius=0.05", "tet_radius=0.1", "tet_radius=0.4", "tet_radius=0.49", "moment_unit=2")
+DEFAULT_CHANGES = ("tet_radius=0.05", "tet_radius=0.1", "tet_radius=0.4", "tet_radius=0.49", "moment_unit=1")
 
 
 def parse_change(item: str, fields: dict) -> tuple[str, object]:

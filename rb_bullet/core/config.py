@@ -63,8 +63,12 @@ READINGS = {
 RECORD_BASE = {k: v[0] for k, v in READINGS.items()}
 #: The adopted readings (``Model``'s defaults): the README's "How the model maps to the paper" gives the
 #: evidence for each. A bridge's gap is measured between the edge cylinders' axes (the paper: distances
-#: "are measured to sphere centers"; Table 1 scores 3 of 21 cells against 2 for the faces, docs/fidelity.md).
-DEFAULTS = {**RECORD_BASE, "gap_measure": "axes"}
+#: "are measured to sphere centers"; Table 1 scores 3 of 21 cells against 2 for the faces); bending moments
+#: enter ``sensed_force`` in weight x sphere diameter (a unit the paper leaves open) and a robot stops by
+#: reversal only when its best next flip returns it to a pose it has been in (Algorithm 1 read literally):
+#: together, at 10 seeds a cell, 10 of the 25 claims reproduce against 7 and 9 of Table 1's 21 cells
+#: against 3, keeping every claim the earlier readings reproduced (docs/fidelity.md).
+DEFAULTS = {**RECORD_BASE, "gap_measure": "axes", "moment_unit": "diameter", "reversal": "undo"}
 #: Readings only a bridge uses (left out of the records of other structures).
 BRIDGE_ONLY = ("gap_measure",)
 #: Sphere weights in one unit of ``force_unit``, and sphere radii in one unit of ``moment_unit``.
@@ -292,7 +296,10 @@ class GaitParams:
         measure: ``sphere`` (the sphere nearest the goal) or ``center``: the robot's distance.
         max_flips: the flip budget of one robot.
         reversal: when a robot stops by reversal (``Model.reversal``): ``progress``
-            or ``undo`` (``policy.choose``).
+            or ``undo`` (``policy.choose``). A scenario takes its model's
+            (``Model.gait``, ``undo`` by default); the gait's own default
+            stays ``progress``, for a walk to a goal within reach (the
+            climb's table, ``python -m rb_bullet.gait``).
     """
 
     policy: str = "lookahead"
