@@ -127,7 +127,9 @@ def test_cli_active_fields(tmp_path):
 
 @pytest.mark.parametrize("path, run_id", [("before-d106fce/fidelity-bj-robot", "449ee03c4b95"),
                                           ("before-d106fce/fidelity-matrix", "179c61243947"),
-                                          ("results-matrix", "a085a8d2f952"), ("results-matrix", "6e67312c4b4f"),
+                                          ("fidelity-radius-progress-s0-9", "a085a8d2f952"),
+                                          ("fidelity-radius-progress-s0-9", "6e67312c4b4f"),
+                                          ("results-matrix", "82dbbe91569f"),
                                           ("fidelity-gap-faces-s0-9", "6085be8f612a")])
 def test_one_active_reruns_stored_sweep_records(path, run_id):
     """Records of the one-at-a-time loop (docs/records) rerun with ``active = 1``: same steps, stress, spheres."""
