@@ -468,3 +468,26 @@ def test_a_falling_line_does_not_grow_linearly():
     up, down = family(+1), family(-1)
     assert up["verdict"] == "reproduces" and down["verdict"] == "does not"
     assert "not rising at every F" in down["ours"]
+
+
+def test_chain_stops_sorts_robots_by_where_they_joined(tmp_path):
+    """tools/chain_stops.py: a robot below every earlier one is at the tip; above the plane, on the top."""
+    sys.path.insert(0, str(ROOT / "tools"))
+    try:
+        import chain_stops
+    finally:
+        sys.path.remove(str(ROOT / "tools"))
+
+    def robot(z):
+        return np.array([[0.0, 0.0, z]] * 3)
+
+    spheres = [robot(-3.0), robot(-6.0), robot(1.0), robot(-5.9), robot(-9.0)]
+    reasons = ["reversal", "reversal", "reversal", "recruited", "budget"]
+    assert chain_stops.tally(spheres, reasons) == {"reversal_tip": 2, "reversal_top": 1, "recruited_side": 1,
+                                                   "other_tip": 1}
+    assert chain_stops.line({"reversal_tip": 1, "recruited_top": 1}).startswith("2 robots; reversal 1 (50%: tip 1,")
+    for args, match in ((["--seeds", "0"], "--seeds 0"), (["--F", "0"], "F must be > 0"),
+                        (["--model", "reversal=sideways"], "model.reversal must be one of")):
+        r = subprocess.run([sys.executable, "tools/chain_stops.py", *args], cwd=ROOT, env=TOOLS_ENV,
+                           capture_output=True, text=True, timeout=60)
+        assert r.returncode == 2 and match in r.stderr and "Traceback" not in r.stderr
