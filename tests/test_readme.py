@@ -77,6 +77,9 @@ PAPER_CLAIMS = [
     ("(gaps 20 / 25 / 30: medians 6.0 / 7.4 / 8.5 robots", "| 25 | 3 | 5 |", ["| 6.0 / ", "| 7.4 / ", "| 8.5 / "]),
     ("the gap of 25 at F = 10 is crossed in 7 of 10", "| 10 | 3 | 5 |", ["70% (7 of 10 crossed, cap 100)"]),
     ("d^1.01-1.07 there", "| chain | shape ~", ["F=1: d^1.07 ", "F=2.5: d^1.01 "]),
+    ("the scorecard gives 8 / 15 / 2, the same verdict for 20 of 25 claims, and 6 Table 1 cells", "Second set: ",
+     ["reproduces 8, partly 15, does not 2, not run 0; the same verdict for 20 of 25 claims; "
+      "Table 1 cells reproducing: 6 (first set 9)"]),
 ]
 
 
