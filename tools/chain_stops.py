@@ -35,8 +35,8 @@ def tally(structure_spheres, reasons) -> dict[str, int]:
     lowest = float("inf")
     for spheres, reason in zip(structure_spheres, reasons):
         z = float(spheres[:, 2].mean())
-        key = f"{'reversal' if reason == 'reversal' else 'recruited' if reason == 'recruited' else 'other'}_" \
-              f"{place(z, lowest)}"
+        kind = reason if reason in ("reversal", "recruited") else "other"
+        key = f"{kind}_{place(z, lowest)}"
         counts[key] = counts.get(key, 0) + 1
         lowest = min(lowest, z)
     return counts
