@@ -212,7 +212,7 @@ class World:
         # without any visual shape exists
         speck = self.bc.createVisualShape(pb.GEOM_SPHERE, radius=1e-3, rgbaColor=[1, 1, 1, 0],
                                           visualFramePosition=list(centers[0]))
-        chunk[0] = self.bc.createMultiBody(0, col, speck, useMaximalCoordinates=True)
+        chunk[0] = self._asleep(self.bc.createMultiBody(0, col, speck, useMaximalCoordinates=True))
         if not self.visual:
             return None
         vis = self.bc.createVisualShapeArray(
@@ -228,7 +228,17 @@ class World:
         body = self.bc.createMultiBody(0, self._sphere_col, vis, basePosition=list(pose.p),
                                        baseOrientation=matrix_to_quat(pose.R), useMaximalCoordinates=True)
         self.bc.setCollisionFilterGroupMask(body, -1, 0, 0)
-        self.frozen_bodies.append(body)
+        self.frozen_bodies.append(self._asleep(body))
+        return body
+
+    def _asleep(self, body: int) -> int:
+        """Put a static body to sleep: Bullet then skips its bounding box at every step (it never moves).
+
+        A climber is awake, so its contacts with the body are found as before; a static body is never
+        woken. With 1200 frozen robots (240 collision bodies) a step costs 26-28 us of CPU against
+        49-61 us awake, and with their 1200 visual bodies too 69 us against 306 (docs/speed.md).
+        """
+        self.bc.changeDynamics(body, -1, activationState=pb.ACTIVATION_STATE_SLEEP)
         return body
 
     def set_frozen(self, poses) -> None:
