@@ -188,7 +188,7 @@ class World:
 
         Collision: the frozen spheres are merged into static bodies of up to
         ``CHUNK`` robots each (Bullet's cost per step grows with the number of
-        bodies, static or not, and a compound's own tree finds its spheres),
+        bodies, even asleep, and a compound's own tree finds its spheres),
         rebuilt as robots join. Visuals (with ``visual=True``): one static,
         collision-free body per robot, so each can be recolored. Both are
         static rigid bodies (``useMaximalCoordinates``), not fixed-base
