@@ -6,12 +6,13 @@ this small module: Ctrl-C during the scenario command's imports is one line
 """
 from __future__ import annotations
 
-from .startup import quiet_start_up
+from .startup import one_blas_thread, quiet_start_up
 
 
 def scenario() -> int:
     """``rb-bullet``: ``python -m rb_bullet.scenario`` with the same arguments and exit statuses."""
     quiet_start_up()
+    one_blas_thread()
     from .scenario import main
 
     return main()

@@ -12,8 +12,9 @@ video that cannot be written is one line and exit status 1, after the trace.
 from __future__ import annotations
 
 if __name__ == "__main__":  # Ctrl-C during the imports below: one line, no traceback
-    from .startup import quiet_start_up
+    from .startup import one_blas_thread, quiet_start_up
     quiet_start_up()
+    one_blas_thread()   # before numpy loads: the truss's vectors are too small for BLAS threads
 
 import dataclasses  # noqa: E402
 import os  # noqa: E402

@@ -11,12 +11,32 @@ can be swallowed ("Exception ignored in ... _get_module_lock") or end the
 interpreter by the signal after the command has printed its line. This module
 imports only ``os``, ``signal`` and ``sys``, so it is in place within
 milliseconds of the interpreter starting.
+
+``one_blas_thread()``, called in the same place, gives the command's BLAS one
+thread unless the user has said otherwise: the truss's vector operations are
+too small to gain from a second thread, and while other work shares the cores
+OpenBLAS's threads wait on each other (``docs/speed.md``).
 """
 from __future__ import annotations
 
 import os
 import signal
 import sys
+
+
+def one_blas_thread() -> None:
+    """One BLAS/OpenMP thread for this process, where the environment does not already set a count.
+
+    Takes effect only for libraries loaded after it, so a command calls it
+    before numpy is imported (beside ``quiet_start_up``). Measured on a
+    cProfile of a 400-robot tower while a sweep shared the two cores: the
+    truss's residual norms (vectors of 20,000-48,000 numbers) took about 7 ms
+    each with OpenBLAS's default of one thread per core, 17-29 us with one.
+    """
+    from .experiments.executors import THREAD_VARS  # standard library only, as this module
+
+    for var in THREAD_VARS:
+        os.environ.setdefault(var, "1")
 
 
 def quiet_start_up() -> None:

@@ -24,9 +24,9 @@ import tracemalloc
 from pathlib import Path
 from typing import Callable
 
-# figures are for one core: keep BLAS from spreading over several
-for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_var, "1")
+from rb_bullet.startup import one_blas_thread  # noqa: E402
+
+one_blas_thread()   # figures are for one core: BLAS threads before numpy loads
 
 import numpy as np  # noqa: E402  (after the thread settings above)
 

@@ -17,6 +17,10 @@ paper's "scale F to robot capability" predicts). It reads records only.
 """
 from __future__ import annotations
 
+if __name__ == "__main__":   # one BLAS thread, set before numpy loads
+    from rb_bullet.startup import one_blas_thread
+    one_blas_thread()
+
 import argparse
 import json
 import sys

@@ -14,6 +14,10 @@ Prints one line per seed and the totals. Bad input: one line, exit 2.
 """
 from __future__ import annotations
 
+if __name__ == "__main__":   # one BLAS thread, set before numpy loads
+    from rb_bullet.startup import one_blas_thread
+    one_blas_thread()
+
 import sys
 import time
 

@@ -21,10 +21,9 @@ the active-load option, ``tower-noload`` and ``bridge20-noload`` (``active_load
 """
 from __future__ import annotations
 
-import os
+from rb_bullet.startup import one_blas_thread
 
-for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_var, "1")
+one_blas_thread()   # figures are for one core: BLAS threads before numpy loads
 
 import argparse  # noqa: E402
 import concurrent.futures as cf  # noqa: E402

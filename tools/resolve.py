@@ -22,6 +22,10 @@ need factors of 2-3 (docs/fidelity.md). Bad input: one line, exit status 2.
 """
 from __future__ import annotations
 
+if __name__ == "__main__":   # one BLAS thread, set before numpy loads
+    from rb_bullet.startup import one_blas_thread
+    one_blas_thread()
+
 import dataclasses
 import sys
 import time

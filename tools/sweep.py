@@ -21,8 +21,9 @@ within a second. Exit status 1 when the executor lost runs (a worker died).
 from __future__ import annotations
 
 if __name__ == "__main__":  # Ctrl-C during the imports below: one line, no traceback
-    from rb_bullet.startup import quiet_start_up
+    from rb_bullet.startup import one_blas_thread, quiet_start_up
     quiet_start_up()
+    one_blas_thread()   # the driver's own BLAS (its workers set one thread each)
 
 import json  # noqa: E402
 import signal  # noqa: E402
