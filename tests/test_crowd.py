@@ -130,7 +130,8 @@ def test_cli_active_fields(tmp_path):
                                           ("fidelity-radius-progress-s0-9", "a085a8d2f952"),
                                           ("fidelity-radius-progress-s0-9", "6e67312c4b4f"),
                                           ("results-matrix", "82dbbe91569f"),
-                                          ("fidelity-gap-faces-s0-9", "6085be8f612a")])
+                                          ("fidelity-gap-faces-s0-9", "6085be8f612a"),
+                                          ("fidelity-signed-s0-9", "3edc77c86d27")])
 def test_one_active_reruns_stored_sweep_records(path, run_id):
     """Records of the one-at-a-time loop (docs/records) rerun with ``active = 1``: same steps, stress, spheres."""
     from rb_bullet.experiments import archive
