@@ -19,6 +19,7 @@ from rb_bullet.core.kinematics import OFFSETS, Pose, rot_z
 from rb_bullet.core.layout import layout
 from rb_bullet.core.structure import Structure
 from rb_bullet.sim import build
+from rb_bullet.sim import world as world_mod
 from rb_bullet.sim.fall import FallParams, fall, mass_properties
 from rb_bullet.sim.world import CHUNK, MAX_SHAPES, World, pb
 
@@ -181,3 +182,40 @@ def test_bonds_too_weak_for_one_robot_lose_every_robot_and_the_run_goes_on():
     assert s["joined"] == 0 and s["robots_lost"] == s["robots"] == 3
     assert output.structure_json(res) == {"robots": [], "bonds": []}
     assert [r["height"] for r in res.rows] == [0.0, 0.0, 0.0]
+
+
+def test_from_cell_chunks_on_robots_are_grouped_by_cell_and_every_sphere_collides(monkeypatch):
+    """Past ``CELL_CHUNKS_FROM`` (made 8 here) each collision body holds robots of one cell only.
+
+    Robots joined far apart one after another (as a tower's recruits may) are regrouped once at the
+    threshold; every robot is in exactly one body, none holds more than ``CHUNK``, and a ball dropped
+    on each robot still rests on it. Below the threshold the bodies follow the join order.
+    """
+    monkeypatch.setattr(world_mod, "CELL_CHUNKS_FROM", 8)
+    env = layout(config.get("tower")).env
+    world = World(env, visual=False)
+    try:
+        # two clusters, joined alternately: by join order every body would span both
+        row = [Pose(np.array([(0.0 if i % 2 else 40.0) + 5.0 * (i // 6), 5.0 * ((i // 2) % 3), 10.0]), np.eye(3))
+               for i in range(18)]
+        for k, pose in enumerate(row):
+            world.add_frozen(pose)
+            if k == 6:   # before the threshold: consecutive robots, CHUNK a body
+                assert [c[1] for c in world._chunks] == [[0, 1, 2, 3, 4], [5, 6]]
+        members = sorted(i for c in world._chunks for i in c[1])
+        assert members == list(range(18))
+        for _, ids in world._chunks:
+            assert len(ids) <= CHUNK
+            cells = {tuple(np.floor(row[i].spheres().mean(axis=0) / world_mod.CHUNK_CELL).astype(int)) for i in ids}
+            assert len(cells) == 1, ids
+        assert len(world._chunks) > -(-18 // CHUNK)   # the clusters are not merged
+        bc = world.bc
+        ball = bc.createCollisionShape(pb.GEOM_SPHERE, radius=1.0)
+        balls = [bc.createMultiBody(1.0, ball, basePosition=list(p.spheres()[0] + np.array([0.0, 0.0, 2.5])))
+                 for p in row]
+        for _ in range(60):
+            bc.stepSimulation()
+        z = np.array([bc.getBasePositionAndOrientation(b)[0][2] for b in balls])
+    finally:
+        world.close()
+    assert (z > 10.0 + 1.5).all(), np.flatnonzero(z <= 11.5)

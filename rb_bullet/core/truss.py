@@ -90,8 +90,10 @@ class TrussParams:
             in sphere radii.
         moment_unit: length (sphere radii) by which bending moments are
             divided before they enter ``sensed_force``. The paper does not
-            say in which unit moments enter; 1 (weight x sphere radius) is
-            our choice, and it scales every threshold F.
+            say in which unit moments enter, and the unit scales every
+            threshold F; 1 here (weight x sphere radius), while a build
+            takes the model's reading (``config.Model.moment_unit``: from
+            0.3 the sphere's diameter, 2; ``join.truss_params``).
         moment_about: where an arm's moment (``arm_bending``) is taken:
             ``center`` (the robot's center) or ``sphere`` (the sphere's
             center); the paper does not say.

@@ -10,6 +10,9 @@ mass 1, gravity is 1 (so a sphere weighs 1, as in the FEM), and time is in
 Joined robots are frozen: static (mass 0) compound bodies of sphere collision
 shapes, up to ``CHUNK`` robots each, so a hundred of them cost little per
 step; a separate collision-free visual body per robot carries its color.
+Up to ``CELL_CHUNKS_FROM`` robots a body holds robots that joined one after
+another; from there on it holds robots of one cubic cell of space, so that a
+climber's bounding box meets only the bodies around it.
 Because they never move, a bond to a frozen robot is a fixed constraint to
 the world frame at the contact.
 """
@@ -104,6 +107,16 @@ FROZEN_COLOR = (0.55, 0.55, 0.60, 1.0)
 MAX_SHAPES = 16
 #: Frozen robots per merged collision body: every one of their spheres collides.
 CHUNK = MAX_SHAPES // robot.N_SPHERES
+#: Frozen robots from which collision bodies group robots by cell (``CHUNK_CELL``) instead of by join
+#: order. Robots that join one after another may lie far apart (a tower's recruits spread over its
+#: height), so a body of them spans much of the structure, and a climber's box meets many: with the
+#: 1000 robots of a tower (seed 7) by join order a step of a climber beside it costs 145-161 us, by
+#: cell 39-42 us (at 300 robots 49-52 against 22; at 100, 25-26 against 20). Grouping changes the
+#: order of a climber's contacts, and so a run's trajectory in its last bits; below this size runs
+#: stay what they were, so every stored sweep record (at most 200 robots) reruns as recorded.
+CELL_CHUNKS_FROM = 500
+#: Edge of those cells, in sphere radii (a robot spans about 4.3).
+CHUNK_CELL = 6.0
 #: Default time step, in tau = sqrt(radius / g).
 DT = 1.0 / 15.0
 
@@ -135,6 +148,7 @@ class World:
         self.frozen_bodies: list[int] = []   # visual bodies, one per frozen robot (visual=True)
         self.frozen_poses: list[Pose] = []
         self._chunks: list = []              # [collision body, robot ids], up to CHUNK robots each
+        self._open: dict = {}                # where the next robot goes: None, or its cell -> a chunk
         self._sphere_col = None
         self._obstacles: Obstacles | None = None
         self.sim_steps = 0
@@ -189,7 +203,9 @@ class World:
         Collision: the frozen spheres are merged into static bodies of up to
         ``CHUNK`` robots each (Bullet's cost per step grows with the number of
         bodies, even asleep, and a compound's own tree finds its spheres),
-        rebuilt as robots join. Visuals (with ``visual=True``): one static,
+        rebuilt as robots join: robots that joined one after another, and
+        from ``CELL_CHUNKS_FROM`` robots on robots of one cell (all chunks
+        regrouped once then). Visuals (with ``visual=True``): one static,
         collision-free body per robot, so each can be recolored. Both are
         static rigid bodies (``useMaximalCoordinates``), not fixed-base
         multibodies: Bullet's cost per step of a static body is a third to
@@ -198,21 +214,10 @@ class World:
         """
         self.frozen_poses.append(pose.copy())
         self._obstacles = None
-        if not self._chunks or len(self._chunks[-1][1]) >= CHUNK:
-            self._chunks.append([None, []])
-        chunk = self._chunks[-1]
-        chunk[1].append(len(self.frozen_poses) - 1)
-        if chunk[0] is not None:
-            self.bc.removeBody(chunk[0])
-        centers = np.vstack([self.frozen_poses[i].spheres() for i in chunk[1]])
-        col = self.bc.createCollisionShapeArray([pb.GEOM_SPHERE] * len(centers),
-                                                radii=[robot.SPHERE_RADIUS] * len(centers),
-                                                collisionFramePositions=[list(c) for c in centers])
-        # a speck of invisible visual: the hardware (EGL) renderer draws nothing at all while a body
-        # without any visual shape exists
-        speck = self.bc.createVisualShape(pb.GEOM_SPHERE, radius=1e-3, rgbaColor=[1, 1, 1, 0],
-                                          visualFramePosition=list(centers[0]))
-        chunk[0] = self._asleep(self.bc.createMultiBody(0, col, speck, useMaximalCoordinates=True))
+        if len(self.frozen_poses) == CELL_CHUNKS_FROM:
+            self._regroup()
+        else:
+            self._build(self._place(len(self.frozen_poses) - 1))
         if not self.visual:
             return None
         vis = self.bc.createVisualShapeArray(
@@ -230,6 +235,42 @@ class World:
         self.bc.setCollisionFilterGroupMask(body, -1, 0, 0)
         self.frozen_bodies.append(self._asleep(body))
         return body
+
+    def _place(self, i: int) -> list:
+        """Put frozen robot ``i`` into a chunk (the open one of its cell, or a new one); returns the chunk."""
+        key = None
+        if len(self.frozen_poses) >= CELL_CHUNKS_FROM:
+            key = tuple(np.floor(self.frozen_poses[i].spheres().mean(axis=0) / CHUNK_CELL).astype(int).tolist())
+        chunk = self._open.get(key)
+        if chunk is None or len(chunk[1]) >= CHUNK:
+            chunk = self._open[key] = [None, []]
+            self._chunks.append(chunk)
+        chunk[1].append(i)
+        return chunk
+
+    def _regroup(self) -> None:
+        """Every frozen robot's collision by cell: the chunks rebuilt (once, at ``CELL_CHUNKS_FROM`` robots)."""
+        for chunk in self._chunks:
+            self.bc.removeBody(chunk[0])
+        self._chunks, self._open = [], {}
+        for i in range(len(self.frozen_poses)):
+            self._place(i)
+        for chunk in self._chunks:
+            self._build(chunk)
+
+    def _build(self, chunk: list) -> None:
+        """(Re)make ``chunk``'s static collision body from its robots' spheres."""
+        if chunk[0] is not None:
+            self.bc.removeBody(chunk[0])
+        centers = np.vstack([self.frozen_poses[i].spheres() for i in chunk[1]])
+        col = self.bc.createCollisionShapeArray([pb.GEOM_SPHERE] * len(centers),
+                                                radii=[robot.SPHERE_RADIUS] * len(centers),
+                                                collisionFramePositions=[list(c) for c in centers])
+        # a speck of invisible visual: the hardware (EGL) renderer draws nothing at all while a body
+        # without any visual shape exists
+        speck = self.bc.createVisualShape(pb.GEOM_SPHERE, radius=1e-3, rgbaColor=[1, 1, 1, 0],
+                                          visualFramePosition=list(centers[0]))
+        chunk[0] = self._asleep(self.bc.createMultiBody(0, col, speck, useMaximalCoordinates=True))
 
     def _asleep(self, body: int) -> int:
         """Put a static body to sleep: Bullet then skips its bounding box at every step (it never moves).
@@ -253,6 +294,7 @@ class World:
         for body in self.frozen_bodies:
             self.bc.removeBody(body)
         self._chunks, self.frozen_bodies, self.frozen_poses, self._obstacles = [], [], [], None
+        self._open = {}
         for pose in poses:
             self.add_frozen(pose)
 
