@@ -91,9 +91,8 @@ class TrussParams:
         moment_unit: length (sphere radii) by which bending moments are
             divided before they enter ``sensed_force``. The paper does not
             say in which unit moments enter, and the unit scales every
-            threshold F; 1 here (weight x sphere radius), while a build
-            takes the model's reading (``config.Model.moment_unit``: from
-            0.3 the sphere's diameter, 2; ``join.truss_params``).
+            threshold F; 1 here (weight x radius), while a build takes the
+            model's (``join.truss_params``: from 0.3 the diameter, 2).
         moment_about: where an arm's moment (``arm_bending``) is taken:
             ``center`` (the robot's center) or ``sphere`` (the sphere's
             center); the paper does not say.
