@@ -118,16 +118,21 @@ def test_every_frozen_sphere_collides_as_robots_join_one_by_one():
         for pose in row:
             world.add_frozen(pose)
         assert CHUNK * 3 <= MAX_SHAPES and len(world._chunks) == -(-20 // CHUNK)
-        bc = world.bc
-        ball = bc.createCollisionShape(pb.GEOM_SPHERE, radius=1.0)
-        tops = [pose.spheres()[0] + np.array([0.0, 0.0, 2.5]) for pose in row]
-        balls = [bc.createMultiBody(1.0, ball, basePosition=list(t)) for t in tops]
-        for _ in range(60):
-            bc.stepSimulation()
-        z = np.array([bc.getBasePositionAndOrientation(b)[0][2] for b in balls])
+        z = _drop_balls_on(world, row)
     finally:
         world.close()
     assert (z > 10.0 + 1.5).all(), np.flatnonzero(z <= 11.5)
+
+
+def _drop_balls_on(world: World, poses) -> np.ndarray:
+    """A ball dropped from 2.5 above each pose's first sphere, 60 steps: the balls' heights."""
+    bc = world.bc
+    ball = bc.createCollisionShape(pb.GEOM_SPHERE, radius=1.0)
+    balls = [bc.createMultiBody(1.0, ball, basePosition=list(p.spheres()[0] + np.array([0.0, 0.0, 2.5])))
+             for p in poses]
+    for _ in range(60):
+        bc.stepSimulation()
+    return np.array([bc.getBasePositionAndOrientation(b)[0][2] for b in balls])
 
 
 def test_mass_properties_of_one_robot_are_the_urdf_sums():
@@ -209,13 +214,7 @@ def test_from_cell_chunks_on_robots_are_grouped_by_cell_and_every_sphere_collide
             cells = {tuple(np.floor(row[i].spheres().mean(axis=0) / world_mod.CHUNK_CELL).astype(int)) for i in ids}
             assert len(cells) == 1, ids
         assert len(world._chunks) > -(-18 // CHUNK)   # the clusters are not merged
-        bc = world.bc
-        ball = bc.createCollisionShape(pb.GEOM_SPHERE, radius=1.0)
-        balls = [bc.createMultiBody(1.0, ball, basePosition=list(p.spheres()[0] + np.array([0.0, 0.0, 2.5])))
-                 for p in row]
-        for _ in range(60):
-            bc.stepSimulation()
-        z = np.array([bc.getBasePositionAndOrientation(b)[0][2] for b in balls])
+        z = _drop_balls_on(world, row)
     finally:
         world.close()
     assert (z > 10.0 + 1.5).all(), np.flatnonzero(z <= 11.5)
