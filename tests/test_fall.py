@@ -125,14 +125,19 @@ def test_every_frozen_sphere_collides_as_robots_join_one_by_one():
 
 
 def _drop_balls_on(world: World, poses) -> np.ndarray:
-    """A ball dropped from 2.5 above each pose's first sphere, 60 steps: the balls' heights."""
+    """A ball dropped 2.5 above each pose's first sphere, 60 steps: the balls' heights (the balls then removed)."""
     bc = world.bc
     ball = bc.createCollisionShape(pb.GEOM_SPHERE, radius=1.0)
     balls = [bc.createMultiBody(1.0, ball, basePosition=list(p.spheres()[0] + np.array([0.0, 0.0, 2.5])))
              for p in poses]
+    for b in balls:   # the balls collide with the world, not with each other
+        bc.setCollisionFilterGroupMask(b, -1, 4, -1 ^ 4)
     for _ in range(60):
         bc.stepSimulation()
-    return np.array([bc.getBasePositionAndOrientation(b)[0][2] for b in balls])
+    z = np.array([bc.getBasePositionAndOrientation(b)[0][2] for b in balls])
+    for b in balls:
+        bc.removeBody(b)
+    return z
 
 
 def test_mass_properties_of_one_robot_are_the_urdf_sums():
@@ -193,28 +198,43 @@ def test_from_cell_chunks_on_robots_are_grouped_by_cell_and_every_sphere_collide
     """Past ``CELL_CHUNKS_FROM`` (made 8 here) each collision body holds robots of one cell only.
 
     Robots joined far apart one after another (as a tower's recruits may) are regrouped once at the
-    threshold; every robot is in exactly one body, none holds more than ``CHUNK``, and a ball dropped
-    on each robot still rests on it. Below the threshold the bodies follow the join order.
+    threshold; every robot is in exactly one body, none holds more than ``CHUNK`` (a cell with more
+    robots gets several), no body is left behind, and a ball dropped on each robot still rests on it.
+    Below the threshold the bodies follow the join order, after ``set_frozen`` too.
     """
     monkeypatch.setattr(world_mod, "CELL_CHUNKS_FROM", 8)
     env = layout(config.get("tower")).env
     world = World(env, visual=False)
+
+    def check_by_cell(poses):
+        assert sorted(i for c in world._chunks for i in c[1]) == list(range(len(poses)))
+        for _, ids in world._chunks:
+            assert len(ids) <= CHUNK
+            cells = {tuple(np.floor(poses[i].spheres().mean(axis=0) / world_mod.CHUNK_CELL).astype(int))
+                     for i in ids}
+            assert len(cells) == 1, ids
+        assert world.bc.getNumBodies() == len(world.env_bodies) + len(world._chunks)
+
     try:
-        # two clusters, joined alternately: by join order every body would span both
+        # two clusters, joined alternately (by join order every body would span both), then seven robots
+        # in one cell (static bodies may overlap): more than a body holds
         row = [Pose(np.array([(0.0 if i % 2 else 40.0) + 5.0 * (i // 6), 5.0 * ((i // 2) % 3), 10.0]), np.eye(3))
                for i in range(18)]
+        row += [Pose(np.array([100.5, 0.5 * j, 10.0]), np.eye(3)) for j in range(7)]
         for k, pose in enumerate(row):
             world.add_frozen(pose)
             if k == 6:   # before the threshold: consecutive robots, CHUNK a body
                 assert [c[1] for c in world._chunks] == [[0, 1, 2, 3, 4], [5, 6]]
-        members = sorted(i for c in world._chunks for i in c[1])
-        assert members == list(range(18))
-        for _, ids in world._chunks:
-            assert len(ids) <= CHUNK
-            cells = {tuple(np.floor(row[i].spheres().mean(axis=0) / world_mod.CHUNK_CELL).astype(int)) for i in ids}
-            assert len(cells) == 1, ids
-        assert len(world._chunks) > -(-18 // CHUNK)   # the clusters are not merged
+        check_by_cell(row)
+        assert len(world._chunks) > -(-len(row) // CHUNK)   # the clusters are not merged
+        assert sum(min(ids) >= 18 for _, ids in world._chunks) == 2   # the full cell: two bodies
         z = _drop_balls_on(world, row)
+        world.set_frozen(row[:6])   # below the threshold again: join order
+        assert [c[1] for c in world._chunks] == [[0, 1, 2, 3, 4], [5]]
+        world.set_frozen(row)       # crossing it within set_frozen
+        check_by_cell(row)
+        z2 = _drop_balls_on(world, row)
     finally:
         world.close()
     assert (z > 10.0 + 1.5).all(), np.flatnonzero(z <= 11.5)
+    assert (z2 > 10.0 + 1.5).all(), np.flatnonzero(z2 <= 11.5)

@@ -36,10 +36,14 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
-
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+
+if __name__ == "__main__":   # one BLAS thread, set before numpy loads
+    from rb_bullet.startup import one_blas_thread
+    one_blas_thread()
+
+import numpy as np  # noqa: E402
 
 from rb_bullet.experiments import archive, terrain  # noqa: E402
 

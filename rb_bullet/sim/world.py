@@ -276,7 +276,7 @@ class World:
         """Put a static body to sleep: Bullet then skips its bounding box at every step (it never moves).
 
         A climber is awake, so its contacts with the body are found as before; a static body is never
-        woken. With 1200 frozen robots (240 collision bodies) a step costs 26-28 us of CPU against
+        woken. With 1200 frozen robots (240 collision bodies by join order) a step costs 26-28 us of CPU against
         49-61 us awake, and with their 1200 visual bodies too 69 us against 306 (docs/speed.md).
         """
         self.bc.changeDynamics(body, -1, activationState=pb.ACTIVATION_STATE_SLEEP)
