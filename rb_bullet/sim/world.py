@@ -112,8 +112,8 @@ CHUNK = MAX_SHAPES // robot.N_SPHERES
 #: height), so a body of them spans much of the structure, and a climber's box meets many: with the
 #: 1000 robots of a tower (seed 7) by join order a step of a climber beside it costs 145-161 us, by
 #: cell 39-42 us (at 300 robots 49-52 against 22; at 100, 25-26 against 20). Grouping changes the
-#: order of a climber's contacts, and so a run's trajectory in its last bits; below this size runs
-#: stay what they were, so every stored sweep record (at most 200 robots) reruns as recorded.
+#: order of a climber's contacts, and so a run's trajectory (as another seed would); below this size
+#: runs stay what they were, so every stored sweep record (at most 200 robots) reruns as recorded.
 CELL_CHUNKS_FROM = 500
 #: Edge of those cells, in sphere radii (a robot spans about 4.3).
 CHUNK_CELL = 6.0
