@@ -46,17 +46,16 @@ def run_one(spec: dict) -> dict:
     """One run of the grid: its record."""
     from scipy.spatial.distance import cdist
 
-    from rb_bullet.core.config import get
+    from rb_bullet.core.config import RECORD_BASE, get
     from rb_bullet.sim import build
 
-    # the readings the stored records were made under, so that a resumed or rerun grid stays the grid of
-    # docs/bonds.md: moments in radii with the progress rule (the defaults before 0.3), and the gap between
-    # the edge cylinders' faces (the default before 0.2)
+    # the readings the stored records were made under, the record base, so that a resumed or rerun grid
+    # stays the grid of docs/bonds.md: moments in radii with the progress rule (the defaults before 0.3),
+    # and the gap between the edge cylinders' faces (the default before 0.2)
     kw = {"robots": spec["robots"], "F": spec["F"], "seed": spec["seed"],
-          "bond_strength": spec["S"] or None, "model": {"moment_unit": "radius", "reversal": "progress"}}
+          "bond_strength": spec["S"] or None, "model": RECORD_BASE}
     if spec.get("gap"):
         kw["gap"] = spec["gap"]
-        kw["model"] = {**kw["model"], "gap_measure": "faces"}
     sc = get(spec["scenario"]).with_overrides(**kw)
     res = build.run(sc)
     s = res.summary()

@@ -34,20 +34,21 @@ from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
+from rb_bullet.core.config import RECORD_BASE  # noqa: E402
+
 #: The readings its records were made under, kept so that the stored records resume and rerun as they were
-#: made: moments in radii with the progress rule (the defaults before 0.3), and for the bridges the gap
-#: between the edge cylinders' faces (the default before 0.2).
-MODEL = {"moment_unit": "radius", "reversal": "progress"}
-FACES = {**MODEL, "gap_measure": "faces"}
+#: made: the record base (moments in radii with the progress rule, the defaults before 0.3, and for the
+#: bridges the gap between the edge cylinders' faces, the default before 0.2).
+MODEL = RECORD_BASE
 CELLS = {
     "tower": {"scenario": "tower", "robots": 60, "model": MODEL},
     "chain": {"scenario": "chain", "robots": 60, "model": MODEL},
-    "bridge20": {"scenario": "bridge", "robots": 100, "gap": 20.0, "F": 25.0, "model": FACES},
-    "bridge25": {"scenario": "bridge", "robots": 100, "gap": 25.0, "F": 25.0, "model": FACES},
+    "bridge20": {"scenario": "bridge", "robots": 100, "gap": 20.0, "F": 25.0, "model": MODEL},
+    "bridge25": {"scenario": "bridge", "robots": 100, "gap": 25.0, "F": 25.0, "model": MODEL},
     # the active-load option's other value (K = 1 is the same run either way)
     "tower-noload": {"scenario": "tower", "robots": 60, "active_load": "none", "model": MODEL},
     "bridge20-noload": {"scenario": "bridge", "robots": 100, "gap": 20.0, "F": 25.0, "active_load": "none",
-                        "model": FACES},
+                        "model": MODEL},
 }
 #: The cells a plain ``run`` does.
 MAIN_CELLS = ["tower", "chain", "bridge20", "bridge25"]
