@@ -129,6 +129,41 @@ def test_moment_unit_and_signed_axial():
         TrussParams(moment_about="tip")
 
 
+def test_sensed_at_bonds_hand_statics():
+    """Sensed at its bonds, a robot held by one floor bond senses that bond: its weight and the weight's moment.
+
+    The bond carries the robot's weight (3 spheres) in compression, and a
+    bending moment about the contact point of that weight times the
+    horizontal distance from the contact to the robot's center of mass (its
+    spheres' centroid: the center nodes carry no load).
+    """
+    s = _cantilevered()
+    r = solve(s, TrussParams(sensed_at="bonds", moment_unit=2.0))
+    sp = s.spheres[0]
+    lever = np.linalg.norm((sp.mean(axis=0) - sp[0])[:2])
+    np.testing.assert_allclose(r.bond_axial, [-3.0], rtol=1e-6)
+    np.testing.assert_allclose(r.bond_bending, [3.0 * lever], rtol=1e-6)
+    np.testing.assert_allclose(r.sensed_force, [3.0 + 3.0 * lever / 2.0], rtol=1e-6)
+    arms = solve(s, TrussParams(moment_unit=2.0))
+    np.testing.assert_allclose(arms.bond_axial, r.bond_axial, rtol=1e-12)
+    assert abs(arms.sensed_force[0] - r.sensed_force[0]) > 0.1
+    with pytest.raises(ValueError, match="sensed_at must be one of"):
+        TrussParams(sensed_at="joints")
+
+
+def test_sensed_at_bonds_counts_a_bond_for_both_robots():
+    """A robot-robot bond enters both robots' means; an environment bond only its robot's; no bond senses 0."""
+    from rb_bullet.core.sensing import sensed_force
+    a = np.array([[0, 0], [0, 1], [1, 2]])
+    b = np.array([[1, 0], [-1, 0], [-1, 0]])
+    ax, bend = np.array([-2.0, 4.0, -6.0]), np.array([2.0, 0.0, 4.0])
+    arms = np.zeros((3, 3))
+    got = sensed_force(arms, arms, ax, bend, a, b, 2.0, "magnitude", "bonds")
+    np.testing.assert_allclose(got, [((2 + 1) + 4) / 2, ((2 + 1) + (6 + 2)) / 2, 0.0])
+    signed = sensed_force(arms, arms, ax, bend, a, b, 2.0, "signed", "bonds")
+    np.testing.assert_allclose(signed, [((-2 + 1) + 4) / 2, 0.0, 0.0])
+
+
 def _join_one(model: dict, F: float):
     sc = config.get("tower").with_overrides(robots=1, F=F, model=model)
     res = BuildResult(sc, Structure())

@@ -51,6 +51,7 @@ READINGS = {
     "moment_unit": ("radius", "diameter"),
     "moment_about": ("center", "sphere"),
     "axial": ("magnitude", "signed"),
+    "sensed_at": ("arms", "bonds"),
     "reversal": ("progress", "undo"),
     "recruit_contacts": ("nearest", "all"),
     "policy": POLICIES,
@@ -61,13 +62,10 @@ READINGS = {
 #: differ from these, the model's readings when records began, so that a record keeps its meaning when a
 #: default changes.
 RECORD_BASE = {k: v[0] for k, v in READINGS.items()}
-#: The adopted readings (``Model``'s defaults): the README's "How the model maps to the paper" gives the
-#: evidence for each. A bridge's gap is measured between the edge cylinders' axes (the paper: distances
-#: "are measured to sphere centers"; Table 1 scores 3 of 21 cells against 2 for the faces); bending moments
-#: enter ``sensed_force`` in weight x sphere diameter (a unit the paper leaves open) and a robot stops by
-#: reversal only when its best next flip returns it to a pose it has been in (Algorithm 1 read literally):
-#: together, at 10 seeds a cell, 10 of the 25 claims reproduce against 7 and 9 of Table 1's 21 cells
-#: against 3, keeping every claim the earlier readings reproduced (docs/fidelity.md).
+#: The adopted readings (``Model``'s defaults; evidence in the README's "How the model maps to the paper"):
+#: the bridge's gap between the edge cylinders' axes (the paper measures "to sphere centers"), moments in
+#: weight x sphere diameter and the literal reversal (a return to a visited pose): at 10 seeds a cell, 10 of
+#: the 25 claims and 9 of Table 1's 21 cells reproduce, against 7 and 3 before (docs/fidelity.md).
 DEFAULTS = {**RECORD_BASE, "gap_measure": "axes", "moment_unit": "diameter", "reversal": "undo"}
 #: Readings only a bridge uses (left out of the records of other structures).
 BRIDGE_ONLY = ("gap_measure",)
@@ -132,6 +130,8 @@ class Model:
         axial: ``magnitude`` (|axial| of each arm) or ``signed`` (tension
             positive, compression negative; the mean over the arms, floored
             at 0) in ``sensed_force``.
+        sensed_at: which connections ``sensed_force`` averages: the
+            robot's ``arms`` or its spheres' ``bonds`` (``core.sensing``).
         reversal: Algorithm 1's "the next step would reverse the last":
             ``progress`` (no flip gets closer to the goal than the robot's
             best by the margin, or the best returns to a pose it has been
@@ -157,6 +157,7 @@ class Model:
     moment_unit: str = DEFAULTS["moment_unit"]
     moment_about: str = DEFAULTS["moment_about"]
     axial: str = DEFAULTS["axial"]
+    sensed_at: str = DEFAULTS["sensed_at"]
     reversal: str = DEFAULTS["reversal"]
     recruit_contacts: str = DEFAULTS["recruit_contacts"]
     policy: str = DEFAULTS["policy"]

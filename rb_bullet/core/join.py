@@ -138,9 +138,9 @@ class BuildResult:
 
 
 def truss_params(model: Model, **kw) -> truss.TrussParams:
-    """The paper's ``TrussParams`` read as ``model`` says (its moment unit, reference point and axial sign)."""
+    """The paper's ``TrussParams`` read as ``model`` says: moment unit, reference point, axial sign, what is sensed."""
     return truss.TrussParams(**{"moment_unit": model.length_unit, "moment_about": model.moment_about,
-                                "axial": model.axial, **kw})
+                                "axial": model.axial, "sensed_at": model.sensed_at, **kw})
 
 
 def join(res: BuildResult, lay: Layout, robot: StoppedRobot, fem: truss.TrussParams | None = None,

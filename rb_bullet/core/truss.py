@@ -54,6 +54,7 @@ import numpy as np
 from .checks import choice, number, vector
 from .config import READINGS
 from .robot import N_SPHERES
+from .sensing import sensed_force
 from .structure import Structure
 from .truss_solver import StructureError, assemble, solve_free
 
@@ -96,9 +97,11 @@ class TrussParams:
         moment_about: where an arm's moment (``arm_bending``) is taken:
             ``center`` (the robot's center) or ``sphere`` (the sphere's
             center); the paper does not say.
-        axial: how arms' axial forces enter ``sensed_force``: ``magnitude``
-            (the mean of |axial| + bending) or ``signed`` (the mean of
-            axial + bending, tension positive, floored at 0).
+        axial: how axial forces enter ``sensed_force``: ``magnitude``
+            (|axial| + bending) or ``signed`` (axial + bending, tension
+            positive, the mean floored at 0; ``core.sensing``).
+        sensed_at: which connections ``sensed_force`` averages: the
+            robot's ``arms`` or its spheres' ``bonds`` (``core.sensing``).
         gravity: direction of the load (3,); only its direction is used.
     """
 
@@ -111,6 +114,7 @@ class TrussParams:
     moment_unit: float = 1.0
     moment_about: str = "center"
     axial: str = "magnitude"
+    sensed_at: str = "arms"
     gravity: tuple[float, float, float] = (0.0, 0.0, -1.0)
 
     def __post_init__(self) -> None:
@@ -119,6 +123,7 @@ class TrussParams:
         number(self.tet_radius, "TrussParams.tet_radius", lo=0.0, lo_open=True, hi=0.5, hi_open=True)
         choice(self.moment_about, READINGS["moment_about"], "TrussParams.moment_about")
         choice(self.axial, READINGS["axial"], "TrussParams.axial")
+        choice(self.sensed_at, READINGS["sensed_at"], "TrussParams.sensed_at")
         try:
             g = vector(self.gravity, (3,), "TrussParams.gravity")
         except ValueError:
@@ -142,9 +147,10 @@ class TrussResult:
     their values, and those of bonds among them, are 0.
 
     Attributes:
-        sensed_force: (n,) per robot, the mean over its three arms of
-            |axial| + |bending| / moment_unit (``axial="signed"``: of axial +
-            |bending| / moment_unit, floored at 0).
+        sensed_force: (n,) per robot, the mean over its three arms (or,
+            ``sensed_at="bonds"``, its bonds) of |axial| + |bending| /
+            moment_unit (``axial="signed"``: of axial + |bending| /
+            moment_unit, floored at 0); ``core.sensing``.
         arm_axial: (n, 3) signed axial force per arm [robot, sphere], in
             weights (positive = tension).
         arm_shear: (n, 3) shear force magnitude.
@@ -198,14 +204,6 @@ class TrussResult:
     iterations: int | None = None
     unknowns: int = 0
     reuse: object = field(default=None, repr=False, compare=False)
-
-
-def _sensed(arm_axial: np.ndarray, arm_bending: np.ndarray, params: TrussParams) -> np.ndarray:
-    """Each robot's ``sensed_force`` (n,) from its arms' axial forces and bending moments (n, 3)."""
-    bending = arm_bending / params.moment_unit
-    if params.axial == "signed":
-        return np.maximum(0.0, (arm_axial + bending).mean(axis=1))
-    return (np.abs(arm_axial) + bending).mean(axis=1)
 
 
 def _connections(structure: Structure, moment_about: str = "center"):
@@ -438,7 +436,8 @@ def solve(structure: Structure, params: TrussParams = TrussParams(), strict: boo
     arm_axial, arm_bending = axial[arm].reshape(n, 3), bending[arm].reshape(n, 3)
     env_bond = bond_b[:, 0] < 0
     return TrussResult(
-        sensed_force=_sensed(arm_axial, arm_bending, params),
+        sensed_force=sensed_force(arm_axial, arm_bending, axial[bond], bending[bond], bond_a, bond_b,
+                                  params.moment_unit, params.axial, params.sensed_at),
         arm_axial=arm_axial, arm_shear=shear[arm].reshape(n, 3),
         arm_bending=arm_bending, arm_torsion=torsion[arm].reshape(n, 3),
         bond_axial=axial[bond], bond_shear=shear[bond], bond_bending=bending[bond],

@@ -1,0 +1,59 @@
+"""What a joined robot senses (``sensed_force``) from the truss's connection forces, as the model reads the paper.
+
+The paper (section 3): "A robot's measured force, *sensed_force*, is the
+sum of axial forces and bending moments averaged across all sphere-center
+connections; robots can only measure axial forces and bending moments."
+Two things there are open, and each is a reading (``config.READINGS``):
+
+* ``sensed_at``: which connections. ``arms`` (the record base and the
+  default): the robot's three sphere-to-center connections, the "robot
+  structure elements" that join each sphere to the body. ``bonds``: the
+  connections its spheres make, to other robots' spheres and to the
+  environment, the "sphere connection elements" whose ends sit at sphere
+  centers; the paper's other uses of "connection" ("connection stress", "a
+  circular contact with radius 0.5") all mean these. A bond counts for both
+  robots it joins; its bending moment is taken about the contact point, so
+  it is the same for both.
+* ``axial``: ``magnitude`` (|axial| + bending) or ``signed`` (axial +
+  bending, tension positive; the mean floored at 0).
+
+Bending moments enter divided by the moment unit (``TrussParams.moment_unit``).
+Engine-free, numpy only.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+
+def sensed_force(arm_axial, arm_bending, bond_axial, bond_bending, bond_a, bond_b, moment_unit: float,
+                 axial: str = "magnitude", at: str = "arms") -> np.ndarray:
+    """Each robot's ``sensed_force`` (n,), in sphere weights.
+
+    Args:
+        arm_axial, arm_bending: (n, 3) per arm, signed axial force (tension
+            positive) and bending moment magnitude.
+        bond_axial, bond_bending: (m,) the same per bond.
+        bond_a, bond_b: (m, 2) the bonds' zones ``(robot, sphere)``; ``bond_b``'s
+            robot is negative for an environment contact.
+        moment_unit: sphere radii per unit of moment.
+        axial: ``magnitude`` or ``signed``.
+        at: ``arms`` or ``bonds`` (a robot with no bond senses 0).
+    """
+    arm_axial = np.asarray(arm_axial, dtype=float)
+    n = len(arm_axial)
+    if at == "arms":
+        ax, bend = arm_axial, np.asarray(arm_bending, dtype=float)
+        per = (np.abs(ax) if axial == "magnitude" else ax) + bend / moment_unit
+        out = per.mean(axis=1)
+    else:
+        ax = np.asarray(bond_axial, dtype=float)
+        per = (np.abs(ax) if axial == "magnitude" else ax) + np.asarray(bond_bending, dtype=float) / moment_unit
+        a = np.asarray(bond_a, dtype=np.int64).reshape(-1, 2)[:, 0]
+        b = np.asarray(bond_b, dtype=np.int64).reshape(-1, 2)[:, 0]
+        robot_b = b >= 0
+        who = np.concatenate([a, b[robot_b]])
+        vals = np.concatenate([per, per[robot_b]])
+        count = np.bincount(who, minlength=n)[:n]
+        total = np.bincount(who, vals, minlength=n)[:n]
+        out = np.divide(total, count, out=np.zeros(n), where=count > 0)
+    return np.maximum(0.0, out) if axial == "signed" else out
