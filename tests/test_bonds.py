@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import sys
+from collections import Counter
 
 import numpy as np
 import pytest
@@ -96,6 +97,25 @@ def test_rebond_bonds_a_fallen_robot_to_the_floor_and_its_neighbours():
     assert len(floor) == 3 and all(abs(b.point[2]) < 1e-9 for b in floor)
     assert any(b.b is not None and {b.a[0], b.b[0]} == {0, 1} for b in new.robot_bonds())
     assert bonds.unbonded(new) == [] and new.connected_to_env().all()
+
+
+def test_rebond_nearest_bonds_each_sphere_to_one_thing():
+    """With bond_contacts=nearest a sphere touching the floor and a neighbour bonds only the closer one."""
+    st, hang = _hanging()
+    st = bonds.without_bonds(st, [hang])
+    env = layout(config.get("tower")).env
+    moved = {1: (np.eye(3), np.array([2.0, 0.0, -2.0]))}
+    both, _ = bonds.rebuilt(st, moved, [])
+    bonds.rebond(both, [1], env)
+    one, _ = bonds.rebuilt(st, moved, [])
+    bonds.rebond(one, [1], env, nearest=True)
+
+    def per_sphere(s):
+        zones = [b.a for b in s.bonds if b.a[0] == 1] + [b.b for b in s.bonds if b.b is not None and b.b[0] == 1]
+        return sorted(Counter(z[1] for z in zones).values())
+
+    assert per_sphere(both) == [1, 1, 2] and per_sphere(one) == [1, 1, 1]
+    assert bonds.unbonded(one) == [] and one.connected_to_env().all()
 
 
 def test_settle_without_a_fall_loses_the_loose_robots_and_counts_them():

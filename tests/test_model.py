@@ -8,6 +8,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from collections import Counter
 
 import numpy as np
 import pytest
@@ -202,6 +203,19 @@ def test_reversal_undo_walks_on_where_progress_stops():
     flip, reason = choose(pose, [0, 1, 2], obs, goal, undo, 1.0, visited=here)
     assert reason is None and pose_key(flip.pose) not in here
     assert choose(pose, [0, 1, 2], obs, goal, undo, 1.0, visited=here | {pose_key(flip.pose)}) == (None, "reversal")
+
+
+def test_bond_contacts_nearest_bonds_a_joining_sphere_once():
+    """Under ``bond_contacts=nearest`` no sphere of a joining robot bonds two things; the build still holds."""
+    from rb_bullet.sim import build
+
+    def made(model):   # bonds per joining sphere: a bond is made by the later of its robots (or, to the floor, its own)
+        res = build.run(config.get("tower").with_overrides(robots=12, seed=5, model=model))
+        assert res.structure.n_robots == 12 and res.structure.connected_to_env().all()
+        return Counter(b.a if b.b is None or b.a[0] > b.b[0] else b.b for b in res.structure.bonds)
+
+    # seed 5's twelve robots: one sphere comes to rest touching two things (measured: 23 bonds against 22)
+    assert max(made({}).values()) == 2 and max(made({"bond_contacts": "nearest"}).values()) == 1
 
 
 def test_gap_measure_faces_or_axes():

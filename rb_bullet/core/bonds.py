@@ -27,7 +27,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from . import truss
-from .robot import N_SPHERES
+from .robot import N_SPHERES, SPHERE_RADIUS
 from .structure import Structure
 
 #: The break rule (the only one): the most stressed bond first, a re-solve after each break.
@@ -156,8 +156,10 @@ def rebuilt(st: Structure, moved: dict, lost, new_bonds=()) -> tuple[Structure, 
     return new, keep
 
 
-def rebond(st: Structure, fallen, env, tol: float = REBOND_TOL) -> Structure:
+def rebond(st: Structure, fallen, env, tol: float = REBOND_TOL, nearest: bool = False) -> Structure:
     """Bond each sphere of the robots ``fallen`` to everything it touches where they came to rest.
+
+    With ``nearest`` (``Model.bond_contacts``) a sphere bonds only the one thing it touches most closely.
 
     Args:
         st: the structure, the fallen robots already where they rest (changed in place).
@@ -176,12 +178,19 @@ def rebond(st: Structure, fallen, env, tol: float = REBOND_TOL) -> Structure:
     obs = Obstacles(env, sp, owners)
     for i in fallen:
         for k in range(N_SPHERES):
-            for partner, point in obs.partners(st.spheres[i, k], tol):
-                if partner == "env":
-                    st.add_bond((i, k), None, point)
-                elif partner[0] != i:
-                    st.add_bond((i, k), partner, point)
+            c = st.spheres[i, k]
+            found = [(p, q) for p, q in obs.partners(c, tol) if p == "env" or p[0] != i]
+            if nearest and found:   # the one with the smallest gap
+                found = [min(found, key=lambda f, c=c: _gap(c, f))]
+            for partner, point in found:
+                st.add_bond((i, k), None if partner == "env" else partner, point)
     return st
+
+
+def _gap(center, found) -> float:
+    """The gap between a sphere at ``center`` and what it touches, ``found`` = (partner, contact point)."""
+    d = float(np.linalg.norm(center - found[1])) - SPHERE_RADIUS
+    return d if found[0] == "env" else 2.0 * d
 
 
 def unbonded(st: Structure) -> list[int]:

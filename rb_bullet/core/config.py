@@ -28,8 +28,7 @@ from . import robot
 from .checks import brief, choice, cut, integer, number
 from .crowd import ACTIVE_LOADS, check_active
 
-# the [environment] and [spawn] sections (MAX_COORD also bounds the goal: beyond, distances and their squares
-# overflow)
+# the [environment] and [spawn] sections (MAX_COORD also bounds the goal: beyond, its squares overflow)
 from .envspec import ENVIRONMENTS, MAX_COORD, MAX_GAP, EnvSpec, ScenarioError, Spawn, resolve_path  # noqa: F401
 
 if sys.version_info >= (3, 11):
@@ -54,6 +53,7 @@ READINGS = {
     "sensed_at": ("arms", "bonds"),
     "reversal": ("progress", "undo"),
     "recruit_contacts": ("nearest", "all"),
+    "bond_contacts": ("all", "nearest"),
     "policy": POLICIES,
     "measure": ("sphere", "center"),
     "gap_measure": ("faces", "axes"),
@@ -127,9 +127,8 @@ class Model:
             ``diameter``.
         moment_about: where an arm's bending moment is taken: at the
             robot's ``center`` or at the ``sphere``'s center.
-        axial: ``magnitude`` (|axial| of each arm) or ``signed`` (tension
-            positive, compression negative; the mean over the arms, floored
-            at 0) in ``sensed_force``.
+        axial: ``magnitude`` (|axial|) or ``signed`` (tension positive; the
+            mean floored at 0) in ``sensed_force``.
         sensed_at: which connections ``sensed_force`` averages: the
             robot's ``arms`` or its spheres' ``bonds`` (``core.sensing``).
         reversal: Algorithm 1's "the next step would reverse the last":
@@ -138,11 +137,13 @@ class Model:
             in) or ``undo`` (only the latter: the best next flip, closer or
             not, returns it to a pose it has been in). It applies to
             ``lookahead``, ``greedy`` and ``search`` (which also stops when
-            its search reaches nothing closer); ``naive`` has its own rule
-            (the same pivot twice).
+            its search reaches nothing closer), not ``naive``.
         recruit_contacts: which structure zones a climber asks for
             recruitment: the one each sphere touches most closely
             (``nearest``) or ``all`` it touches.
+        bond_contacts: what a joining robot bonds to: ``all`` a sphere
+            touches, or only the ``nearest``; a sphere's other contacts
+            then rest unbonded and carry no load (the FEM has no contact).
         policy: the flip choice (``core.policy``).
         measure: the robot's distance to the goal: its ``sphere`` nearest
             the goal, or its ``center``.
@@ -160,6 +161,7 @@ class Model:
     sensed_at: str = DEFAULTS["sensed_at"]
     reversal: str = DEFAULTS["reversal"]
     recruit_contacts: str = DEFAULTS["recruit_contacts"]
+    bond_contacts: str = DEFAULTS["bond_contacts"]
     policy: str = DEFAULTS["policy"]
     measure: str = DEFAULTS["measure"]
     gap_measure: str = DEFAULTS["gap_measure"]
@@ -296,11 +298,8 @@ class GaitParams:
         lazy: look a second flip ahead only when no single flip makes progress.
         measure: ``sphere`` (the sphere nearest the goal) or ``center``: the robot's distance.
         max_flips: the flip budget of one robot.
-        reversal: when a robot stops by reversal (``Model.reversal``): ``progress``
-            or ``undo`` (``policy.choose``). A scenario takes its model's
-            (``Model.gait``, ``undo`` by default); the gait's own default
-            stays ``progress``, for a walk to a goal within reach (the
-            climb's table, ``python -m rb_bullet.gait``).
+        reversal: when a robot stops by reversal (``Model.reversal``, ``policy.choose``); a scenario
+            takes its model's (``undo``), the gait's own default stays ``progress`` (a goal within reach).
     """
 
     policy: str = "lookahead"

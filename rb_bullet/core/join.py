@@ -248,7 +248,8 @@ def settle(res: BuildResult, lay: Layout, fem: truss.TrussParams, fall=None) -> 
             if not lost and bonds.displacement(res.structure, moved) <= STILL:
                 moved, lost = {}, [max(loose)]  # it stands where it broke: shed its newest robot
         st, keep = bonds.rebuilt(res.structure, moved, lost)
-        bonds.rebond(st, [k for k, old in enumerate(keep) if old in loose], lay.env)
+        bonds.rebond(st, [k for k, old in enumerate(keep) if old in loose], lay.env,
+                     nearest=res.scenario.model.bond_contacts == "nearest")
         gone = bonds.unbonded(st)  # nothing to hold them: lost
         if gone:
             st, keep2 = bonds.rebuilt(st, {}, gone)

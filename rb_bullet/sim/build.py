@@ -126,7 +126,8 @@ def _climb(world: World, res: BuildResult, lay: Layout, side: int, start: Pose, 
 
     reason = climber.run(gait.max_flips, recruited, after_flip)
     pose = climber.pose
-    stopped = StoppedRobot(pose.p, pose.spheres(), climber.contacts_all(), reason, side, len(climber.trace),
+    bonds_to = climber.contacts_all() if res.scenario.model.bond_contacts == "all" else climber.contacts()
+    stopped = StoppedRobot(pose.p, pose.spheres(), bonds_to, reason, side, len(climber.trace),
                            climber.sim_steps, crossed)
     climber.remove()
     return stopped, pose

@@ -208,7 +208,8 @@ class Crowd:
     def _join(self, a: Active) -> None:
         c, w, res = a.climber, self.world, self.res
         pose = c.pose
-        stopped = StoppedRobot(pose.p, pose.spheres(), c.contacts_all(), a.reason, a.side, len(c.trace),
+        bonds_to = c.contacts_all() if self.sc.model.bond_contacts == "all" else c.contacts()
+        stopped = StoppedRobot(pose.p, pose.spheres(), bonds_to, a.reason, a.side, len(c.trace),
                                a.steps, a.crossed)
         c.remove()
         self.active.remove(a)
