@@ -84,13 +84,20 @@ def test_rebuilt_moves_renumbers_and_drops_lost_robots():
     assert bonds.displacement(st, {1: (np.eye(3), np.array([0.0, 0.0, -0.5]))}) == pytest.approx(0.5)
 
 
-def test_rebond_bonds_a_fallen_robot_to_the_floor_and_its_neighbours():
+def _fallen_beside():
+    """The hanging robot's bond cut and robot 1 put down flat on the floor beside robot 0.
+
+    Its sphere 2 touches robot 0's sphere 0 and the floor. Returns a fresh
+    structure each call (the moved robot not yet rebonded) and the environment.
+    """
     st, hang = _hanging()
     st = bonds.without_bonds(st, [hang])
-    env = layout(config.get("tower")).env
-    # robot 1 put down flat on the floor beside robot 0, its sphere 2 touching robot 0's sphere 0
-    moved = {1: (np.eye(3), np.array([2.0, 0.0, -2.0]))}
-    new, _ = bonds.rebuilt(st, moved, [])
+    new, _ = bonds.rebuilt(st, {1: (np.eye(3), np.array([2.0, 0.0, -2.0]))}, [])
+    return new, layout(config.get("tower")).env
+
+
+def test_rebond_bonds_a_fallen_robot_to_the_floor_and_its_neighbours():
+    new, env = _fallen_beside()
     assert bonds.unbonded(new) == [1]
     bonds.rebond(new, [1], env)
     floor = [b for b in new.env_bonds() if b.a[0] == 1]
@@ -101,13 +108,9 @@ def test_rebond_bonds_a_fallen_robot_to_the_floor_and_its_neighbours():
 
 def test_rebond_nearest_bonds_each_sphere_to_one_thing():
     """With bond_contacts=nearest a sphere touching the floor and a neighbour bonds only the closer one."""
-    st, hang = _hanging()
-    st = bonds.without_bonds(st, [hang])
-    env = layout(config.get("tower")).env
-    moved = {1: (np.eye(3), np.array([2.0, 0.0, -2.0]))}
-    both, _ = bonds.rebuilt(st, moved, [])
+    both, env = _fallen_beside()
     bonds.rebond(both, [1], env)
-    one, _ = bonds.rebuilt(st, moved, [])
+    one, _ = _fallen_beside()
     bonds.rebond(one, [1], env, nearest=True)
 
     def per_sphere(s):
