@@ -88,6 +88,25 @@ def test_fidelity_pairs_bridges_with_the_other_structures_of_their_reading(monke
                       "force_unit=robot, gap_measure=faces": [4, 5], "gap_measure=faces": [1, 3]}
 
 
+def test_unpack_writes_a_sweep_folder_that_resumes(tmp_path):
+    """A packed file unpacked into a sweep folder gives back its records; records already there are kept."""
+    packed = tmp_path / "p.jsonl.gz"
+    recs = _recs()
+    archive.pack(recs, packed)
+    store = RecordStore(tmp_path / "sweep")
+    store.write(dict(recs[0], value=-1.0))                 # already there: kept, not replaced
+    assert archive.unpack(packed, tmp_path / "sweep") == 2
+    assert store.done() == {r["run_id"] for r in recs}
+    assert {r["run_id"]: r["value"] for r in archive.load(tmp_path / "sweep")}[recs[0]["run_id"]] == -1.0
+    env = {"PYTHONPATH": str(REPO), "PATH": "/usr/bin:/bin"}
+    cmd = [sys.executable, "-m", "rb_bullet.experiments.archive", "--unpack"]
+    ok = subprocess.run(cmd + [str(packed), str(tmp_path / "other")], capture_output=True, text=True, env=env)
+    assert ok.returncode == 0 and "wrote 3 records" in ok.stdout
+    for bad in ([str(tmp_path / "missing.jsonl.gz"), str(tmp_path / "x")], [str(packed)]):
+        p = subprocess.run(cmd + bad, capture_output=True, text=True, env=env)
+        assert p.returncode == 2 and len(p.stderr.splitlines()) == 1 and "Traceback" not in p.stderr, p.stderr
+
+
 def test_a_truncated_pack_and_mixed_readings_are_one_line(tmp_path):
     packed = tmp_path / "p.jsonl.gz"
     archive.pack(_recs(), packed)

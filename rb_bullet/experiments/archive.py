@@ -9,6 +9,13 @@ records (``tools/results.py``, ``tools/figures.py``, ``tools/fidelity.py``)
 take either. It runs no simulation.
 
     python -m rb_bullet.experiments.archive runs/sweeps/tower-F docs/records/tower-F.jsonl.gz
+
+``unpack`` does the reverse, so that a sweep whose records were packed
+resumes on another machine: it writes each record into a sweep folder's
+``records/`` (as ``tools/sweep.py`` writes them; a record already there is
+kept), and the sweep, run again with that ``--out``, skips them.
+
+    python -m rb_bullet.experiments.archive --unpack docs/records/tower-F.jsonl.gz runs/sweeps/tower-F
 """
 from __future__ import annotations
 
@@ -19,7 +26,7 @@ import sys
 from pathlib import Path
 
 from ..core.atomic import atomic_write
-from .sweep import collect
+from .sweep import RecordStore, collect
 
 SUFFIX = ".jsonl.gz"
 
@@ -35,6 +42,12 @@ def pack(records: list[dict], dest: str | Path) -> int:
         gz.write(text.encode())
     atomic_write(dest, buf.getvalue())
     return len(by_id)
+
+
+def unpack(src: str | Path, folder: str | Path) -> int:
+    """Write the records of the packed file ``src`` into the sweep folder ``folder``; returns how many were new."""
+    store = RecordStore(folder)
+    return sum(store.write(r) for r in read(src))
 
 
 def read(path: str | Path) -> list[dict]:
@@ -90,8 +103,23 @@ def load_checked(paths, one_reading: bool = False) -> list[dict]:
 
 
 def main(argv=None) -> int:
-    """``SOURCE... DEST``: pack the records of the sweep folders (or packed files) SOURCE into DEST."""
+    """``SOURCE... DEST``: pack the records of the sweep folders (or packed files) SOURCE into DEST.
+
+    ``--unpack PACKED FOLDER``: write a packed file's records into a sweep folder (to resume the sweep).
+    """
     args = sys.argv[1:] if argv is None else argv
+    if args[:1] == ["--unpack"]:
+        if len(args) != 3 or not args[1].endswith(SUFFIX):
+            print(f"usage: python -m rb_bullet.experiments.archive --unpack PACKED{SUFFIX} FOLDER", file=sys.stderr)
+            return 2
+        try:
+            n = unpack(args[1], args[2])
+        except (OSError, EOFError, ValueError, KeyError) as e:   # SweepFolderError is a ValueError
+            print(f"error: cannot unpack the records: {' '.join(str(e).split()) or type(e).__name__}",
+                  file=sys.stderr)
+            return 2
+        print(f"wrote {n} records into {Path(args[2]) / 'records'}")
+        return 0
     if len(args) < 2 or not args[-1].endswith(SUFFIX):
         print(f"usage: python -m rb_bullet.experiments.archive SOURCE... DEST{SUFFIX}", file=sys.stderr)
         return 2
