@@ -113,7 +113,7 @@ def _climb(world: World, res: BuildResult, lay: Layout, side: int, start: Pose, 
     def recruited(c: Climber) -> bool:
         if not len(zones):
             return False
-        touched = c.contacts_all() if asks_all else c.contacts()
+        touched = c.touching(asks_all)
         return recruitment.is_recruited(zones, [p for _, p, _ in touched if p != "env"])
 
     def after_flip(c: Climber) -> str | None:
@@ -126,7 +126,7 @@ def _climb(world: World, res: BuildResult, lay: Layout, side: int, start: Pose, 
 
     reason = climber.run(gait.max_flips, recruited, after_flip)
     pose = climber.pose
-    bonds_to = climber.contacts_all() if res.scenario.model.bond_contacts == "all" else climber.contacts()
+    bonds_to = climber.touching(res.scenario.model.bond_contacts == "all")
     stopped = StoppedRobot(pose.p, pose.spheres(), bonds_to, reason, side, len(climber.trace),
                            climber.sim_steps, crossed)
     climber.remove()

@@ -288,6 +288,10 @@ class Climber:
         return [(k, partner, np.asarray(pt)) for k in range(3)
                 for partner, pt in obs.partners(c[k], self.exe.touch_tol)]
 
+    def touching(self, every: bool) -> list[tuple[int, object, np.ndarray]]:
+        """Every contact of every sphere (``contacts_all``) if ``every``, else each sphere's nearest (``contacts``)."""
+        return self.contacts_all() if every else self.contacts()
+
     def remove(self) -> None:
         """Take the multibody out of Bullet (after it has been frozen in its place)."""
         for cid, _ in self.bonds.values():

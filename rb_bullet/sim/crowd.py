@@ -155,7 +155,7 @@ class Crowd:
         zones = self.res.zones
         if zones is None or not len(zones):
             return False
-        touched = c.contacts_all() if self.sc.model.recruit_contacts == "all" else c.contacts()
+        touched = c.touching(self.sc.model.recruit_contacts == "all")
         return recruitment.is_recruited(zones, [p for _, p, _ in touched if p != "env"])
 
     def _decide(self, a: Active) -> None:
@@ -208,7 +208,7 @@ class Crowd:
     def _join(self, a: Active) -> None:
         c, w, res = a.climber, self.world, self.res
         pose = c.pose
-        bonds_to = c.contacts_all() if self.sc.model.bond_contacts == "all" else c.contacts()
+        bonds_to = c.touching(self.sc.model.bond_contacts == "all")
         stopped = StoppedRobot(pose.p, pose.spheres(), bonds_to, a.reason, a.side, len(c.trace),
                                a.steps, a.crossed)
         c.remove()
