@@ -39,20 +39,20 @@ def sensed_force(arm_axial, arm_bending, bond_axial, bond_bending, bond_a, bond_
         axial: ``magnitude`` or ``signed``.
         at: ``arms`` or ``bonds`` (a robot with no bond senses 0).
     """
-    arm_axial = np.asarray(arm_axial, dtype=float)
+    def per(ax, bend):   # one connection's axial force and bending moment, as the ``axial`` reading adds them
+        ax = np.asarray(ax, dtype=float)
+        return (np.abs(ax) if axial == "magnitude" else ax) + np.asarray(bend, dtype=float) / moment_unit
+
     n = len(arm_axial)
     if at == "arms":
-        ax, bend = arm_axial, np.asarray(arm_bending, dtype=float)
-        per = (np.abs(ax) if axial == "magnitude" else ax) + bend / moment_unit
-        out = per.mean(axis=1)
+        out = per(arm_axial, arm_bending).mean(axis=1)
     else:
-        ax = np.asarray(bond_axial, dtype=float)
-        per = (np.abs(ax) if axial == "magnitude" else ax) + np.asarray(bond_bending, dtype=float) / moment_unit
+        vals = per(bond_axial, bond_bending)
         a = np.asarray(bond_a, dtype=np.int64).reshape(-1, 2)[:, 0]
         b = np.asarray(bond_b, dtype=np.int64).reshape(-1, 2)[:, 0]
         robot_b = b >= 0
         who = np.concatenate([a, b[robot_b]])
-        vals = np.concatenate([per, per[robot_b]])
+        vals = np.concatenate([vals, vals[robot_b]])
         count = np.bincount(who, minlength=n)[:n]
         total = np.bincount(who, vals, minlength=n)[:n]
         out = np.divide(total, count, out=np.zeros(n), where=count > 0)
