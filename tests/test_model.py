@@ -6,6 +6,7 @@ a short build in Bullet. Lengths in sphere radii, forces in sphere weights.
 from __future__ import annotations
 
 import json
+import math
 import subprocess
 import sys
 from collections import Counter
@@ -128,6 +129,20 @@ def test_moment_unit_and_signed_axial():
     np.testing.assert_allclose(signed.sensed_force, want, atol=1e-9)
     with pytest.raises(ValueError, match="moment_about must be one of"):
         TrussParams(moment_about="tip")
+
+
+def test_moment_unit_none_leaves_bending_out():
+    """``moment_unit = none`` (an ablation): the sensed force is the mean |axial| alone, the rest unchanged."""
+    s = _cantilevered()
+    base, none = solve(s, TrussParams()), solve(s, truss_params(Model(moment_unit="none")))
+    assert Model(moment_unit="none").length_unit == math.inf
+    assert base.arm_bending[0].max() > 1.0                        # there is bending to leave out
+    np.testing.assert_allclose(none.sensed_force, np.abs(base.arm_axial).mean(axis=1), rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(none.bond_stress, base.bond_stress, rtol=1e-9)   # stresses keep every moment
+    assert np.all(np.isfinite(none.sensed_force)) and none.sensed_force[0] < base.sensed_force[0]
+    for bad in (0.0, -1.0, float("nan"), -math.inf):
+        with pytest.raises(ValueError, match="moment_unit"):
+            TrussParams(moment_unit=bad)
 
 
 def test_sensed_at_bonds_hand_statics():

@@ -47,7 +47,7 @@ MEASURES = ("center", "sphere")
 #: each choice's name and its values, the record baseline (``RECORD_BASE``) first.
 READINGS = {
     "force_unit": ("sphere", "robot"),
-    "moment_unit": ("radius", "diameter"),
+    "moment_unit": ("radius", "diameter", "none"),
     "moment_about": ("center", "sphere"),
     "axial": ("magnitude", "signed"),
     "sensed_at": ("arms", "bonds"),
@@ -71,7 +71,7 @@ DEFAULTS = {**RECORD_BASE, "gap_measure": "axes", "moment_unit": "diameter", "re
 BRIDGE_ONLY = ("gap_measure",)
 #: Sphere weights in one unit of ``force_unit``, and sphere radii in one unit of ``moment_unit``.
 WEIGHT_UNITS = {"sphere": 1.0, "robot": float(robot.N_SPHERES)}
-LENGTH_UNITS = {"radius": 1.0, "diameter": 2.0}
+LENGTH_UNITS = {"radius": 1.0, "diameter": 2.0, "none": float("inf")}   # none: bending left out
 MAX_ROBOTS = 5000
 #: Largest J accepted: recruit values are int64 and J must be exact in float64.
 MAX_J = 2**53
@@ -124,7 +124,7 @@ class Model:
             outputs stays in sphere weights.
         moment_unit: the length by which bending moments enter
             ``sensed_force``: ``radius`` (weight x sphere radius) or
-            ``diameter``.
+            ``diameter``; ``none`` leaves bending out (an ablation, not a reading).
         moment_about: where an arm's bending moment is taken: at the
             robot's ``center`` or at the ``sphere``'s center.
         axial: ``magnitude`` (|axial|) or ``signed`` (tension positive; the

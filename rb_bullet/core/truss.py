@@ -93,7 +93,7 @@ class TrussParams:
             divided before they enter ``sensed_force``. The paper does not
             say in which unit moments enter, and the unit scales every
             threshold F; 1 here (weight x radius), while a build takes the
-            model's (``join.truss_params``: from 0.3 the diameter, 2).
+            model's (``join.truss_params``: from 0.3 the diameter, 2; inf, bending left out, for ``none``).
         moment_about: where an arm's moment (``arm_bending``) is taken:
             ``center`` (the robot's center) or ``sphere`` (the sphere's
             center); the paper does not say.
@@ -119,7 +119,8 @@ class TrussParams:
 
     def __post_init__(self) -> None:
         for name in ("k_sphere", "k_bond", "k_arm", "node_load", "contact_radius", "moment_unit"):
-            number(getattr(self, name), f"TrussParams.{name}", lo=0.0, lo_open=True)
+            if not (name == "moment_unit" and self.moment_unit == math.inf):   # inf: bending left out
+                number(getattr(self, name), f"TrussParams.{name}", lo=0.0, lo_open=True)
         number(self.tet_radius, "TrussParams.tet_radius", lo=0.0, lo_open=True, hi=0.5, hi_open=True)
         choice(self.moment_about, READINGS["moment_about"], "TrussParams.moment_about")
         choice(self.axial, READINGS["axial"], "TrussParams.axial")
