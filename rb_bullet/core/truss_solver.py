@@ -152,17 +152,17 @@ def _factor_solve(k, f: np.ndarray) -> np.ndarray:
         u = splu(k, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
                  options={"SymmetricMode": True}).solve(f)
     except RuntimeError as exc:  # SuperLU: "Factor is exactly singular"
-        raise StructureError(f"singular stiffness matrix ({exc}); "
-                             "a mechanism or degenerate geometry") from None
+        raise StructureError(f"singular stiffness matrix ({exc}); a mechanism or degenerate geometry") from None
     _check_backward_error(k, f, u)
     return u
 
 
 def _inf_norm(k) -> float:
-    """|K|_inf; for the BSR stiffness from its blocks (every block row holds its diagonal)."""
-    if isinstance(k, bsr_matrix):
-        return float(np.add.reduceat(np.abs(k.data).sum(axis=2), k.indptr[:-1], axis=0).max())
-    return float(abs(k).sum(axis=1).max())
+    """|K|_inf, kept on ``k`` (a solve asks twice); for the BSR stiffness from its blocks (each block row has one)."""
+    if getattr(k, "_inf_norm", None) is None:
+        k._inf_norm = (float(np.add.reduceat(np.abs(k.data).sum(axis=2), k.indptr[:-1], axis=0).max())
+                       if isinstance(k, bsr_matrix) else float(abs(k).sum(axis=1).max()))
+    return k._inf_norm
 
 
 def _check_backward_error(k, f: np.ndarray, u: np.ndarray) -> None:
