@@ -486,8 +486,17 @@ def test_chain_stops_sorts_robots_by_where_they_joined(tmp_path):
     assert chain_stops.tally(spheres, reasons) == {"reversal_tip": 2, "reversal_top": 1, "recruited_side": 1,
                                                    "other_tip": 1}
     assert chain_stops.line({"reversal_tip": 1, "recruited_top": 1}).startswith("2 robots; reversal 1 (50%: tip 1,")
+    # a tower: a sphere on the plane is the ground; off it, raising the highest sphere by over half a radius, the apex
+    tower = [np.array([[0, 0, 1.0], [2, 0, 1.0], [1, 1.7, 1.0]]), np.array([[0, 0, 3.0], [2, 0, 3.0], [1, 1.7, 4.0]]),
+             np.array([[4, 0, 1.0], [6, 0, 1.0], [5, 1.7, 2.0]]), np.array([[0, 0, 5.0], [2, 0, 4.0], [1, 1.7, 4.2]]),
+             np.array([[0, 0, 3.0], [2, 0, 2.0], [1, 1.7, 2.0]])]
+    assert chain_stops.tally(tower, ["recruited", "reversal", "reversal", "reversal", "recruited"], tower=True) == {
+        "recruited_ground": 1, "reversal_apex": 2, "reversal_ground": 1, "recruited_flank": 1}
+    assert "apex 2, ground 1, flank 0" in chain_stops.line({"reversal_apex": 2, "reversal_ground": 1},
+                                                          chain_stops.TOWER_PLACES)
     for args, match in ((["--seeds", "0"], "--seeds 0"), (["--F", "0"], "F must be > 0"),
-                        (["--model", "reversal=sideways"], "model.reversal must be one of")):
+                        (["--model", "reversal=sideways"], "model.reversal must be one of"),
+                        (["--scenario", "bridge"], "invalid choice")):
         r = subprocess.run([sys.executable, "tools/chain_stops.py", *args], cwd=ROOT, env=TOOLS_ENV,
                            capture_output=True, text=True, timeout=60)
         assert r.returncode == 2 and match in r.stderr and "Traceback" not in r.stderr
