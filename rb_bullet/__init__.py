@@ -2,4 +2,4 @@
 
 Importing the package connects to nothing and imports no physics engine.
 """
-__version__ = "0.3.2"
+__version__ = "0.3.3"
