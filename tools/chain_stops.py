@@ -73,7 +73,7 @@ def main(argv=None) -> int:
     ap.add_argument("--scenario", choices=("chain", "tower"), default="chain", help="chain (default) or tower")
     ap.add_argument("--F", type=float, default=10.0, help="the threshold F (default 10)")
     ap.add_argument("--seeds", type=int, default=5, help="seeds 0..K-1 (default 5)")
-    ap.add_argument("--robots", type=int, default=100, help="robots per chain (default 100)")
+    ap.add_argument("--robots", type=int, default=100, help="robots per structure (default 100)")
     ap.add_argument("--model", action="append", metavar="KEY=VALUE", help="a reading of the paper (repeatable)")
     args = ap.parse_args(argv)
     from rb_bullet.core import config

@@ -158,7 +158,7 @@ def _factor_solve(k, f: np.ndarray) -> np.ndarray:
 
 
 def _inf_norm(k) -> float:
-    """|K|_inf, kept on ``k`` (a solve asks twice); for the BSR stiffness from its blocks (each block row has one)."""
+    """|K|_inf, kept on ``k`` (a solve asks twice); BSR from its blocks (every block row holds its diagonal)."""
     if getattr(k, "_inf_norm", None) is None:
         k._inf_norm = (float(np.add.reduceat(np.abs(k.data).sum(axis=2), k.indptr[:-1], axis=0).max())
                        if isinstance(k, bsr_matrix) else float(abs(k).sum(axis=1).max()))
