@@ -20,6 +20,8 @@ structure alike.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 from . import robot
 
 #: Edge length of one module (the lattice pitch), in sphere radii.
@@ -32,3 +34,28 @@ N_FACES = 6
 FACE_NORMALS = ((1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1))
 #: Module color (RGB), distinct from FireAnt3D's spheres.
 COLOR = (0.85, 0.70, 0.25)
+
+
+@dataclass(frozen=True)
+class Pivot:
+    """One step of a module: a rigid turn about one of its edges, cell to cell.
+
+    The lattice planner (engine-free) chooses it; the Bullet executor carries
+    it out under joint control, a driven hinge on ``edge_point``/``edge_axis``.
+
+    Attributes:
+        start: the lattice cell the module leaves, integer (i, j, k); the cell's
+            center is at ``EDGE * (i, j, k)`` plus the lattice origin.
+        end: the lattice cell it lands in.
+        edge_point: a point on the pivot edge (3,), in sphere radii, world frame.
+        edge_axis: the pivot edge's unit direction (3,); the module turns by
+            ``angle`` about it by the right-hand rule.
+        angle: the turn, in radians: +-pi/2 onto a face of a neighbour
+            (a flat step or a climb onto a wall), +-pi over a convex edge.
+    """
+
+    start: tuple[int, int, int]
+    end: tuple[int, int, int]
+    edge_point: tuple[float, float, float]
+    edge_axis: tuple[float, float, float]
+    angle: float
