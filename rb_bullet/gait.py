@@ -86,7 +86,7 @@ def _main(argv=None) -> int:
     import numpy as np
 
     from .cli import Parser, check_new_file, die, nonneg_int, pos_int
-    from .core.config import JOINTS, POLICIES, GaitParams
+    from .core.config import JOINTS, POLICIES
     from .experiments import worlds
     from .sim.climber import ExecParams
 
@@ -123,7 +123,7 @@ def _main(argv=None) -> int:
         except (OSError, RuntimeError) as e:  # the folder changed since the check, or no ffmpeg
             die(f"--video {args.video}: cannot start the video: {' '.join(str(e).split())}", code=1)
         on_flip = recorder.frame
-    gait = GaitParams(policy=args.policy, joints=args.joints)
+    gait = worlds.study_gait(policy=args.policy, joints=args.joints)
     exe = ExecParams(monitor=args.monitor)
     try:
         c, gw = worlds.walk(args.world, args.seed, gait, exe, args.flips, gui=args.gui, on_flip=on_flip,

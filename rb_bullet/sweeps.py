@@ -36,7 +36,7 @@ from pathlib import Path  # noqa: E402
 
 from .cli import FolderLock, Parser, check_out_dir, die, nonneg_int, pos_float, pos_int  # noqa: E402
 from .core.checks import number  # noqa: E402
-from .core.config import MAX_SEED, ScenarioError, parse_readings  # noqa: E402
+from .core.config import ACTIVE_LOADS, MAX_SEED, ScenarioError, parse_readings  # noqa: E402
 from .experiments import sweep  # noqa: E402
 from .experiments.executors import MAX_WORKERS  # noqa: E402
 from .startup import interruptible, run_main  # noqa: E402
@@ -50,9 +50,9 @@ def _list(kind, name):
             try:
                 vals.append(kind(part))
             except Exception as e:  # argparse types raise ArgumentTypeError; show its message
-                raise ValueError(f"--{name}: {e}") from None
+                raise ValueError(f"--{name.replace('_', '-')}: {e}") from None
         if not vals:
-            raise ValueError(f"--{name}: empty list")
+            raise ValueError(f"--{name.replace('_', '-')}: empty list")
         return vals
     return parse
 
@@ -81,6 +81,10 @@ def parser() -> Parser:
     g.add_argument("--scale", type=pos_float, default=1.0, help="multiply every F by this (default 1)")
     g.add_argument("--active", help="robots climbing at once, comma separated (integers >= 1; default: "
                                     "one at a time, the paper's loop; see docs/crowd.md)")
+    g.add_argument("--bond-strength", help="bond strengths, comma separated (> 0, weights; default: "
+                                           "unbreakable, the paper's bonds; see docs/bonds.md)")
+    g.add_argument("--active-load", help=f"with --active, what climbers load: {', '.join(ACTIVE_LOADS)}, "
+                                         "comma separated (default: the scenario's)")
     g.add_argument("--model", action="append", metavar="KEY=VALUE",
                    help="a reading of the paper for every run (repeatable; see docs/fidelity.md)")
     ap.add_argument("--out", metavar="DIR", help="sweep folder (records/ is created inside)")
@@ -104,14 +108,15 @@ def specs_from_args(args) -> list[sweep.RunSpec]:
         raise ScenarioError("give --scenario or --preset, not both")
     readings = parse_readings(args.model)
     lists = {}
-    for name, kind in (("F", _f), ("B", _b), ("J", pos_int), ("gap", _f)):
+    for name, kind in (("F", _f), ("B", _b), ("J", pos_int), ("gap", _f), ("bond_strength", pos_float),
+                       ("active_load", str)):
         text = getattr(args, name)
         if text is not None:
             lists[name] = _list(kind, name)(text)
     active = None if args.active is None else _list(pos_int, "active")(args.active)
     if args.preset:
         if lists:
-            raise ScenarioError(f"--preset fixes the parameters; drop --{', --'.join(lists)}")
+            raise ScenarioError(f"--preset fixes the parameters; drop --{', --'.join(lists).replace('_', '-')}")
         return sweep.preset(args.preset, seeds, scale=args.scale, robots=args.robots, model=readings, active=active)
     if not args.scenario:
         raise ScenarioError("name a --scenario or a --preset (or --list-presets)")

@@ -132,7 +132,10 @@ def test_cli_active_fields(tmp_path):
                                           ("fidelity-radius-progress-s0-9", "6e67312c4b4f"),
                                           ("results-matrix", "82dbbe91569f"),
                                           ("fidelity-gap-faces-s0-9", "6085be8f612a"),
-                                          ("fidelity-signed-s0-9", "3edc77c86d27")])
+                                          ("fidelity-signed-s0-9", "3edc77c86d27"),
+                                          # the 100-seed matrix's, made at today's defaults on a frozen commit
+                                          ("m100-tower-F", "a3fffd8d8c4c"),
+                                          ("m100-chain-F", "64adee555061")])
 def test_one_active_reruns_stored_sweep_records(path, run_id):
     """Records of the one-at-a-time loop (docs/records) rerun with ``active = 1``: same steps, stress, spheres."""
     from rb_bullet.experiments import archive
@@ -143,8 +146,10 @@ def test_one_active_reruns_stored_sweep_records(path, run_id):
                                               model={**RECORD_BASE, **(rec.get("model") or {})})
     res = build.run(dataclasses.replace(sc, active=1))
     assert res.sim_steps == rec["sim_steps"] and res.structure.n_robots == rec["joined"]
-    # to 1e-6: the stored records predate solver changes that move the stress in its ninth digit
-    assert res.summary()["peak_stress"] == pytest.approx(rec["peak_stress"], rel=1e-6)
+    # to 1e-6: the older records predate solver changes that move the stress in its ninth digit; the
+    # 100-seed matrix's are of the current solver, and rerun to the bit
+    exact = path.startswith("m100-")
+    assert res.summary()["peak_stress"] == pytest.approx(rec["peak_stress"], rel=0 if exact else 1e-6)
     spheres = [[round(float(c), 2) for c in p] for p in res.structure.spheres.reshape(-1, 3)]
     assert spheres == rec["spheres"]
     assert res.sim_time == pytest.approx(rec["sim_steps"] / 15.0)

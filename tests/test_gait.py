@@ -8,7 +8,6 @@ few small walks of the other rows against the stored per-seed outcomes.
 """
 import argparse
 import functools
-import importlib.util
 import json
 import re
 import subprocess
@@ -20,7 +19,7 @@ import pytest
 
 from rb_bullet.core.config import GaitParams
 from rb_bullet.experiments import worlds
-from rb_bullet.experiments.worlds import walk
+from rb_bullet.experiments.worlds import study_gait, walk
 from rb_bullet.sim.climber import STOP_REASONS, ExecParams
 
 REPO = Path(__file__).resolve().parent.parent
@@ -33,10 +32,9 @@ HOLD_MOVE = 0.01  # how far its center may move meanwhile (sphere radii)
 
 
 def _gait_eval():
-    spec = importlib.util.spec_from_file_location("gait_eval", REPO / "tools" / "gait_eval.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    from rb_bullet.experiments import gait_eval
+
+    return gait_eval
 
 
 @functools.lru_cache(maxsize=None)
@@ -75,7 +73,7 @@ def _hold(c) -> float:
 def runs(request):
     out = []
     for seed in SEEDS:
-        c, gw = walk(request.param, seed, GaitParams(), ExecParams(monitor=True))
+        c, gw = walk(request.param, seed, study_gait(), ExecParams(monitor=True))
         try:
             out.append({"success": gw.success(c.pose), "reason": c.stop_reason, "trace": list(c.trace),
                         "bonds": len(c.bonds), "held_move": _hold(c)})
@@ -87,7 +85,7 @@ def runs(request):
 def test_world_reaches_its_goal(runs):
     """The default row's cells, exactly: the stored table's counts (which the results page states)."""
     name, rs = runs
-    row = _stored_row(name, GaitParams())
+    row = _stored_row(name, study_gait())
     ok = sum(r["success"] for r in rs)
     assert (ok, len(rs)) == (row["success"], row["runs"]), f"{name}: {ok}/{len(rs)}, the table says " \
                                                             f"{row['success']}/{row['runs']}"
@@ -115,7 +113,7 @@ def test_physically_honest(runs):
 def test_bonds_hold_after_every_flip(world):
     """After each flip the robot is held still for 50 steps: on a wall or a ceiling its bonds carry it."""
     moves = []
-    c, _ = walk(world, 0, GaitParams(), ExecParams(), max_flips=12, on_flip=lambda cl: moves.append(_hold(cl)))
+    c, _ = walk(world, 0, study_gait(), ExecParams(), max_flips=12, on_flip=lambda cl: moves.append(_hold(cl)))
     c.world.close()
     assert len(moves) >= 8
     assert max(moves) < HOLD_MOVE, f"{world}: a robot held after a flip moved {max(moves):.3g}"
@@ -139,7 +137,7 @@ def _label_gait(label: str) -> GaitParams:
     kw = {"policy": policy, "joints": joints}
     for key, value in re.findall(r"`(\w+)=(\w+)`", label):
         kw[key] = {"False": False, "True": True}.get(value, value)
-    return GaitParams(**kw)
+    return study_gait(**kw)
 
 
 def test_readme_table_is_the_stored_table():
@@ -151,7 +149,7 @@ def test_readme_table_is_the_stored_table():
     assert m and m.group(1) == js["command"], "the results page must quote the command that wrote the table"
     gaits = [_label_gait(label) for label, _ in rows]
     table = _gait_eval().TABLE
-    assert gaits == [GaitParams(**kw) for kw in table], "the results page's rows are tools/gait_eval.TABLE, in order"
+    assert gaits == [study_gait(**kw) for kw in table], "the results page's rows are tools/gait_eval.TABLE, in order"
     assert len(js["rows"]) == len(table) * len(js["worlds"])
     for gait, (label, cells) in zip(gaits, rows):
         want = [f"{r['success']}/{r['runs']}" for r in (_stored_row(w, gait) for w in js["worlds"])]
@@ -185,43 +183,43 @@ def _stored_summits(gait: GaitParams, seeds) -> tuple:
 
 def test_hinge_never_reaches_a_pile_summit():
     seeds = tuple(range(6))
-    hinge = _summits(GaitParams(joints="hinge"), seeds)
-    default = _summits(GaitParams(), seeds)
+    hinge = _summits(study_gait(joints="hinge"), seeds)
+    default = _summits(study_gait(), seeds)
     assert sum(hinge) == 0, f"the 1-DOF hinge reached {sum(hinge)} of {len(seeds)} summits"
     assert sum(default) >= 5, f"the default reached {sum(default)} of {len(seeds)} summits"
-    assert hinge == _stored_summits(GaitParams(joints="hinge"), seeds)
+    assert hinge == _stored_summits(study_gait(joints="hinge"), seeds)
 
 
 def test_lookahead_beats_greedy_on_piles():
     seeds = tuple(range(8))
-    look = _summits(GaitParams(), seeds)
-    greedy = _summits(GaitParams(policy="greedy"), seeds)
-    assert look == _stored_summits(GaitParams(), seeds)
-    assert greedy == _stored_summits(GaitParams(policy="greedy"), seeds)
+    look = _summits(study_gait(), seeds)
+    greedy = _summits(study_gait(policy="greedy"), seeds)
+    assert look == _stored_summits(study_gait(), seeds)
+    assert greedy == _stored_summits(study_gait(policy="greedy"), seeds)
     assert sum(look) > sum(greedy), f"look-ahead {sum(look)}, greedy {sum(greedy)} of {len(seeds)}"
     # the claim itself rests on the stored table's 20 starts, whose sample above walks again
     stored_look, stored_greedy = (_stored_row("pile", g)["success"]
-                                  for g in (GaitParams(), GaitParams(policy="greedy")))
+                                  for g in (study_gait(), study_gait(policy="greedy")))
     assert stored_look >= stored_greedy + 5, f"stored: look-ahead {stored_look}, greedy {stored_greedy} of 20"
 
 
 def test_always_two_flips_ahead_reaches_the_summit():
     seeds = tuple(range(4))
-    gait = GaitParams(lazy=False)
+    gait = study_gait(lazy=False)
     got = _summits(gait, seeds)
     assert got == _stored_summits(gait, seeds) and sum(got) >= 3
 
 
 def test_naive_policy_stops_at_the_foot_of_a_pile():
     seeds = tuple(range(4))
-    got = _summits(GaitParams(policy="naive"), seeds)
-    assert got == _stored_summits(GaitParams(policy="naive"), seeds) == (False,) * len(seeds)
+    got = _summits(study_gait(policy="naive"), seeds)
+    assert got == _stored_summits(study_gait(policy="naive"), seeds) == (False,) * len(seeds)
 
 
 def test_center_measure_walks_the_floor():
     """``measure="center"``: the robot's distance is its center's; it still walks to a goal on the floor."""
     for seed in range(3):
-        c, gw = walk("floor", seed, GaitParams(measure="center"))
+        c, gw = walk("floor", seed, study_gait(measure="center"))
         try:
             assert gw.success(c.pose) and c.stop_reason == "reversal"
             d = [t.distance for t in c.trace]
@@ -232,7 +230,7 @@ def test_center_measure_walks_the_floor():
 
 def test_search_policy_walks_the_floor():
     for seed in range(2):
-        c, gw = walk("floor", seed, GaitParams(policy="search"))
+        c, gw = walk("floor", seed, study_gait(policy="search"))
         try:
             assert gw.success(c.pose) and c.stop_reason == "reversal"
         finally:
@@ -272,9 +270,9 @@ def test_same_seed_same_walk():
 
 def test_tally_reports_unmeasured_values_as_not_measured(tmp_path, capsys):
     ge = _gait_eval()
-    plain = ge.evaluate("floor", [0], GaitParams(), monitor=False)
+    plain = ge.evaluate("floor", [0], study_gait(), monitor=False)
     assert plain["penetration"] is None and plain["drift"] is None and plain["peak_torque"] is None
-    watched = ge.evaluate("floor", [0], GaitParams(), monitor=True)
+    watched = ge.evaluate("floor", [0], study_gait(), monitor=True)
     assert 0 < watched["peak_torque"] <= ExecParams().torque_limit + 1e-9
     assert 0 <= watched["penetration"] <= 0.01 and 0 <= watched["drift"] < 0.01
     assert plain["success"] == watched["success"] == 1 and plain["walks"] == watched["walks"]

@@ -105,7 +105,7 @@ def test_flips_onto_peers_never_penetrate():
     reason = None
     for _ in range(25):
         f, reason = policy.choose(pose, fp.bonded_spheres(pose, obs, 2e-3), obs, goal,
-                                   config.GaitParams(), best)
+                                   config.GaitParams(reversal="progress"), best)
         if f is None:
             break
         c = f.pose.spheres()

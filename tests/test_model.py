@@ -36,8 +36,9 @@ def test_defaults_are_the_adopted_model():
     assert m.recorded() == {k: v for k, v in config.DEFAULTS.items() if v != config.RECORD_BASE[k]}
     # moments in diameters and the literal reversal, from 0.3 (the README's "How the model maps to the paper")
     assert (m.moment_unit, m.reversal, m.gap_measure, m.force_unit) == ("diameter", "undo", "axes", "sphere")
-    assert m.gait() == config.GaitParams(reversal="undo") and config.GaitParams().reversal == "progress"
-    assert truss_params(m) == TrussParams(moment_unit=2.0)
+    # each reading declared once: the gait's and the truss's defaults are the model's
+    assert m.gait() == config.GaitParams() and config.GaitParams().reversal == "undo"
+    assert truss_params(m) == TrussParams() and TrussParams().moment_unit == 2.0
     assert m.weight_unit == 1.0 and Model(force_unit="robot").weight_unit == 3.0
     assert Model(moment_unit="diameter").length_unit == 2.0
 
@@ -121,10 +122,10 @@ def test_moment_about_center_or_sphere_hand_statics():
 
 def test_moment_unit_and_signed_axial():
     s = _cantilevered()
-    r1, r2 = solve(s, TrussParams()), solve(s, TrussParams(moment_unit=2.0))
+    r1, r2 = solve(s, TrussParams(moment_unit=1.0)), solve(s, TrussParams(moment_unit=2.0))
     np.testing.assert_allclose(r2.sensed_force, (np.abs(r1.arm_axial) + r1.arm_bending / 2).mean(axis=1))
     assert r2.sensed_force[0] < r1.sensed_force[0]
-    signed = solve(s, TrussParams(axial="signed"))
+    signed = solve(s, TrussParams(moment_unit=1.0, axial="signed"))
     want = np.maximum(0.0, (r1.arm_axial + r1.arm_bending).mean(axis=1))
     np.testing.assert_allclose(signed.sensed_force, want, atol=1e-9)
     with pytest.raises(ValueError, match="moment_about must be one of"):
@@ -213,7 +214,7 @@ def test_reversal_undo_walks_on_where_progress_stops():
     pose = flat_pose((0.0, 0.0), 0.0)
     goal = np.array([0.0, 0.0, 65.0])
     here = {pose_key(pose)}
-    assert choose(pose, [0, 1, 2], obs, goal, config.GaitParams(), 1.0, visited=here) == (None, "reversal")
+    assert choose(pose, [0, 1, 2], obs, goal, config.GaitParams(reversal="progress"), 1.0, visited=here) == (None, "reversal")
     undo = config.GaitParams(reversal="undo")
     flip, reason = choose(pose, [0, 1, 2], obs, goal, undo, 1.0, visited=here)
     assert reason is None and pose_key(flip.pose) not in here

@@ -77,6 +77,27 @@ def test_active_runs_have_their_own_ids_and_fields(tmp_path):
     assert sweep.preset("tower-F", 1, active=4)[0].active == 4
 
 
+
+def test_bond_strength_and_active_load_are_axes(tmp_path):
+    """Bond strength and the active load as sweep axes: their own ids, the fall's fields, the old ids kept."""
+    plain, = sweep.grid("tower", 1, robots=4)
+    weak, strong = sweep.grid("tower", 1, robots=4, bond_strength=[1e-3, 1e9])
+    assert (weak.bond_strength, strong.bond_strength) == (1e-3, 1e9) and plain.bond_strength is None
+    assert len({plain.run_id, weak.run_id, strong.run_id}) == 3
+    # an unset axis leaves the id as it was before the axis existed (pinned above)
+    assert sweep.RunSpec("tower", 3, 0, 1.0, 3.0, 5, bond_strength=None, active_load=None).run_id == "605dd581487e"
+    recs = [sweep.run_one(s) for s in (weak, strong, plain)]
+    assert all(r["error"] is None for r in recs)
+    w, s, p = recs
+    # a bond weaker than any stress breaks at once: every robot falls; one too strong to break keeps the run
+    assert w["bonds_broken"] > 0 and w["robots_lost"] == 4 and w["joined"] == 0
+    assert s["bonds_broken"] == 0 and s["robots_lost"] == 0 and s["spheres"] == p["spheres"]
+    assert s["max_bond_stress"] > 0 and "bonds_broken" not in p
+    lo, hi = sweep.grid("tower", 1, robots=3, active=2, active_load=["contacts", "none"])
+    assert lo.run_id != hi.run_id and (lo.active_load, hi.active_load) == ("contacts", "none")
+    with pytest.raises(ValueError, match="active_load"):
+        sweep.grid("tower", 1, robots=3, active=2, active_load="moon")
+
 def test_grid_scale_and_presets():
     assert [s.F for s in sweep.grid("tower", 1, F=[2.0, 4.0], scale=2.5)] == [5.0, 10.0]
     t = sweep.preset("table1", 2)

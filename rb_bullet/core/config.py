@@ -297,8 +297,8 @@ class GaitParams:
         lazy: look a second flip ahead only when no single flip makes progress.
         measure: ``sphere`` (the sphere nearest the goal) or ``center``: the robot's distance.
         max_flips: the flip budget of one robot.
-        reversal: when a robot stops by reversal (``Model.reversal``, ``policy.choose``); a scenario
-            takes its model's (``undo``), the gait's own default stays ``progress`` (a goal within reach).
+        reversal: when a robot stops by reversal (``Model.reversal``, ``policy.choose``); the
+            default is the model's, read once from ``DEFAULTS``.
     """
 
     policy: str = DEFAULTS["policy"]
@@ -314,7 +314,7 @@ class GaitParams:
     lazy: bool = True
     measure: str = DEFAULTS["measure"]
     max_flips: int = 200
-    reversal: str = "progress"
+    reversal: str = DEFAULTS["reversal"]
 
     def __post_init__(self):
         choice(self.policy, POLICIES, "policy")

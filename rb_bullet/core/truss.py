@@ -51,7 +51,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .checks import choice, number, vector
-from .config import DEFAULTS, READINGS
+from .config import DEFAULTS, LENGTH_UNITS, READINGS
 from .robot import N_SPHERES
 from .sensing import sensed_force
 from .structure import Structure
@@ -92,8 +92,8 @@ class TrussParams:
         moment_unit: length (sphere radii) by which bending moments are
             divided before they enter ``sensed_force``. The paper does not
             say in which unit moments enter, and the unit scales every
-            threshold F; 1 here (weight x radius), while a build takes the
-            model's (``join.truss_params``: from 0.3 the diameter, 2; inf, bending left out, for ``none``).
+            threshold F. The default is ``Model.moment_unit``'s, read once
+            from ``config.DEFAULTS``: the diameter, 2 (inf, bending left out, for ``none``).
         moment_about: where an arm's moment (``arm_bending``) is taken:
             ``center`` (the robot's center) or ``sphere`` (the sphere's
             center); the paper does not say.
@@ -111,7 +111,7 @@ class TrussParams:
     k_arm: float = 2e9
     node_load: float = 0.25
     contact_radius: float = 0.5
-    moment_unit: float = 1.0
+    moment_unit: float = LENGTH_UNITS[DEFAULTS["moment_unit"]]
     moment_about: str = DEFAULTS["moment_about"]
     axial: str = DEFAULTS["axial"]
     sensed_at: str = DEFAULTS["sensed_at"]

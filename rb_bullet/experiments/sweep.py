@@ -71,6 +71,8 @@ class RunSpec:
     gap: float | None = None
     model: tuple = ()   # the readings that differ from config.RECORD_BASE, ((name, value), ...) sorted
     active: int | None = None  # robots climbing at once (``--active K``); None: the paper's loop
+    bond_strength: float | None = None  # bonds break above this stress (weights); None: unbreakable, the paper's
+    active_load: str | None = None  # with ``active``: the climbers' load (``Scenario.active_load``); None: its default
 
     @property
     def run_id(self) -> str:
@@ -92,6 +94,9 @@ def run_id(fields: dict) -> str:
         canon["model"] = model
     if fields.get("active") is not None:  # and so do the paper's one-at-a-time runs
         canon["active"] = int(fields["active"])
+    for key, kind in (("bond_strength", float), ("active_load", str)):  # and runs with the paper's bonds
+        if fields.get(key) is not None:
+            canon[key] = kind(fields[key])
     text = json.dumps(canon, sort_keys=True, separators=(",", ":"))
     return hashlib.sha1(text.encode()).hexdigest()[:12]
 
@@ -103,7 +108,8 @@ def _as_list(v) -> list:
 
 
 def grid(scenario: str, seeds: int | Iterable[int], robots: int | None = None, F=None, B=None, J=None,
-         gap=None, scale: float = 1.0, model: dict | None = None, active=None) -> list[RunSpec]:
+         gap=None, scale: float = 1.0, model: dict | None = None, active=None, bond_strength=None,
+         active_load=None) -> list[RunSpec]:
     """The specs of one grid cell family, ordered seed-major (every cell's seed 0 first).
 
     Args:
@@ -114,6 +120,10 @@ def grid(scenario: str, seeds: int | Iterable[int], robots: int | None = None, F
         scale: multiplies every F (the scale-of-F study); 1 for the paper's F.
         model: readings of the paper (``config.Model`` fields) for every run; None for the defaults.
         active: robots climbing at once (``--active K``): a value, a list, or None for the paper's loop.
+        bond_strength: the stress above which a bond breaks, in weights: a value, a list, or None
+            (unbreakable, the paper's bonds).
+        active_load: with ``active``, what the climbers load (``Scenario.active_load``): a value, a
+            list, or None for the scenario's.
 
     Raises:
         ScenarioError: (a ValueError) naming a bad scenario or value.
@@ -139,19 +149,22 @@ def grid(scenario: str, seeds: int | Iterable[int], robots: int | None = None, F
     if gap is not None and base.structure != "bridge":
         raise ScenarioError(f"gap applies to a bridge only, not a {base.structure}")
     cells = []
-    for f, b, j, g, k in product(_as_list(F), _as_list(B), _as_list(J), _as_list(gap), _as_list(active)):
+    for f, b, j, g, k, s, ld in product(_as_list(F), _as_list(B), _as_list(J), _as_list(gap), _as_list(active),
+                                        _as_list(bond_strength), _as_list(active_load)):
         if f is not None or scale != 1.0:
             f = (base.params.F if f is None else f) * scale
-        sc = base.with_overrides(robots=robots, F=f, B=b, J=j, gap=g, model=model or {}, active=k)  # validates
-        cells.append(sc)
+        sc = base.with_overrides(robots=robots, F=f, B=b, J=j, gap=g, model=model or {}, active=k,
+                                 bond_strength=s, active_load=ld)  # validates
+        cells.append((sc, ld))
     if len(seeds) * len(cells) > MAX_RUNS:
         raise ScenarioError(f"a grid of at most {MAX_RUNS} runs, got {len(seeds) * len(cells)}")
     specs = []
     for s in seeds:
-        for sc in cells:
+        for sc, ld in cells:
             specs.append(RunSpec(scenario, sc.robots, s, sc.params.F, sc.params.B, sc.params.J,
                                  sc.environment.gap if sc.structure == "bridge" else None,
-                                 tuple(sorted(sc.model.recorded(sc.structure == "bridge").items())), sc.active))
+                                 tuple(sorted(sc.model.recorded(sc.structure == "bridge").items())), sc.active,
+                                 sc.params.bond_strength, ld))
     return specs
 
 
@@ -218,8 +231,9 @@ def run_one(spec: RunSpec) -> dict:
            **spec.params()}
     if spec.model:
         rec["model"] = dict(spec.model)
-    if spec.active is not None:
-        rec["active"] = spec.active
+    for key in ("active", "bond_strength", "active_load"):
+        if getattr(spec, key) is not None:
+            rec[key] = getattr(spec, key)
     t0 = time.perf_counter()
     try:
         from ..core.config import RECORD_BASE, get
@@ -229,7 +243,8 @@ def run_one(spec: RunSpec) -> dict:
         sc = get(spec.scenario).with_overrides(robots=spec.robots, seed=spec.seed, F=spec.F,
                                                B=spec.B, J=spec.J, gap=spec.gap,
                                                model={**RECORD_BASE, **dict(spec.model)},
-                                               active=spec.active)
+                                               active=spec.active, bond_strength=spec.bond_strength,
+                                               active_load=spec.active_load)
         res = build.run(sc)
         rec.update(_metrics(res))
         rec["error"] = None
@@ -252,6 +267,11 @@ def _metrics(res) -> dict:
     out.update({"sim_steps": s["sim_steps"], "wall_s": s["wall_s"], "version": s["version"]})
     if "active" in s:
         out.update({"sim_time": s["sim_time"], "waits": s["waits"]})
+    if "bond_strength" in s:
+        from ..core.output import structure_json
+
+        out.update({k: s[k] for k in ("bonds_broken", "collapses", "robots_lost", "fall_penetration")})
+        out["max_bond_stress"] = max([b["stress"] for b in structure_json(res)["bonds"]] or [0.0])
     out["growth"] = {"n": [r["n"] for r in res.rows], "value": [r[metric] for r in res.rows],
                      "peak_stress": [r["peak_stress"] for r in res.rows]}
     sp = res.structure.spheres.reshape(-1, 3)

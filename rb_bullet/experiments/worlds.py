@@ -23,6 +23,17 @@ if TYPE_CHECKING:  # the simulator is imported only when a walk runs
 
 WORLDS = ("floor", "wall", "ceiling", "edge", "pile")
 
+#: The stop rule of the gait study (``Model.reversal``'s ``progress``). Each world's goal is
+#: within reach (a summit, a wall's top, a point past an edge) and the study asks whether the
+#: robot gets there, so a walk stops only when no flip gets it closer than its best so far; a
+#: build's robots stop by the model's rule (``undo``) instead.
+STUDY_REVERSAL = "progress"
+
+
+def study_gait(**kw) -> GaitParams:
+    """The gait study's ``GaitParams``: the defaults with ``STUDY_REVERSAL``; ``kw`` sets the rest."""
+    return GaitParams(**{"reversal": STUDY_REVERSAL, **kw})
+
 
 @dataclass
 class GaitWorld:
@@ -145,6 +156,6 @@ def walk(world_name: str, seed: int, gait: GaitParams | None = None, exe: ExecPa
     w = World(gw.env, gui=gui, visual=visual or gui)
     for pose in gw.frozen:
         w.add_frozen(pose)
-    c = Climber(w, gw.start, gw.goal, gait or GaitParams(), exe or ExecParams())
+    c = Climber(w, gw.start, gw.goal, gait or study_gait(), exe or ExecParams())
     c.run(max_flips, after_flip=None if on_flip is None else (lambda cl: on_flip(cl) and None))
     return c, gw
