@@ -61,6 +61,20 @@ def test_the_scorecard_command_gives_the_section(tmp_path):
     cols = [c.strip() for c in row.split("|")]
     lo, hi = (float(x) for x in cols[5].split(" to "))
     assert lo <= float(cols[4]) <= hi and cols[6] == "0.75" and cols[7] == ("yes" if lo <= 0.75 <= hi else "no")
+    # the other claims' figures, each beside its verdict by today's rule: the scorecard's own row
+    card = text.split("## Scorecard")[1].split("## Table 1")[0].splitlines()
+    verdict = {tuple(c.strip() for c in ln.split("|")[1:3]): ln.split("|")[6].strip().split(" (")[0].strip("*")
+               for ln in card if ln.startswith("| ") and ln.count("|") >= 7}
+    for head in ("| tower | spheres near a height ~ (distance from top)^2 | median exponent over F, summed over k = 10",
+                 "| chain | smaller J longer (as the tower, J=5 close to J=1000) | share of steps the paper's way |",
+                 "| tower | height falls with B (~1/B) | exponent in B at F=5 |",
+                 "| cantilever | lengthening stops after about N = 5, 17, 20 for F = 1, 2.5, 5 | median stall N"):
+        row = next(ln for ln in text.splitlines() if ln.startswith(head))
+        cols = [c.strip() for c in row.split("|")]
+        assert cols[8] == verdict[(cols[1], cols[2])]
+    cell = [[c.strip() for c in ln.split("|")] for ln in text.splitlines()
+            if ln.startswith("| bridge | Table 1, F=10 B=3 J=5 gap 20 |")]
+    assert [c[3].split(" (")[0] for c in cell] == ["Weibull median", "success rate"] and cell[1][6] == "1"
     bad = subprocess.run([sys.executable, "tools/results.py", "--records", "docs/records/results-matrix.jsonl.gz",
                           "--out", str(tmp_path / "x.md"), "--intervals", "-1"], cwd=REPO, capture_output=True,
                          text=True, timeout=120)

@@ -141,8 +141,11 @@ def profile(records: list[dict], from_top: bool = True, band: float = 1.0, step:
     Returns ``(d, count, d_fit)``: the count summed over structures at each
     d, and the largest d a fit should use.
     """
-    if align not in PROFILE_ALIGNS:
-        raise ValueError(f"align must be one of {', '.join(PROFILE_ALIGNS)}, not {align!r}")
+    return profile_of_heights(heights(records, from_top, z_limit), from_top, band, step, align)
+
+
+def heights(records: list[dict], from_top: bool = True, z_limit: float | None = None) -> list[np.ndarray]:
+    """The sphere centers' heights of each final structure that ``profile`` counts (empty ones left out)."""
     zs = []
     for r in records:
         z = np.array([p[2] for p in r["spheres"]], float)
@@ -150,7 +153,15 @@ def profile(records: list[dict], from_top: bool = True, band: float = 1.0, step:
             z = z[z <= z_limit] if not from_top else z[z >= z_limit]
         if len(z):
             zs.append(z)
-    if not zs:
+    return zs
+
+
+def profile_of_heights(zs: list[np.ndarray], from_top: bool = True, band: float = 1.0, step: float = 1.0,
+                       align: str = "common") -> tuple[np.ndarray, np.ndarray, float]:
+    """``profile`` of structures given by their spheres' heights (``heights``): ``(d, count, d_fit)``."""
+    if align not in PROFILE_ALIGNS:
+        raise ValueError(f"align must be one of {', '.join(PROFILE_ALIGNS)}, not {align!r}")
+    if not len(zs):
         return np.zeros(0), np.zeros(0), 0.0
     sign = 1.0 if from_top else -1.0  # a height d from the extreme is ext - sign * d
     if align == "common":

@@ -190,6 +190,21 @@ def profile_claim(recs, structure, target, paper_r2, text, scale):
                  exp_verdict(p_med, r2_mean, target))
 
 
+def steps_holding(values, means, sign, close=None) -> tuple[int, int]:
+    """Of the steps between neighbouring ``values``' means, how many go the paper's way, and how many there are.
+
+    A step goes the paper's way when the mean moves in direction ``sign``
+    (+1 rising, -1 falling); the step between the pair ``close`` also when
+    its two means are within 10% of each other (``trend_claim``).
+    """
+    holds = pairs = 0
+    for (va, a), (vb, b) in zip(zip(values, means), zip(values[1:], means[1:])):
+        pairs += 1
+        near = close is not None and (va, vb) == tuple(close) and abs(b - a) <= 0.1 * abs(a)
+        holds += bool((b - a) * sign > 0 or near)
+    return holds, pairs
+
+
 def trend_claim(recs, structure, key, values, F_values, field, sign, text, paper, scale, exponent=None,
                 close=None):
     """``field`` moves with ``key`` in direction ``sign`` (+1 rising, -1 falling) at each F.
@@ -220,10 +235,8 @@ def trend_claim(recs, structure, key, values, F_values, field, sign, text, paper
             affine.append(aff["r2"])
             part += f" (~{key}^{fit['p']:.2f}, R^2 {fit['r2']:.2f}; a + b/{key}: R^2 {aff['r2']:.2f})"
         parts.append(part)
-        for (va, a), (vb, b) in zip(zip(values, means), zip(values[1:], means[1:])):
-            pairs += 1
-            near = close is not None and (va, vb) == tuple(close) and abs(b - a) <= 0.1 * abs(a)
-            holds += (b - a) * sign > 0 or near
+        h, n = steps_holding(values, means, sign, close)
+        holds, pairs = holds + h, pairs + n
     if not pairs:
         return claim(structure, text, paper, "-", f"{nruns} runs", "not run", "the B/J cells were not swept")
     verdict = "reproduces" if holds == pairs else "partly" if holds >= pairs / 2 else "does not"

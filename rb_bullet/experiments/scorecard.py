@@ -135,7 +135,8 @@ def render(records, scale, figures: Path | None, out: Path, note: str | None, ro
            command: str = "python tools/results.py", second=None, draws: int = 0) -> str:
     """The page (markdown) of the scorecard of ``records``; with ``figures``, the figures in that folder are linked.
 
-    With ``draws`` > 0 the laws get their bootstrap intervals (``experiments.intervals``).
+    With ``draws`` > 0 every fitted figure gets its bootstrap interval (``experiments.intervals``,
+    ``experiments.claim_intervals``).
     """
     recs = an.ok(records)
     paper_rows = t1.read_paper()
@@ -188,9 +189,11 @@ def render(records, scale, figures: Path | None, out: Path, note: str | None, ro
     if scaled:
         L += [f"At F x {scale:g}:", "", t1.markdown(scaled[1]), ""]
     if draws:
-        from .intervals import law_intervals, markdown
+        from .claim_intervals import claim_intervals
+        from .intervals import by_structure, law_intervals, markdown
 
-        L += markdown(law_intervals(recs, draws), draws)
+        verdicts = {(c["section"], c["claim"]): c["verdict"] for c in cards}
+        L += markdown(by_structure(law_intervals(recs, draws) + claim_intervals(recs, draws)), draws, verdicts)
     if second:
         L += second_set(cards, rows, second, paper_rows)
     L += ["## The scale of F", "",
@@ -257,7 +260,8 @@ def main(argv=None) -> int:
     ap.add_argument("--figures", default="docs/figures", help="folder of the figures to link (default docs/figures)")
     ap.add_argument("--scale", type=pos_float, default=1.0, help="also score at F = S x the paper's F")
     ap.add_argument("--intervals", type=int, default=0, metavar="N",
-                    help="also give each law a 95%% bootstrap interval over N resamples of the structures")
+                    help="also give each claim's fitted figures a 95%% bootstrap interval over N resamples "
+                         "of the structures")
     ap.add_argument("--second", nargs="+", metavar="DIR",
                     help="records of the same cells on other seeds: the scorecard again, beside the first")
     ap.add_argument("--profile-align", choices=an.PROFILE_ALIGNS, default=claims.PROFILE_ALIGN,
