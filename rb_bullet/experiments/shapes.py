@@ -69,6 +69,21 @@ def table(records: list[dict], n_draws: int, seed: int) -> dict:
     return out
 
 
+def tick_ks(ks, ratio: float = 1.25) -> list[int]:
+    """The k to label on the log axis: each at least ``ratio`` times the one before, the largest always.
+
+    Cells of unequal size end at nearby k (29 and 30 runs), whose labels
+    would print over each other; of two such, the larger is kept.
+    """
+    out = []
+    for k in sorted(ks):
+        if out and k < ratio * out[-1]:
+            out[-1] = k  # still at least ratio x the one before it, which out[-1] was
+        else:
+            out.append(k)
+    return out
+
+
 def figure(tab: dict, path: Path) -> None:
     """The exponent against the number of structures summed, per F."""
     import matplotlib
@@ -92,7 +107,7 @@ def figure(tab: dict, path: Path) -> None:
                         label=f"F={F:g}, own {an.SHAPES[structure]['from']}")
         ax.axhline(target, color="k", lw=1, ls=":", label=f"paper: d^{target:g} (100 runs)")
         ax.set_xscale("log")
-        ks = sorted({k for row in cells.values() for k, *_ in row["common"]})
+        ks = tick_ks({k for row in cells.values() for k, *_ in row["common"]})
         ax.set_xticks(ks, [str(k) for k in ks])
         ax.xaxis.set_minor_locator(matplotlib.ticker.NullLocator())
         ax.set_xlabel("structures summed, k")
