@@ -489,12 +489,8 @@ def test_a_falling_line_does_not_grow_linearly():
 
 
 def test_chain_stops_sorts_robots_by_where_they_joined(tmp_path):
-    """tools/chain_stops.py: a robot below every earlier one is at the tip; above the plane, on the top."""
-    sys.path.insert(0, str(ROOT / "tools"))
-    try:
-        import chain_stops
-    finally:
-        sys.path.remove(str(ROOT / "tools"))
+    """experiments/chain_stops.py: a robot below every earlier one is at the tip; above the plane, on the top."""
+    from rb_bullet.experiments import chain_stops
 
     def robot(z):
         return np.array([[0.0, 0.0, z]] * 3)

@@ -17,7 +17,6 @@ paper's "scale F to robot capability" predicts). It reads records only.
 """
 from __future__ import annotations
 
-
 import argparse
 import json
 import sys
@@ -72,6 +71,7 @@ def run_one(spec: dict) -> dict:
 
 
 def cmd_run(args) -> int:
+    """``run``: the (F, S, seed) grid not yet in the output file, packed after every run."""
     from . import archive
 
     out = Path(args.out)
@@ -95,6 +95,7 @@ def cmd_run(args) -> int:
 
 
 def cmd_figure(args) -> int:
+    """``figure``: the F-S plane from the records (runs nothing)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -166,6 +167,7 @@ def cmd_table(args) -> int:
 
 
 def main(argv=None) -> int:
+    """The command: ``run``, ``figure`` or ``table``."""
     ap = argparse.ArgumentParser(prog="tools/bonds.py", description=__doc__.split("\n\n")[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
     r = sub.add_parser("run", help="run the grid and pack its records")

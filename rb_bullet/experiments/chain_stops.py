@@ -18,8 +18,6 @@ Prints one line per seed and the totals. Bad input: one line, exit 2.
 """
 from __future__ import annotations
 
-
-import sys
 import time
 
 from ..cli import Parser, die
@@ -56,6 +54,7 @@ def tally(structure_spheres, reasons, tower: bool = False) -> dict[str, int]:
 
 
 def line(counts: dict[str, int], places=PLACES) -> str:
+    """One printable line for a tally: robots, and each reason's share by place."""
     n = sum(counts.values())
     parts = []
     for reason in ("reversal", "recruited", "other"):
@@ -66,6 +65,7 @@ def line(counts: dict[str, int], places=PLACES) -> str:
 
 
 def main(argv=None) -> int:
+    """The command: build the seeds, print a line each and the totals."""
     ap = Parser(prog="tools/chain_stops.py", description="Where a chain's (or a tower's) robots stop, and why.")
     ap.add_argument("--scenario", choices=("chain", "tower"), default="chain", help="chain (default) or tower")
     ap.add_argument("--F", type=float, default=10.0, help="the threshold F (default 10)")

@@ -31,17 +31,15 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import sys
 import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent.parent  # the checkout the package runs from
-
-
 import numpy as np
 
 from . import archive, terrain
+
+ROOT = Path(__file__).resolve().parent.parent.parent  # the checkout the package runs from
 
 RECORDS = ROOT / "docs" / "records" / "geometry.jsonl.gz"
 FIGURES = ROOT / "docs" / "figures"
@@ -62,6 +60,7 @@ CASES = {
 
 
 def scenario_text(case: str, seed: int, robots: int, mesh: str | None) -> str:
+    """The TOML text of one case's scenario (its environment, goal and spawn area)."""
     structure, _, ground = CASES[case]
     if structure == "tower":
         goal, area = [GOAL_X, 0.0, round(float(ground) + 30.0, 6)], TOWER_AREA
@@ -87,6 +86,7 @@ def write_case(folder: Path, case: str, seed: int, robots: int) -> Path:
 
 
 def one_run(case: str, seed: int, robots: int, folder: Path, still: Path | None = None) -> dict:
+    """Build one case for one seed in ``folder``; its record (optionally a still of the end)."""
     from ..core.config import load
     from ..sim.build import run
 
@@ -124,6 +124,7 @@ def _still_hook(sc, path: Path):
 
 
 def cmd_run(args) -> int:
+    """``run``: the cases and seeds not yet recorded, packed into ``RECORDS``."""
     recs = archive.read(RECORDS) if RECORDS.exists() and not args.fresh else []
     done = {r["run_id"] for r in recs}
     with tempfile.TemporaryDirectory() as tmp:
@@ -161,6 +162,7 @@ def table(recs: list[dict]) -> str:
 
 
 def cmd_figures(args) -> int:
+    """``figures``: the study's figures from the records (runs nothing)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -232,6 +234,7 @@ def draw_cases(plt, recs: list[dict], out: Path, seed: int = 0) -> None:
 
 
 def cmd_pictures(args) -> int:
+    """``pictures``: seed 0 of each case, rendered at its end."""
     FIGURES.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory() as tmp:
         for case in args.cases:
@@ -242,6 +245,7 @@ def cmd_pictures(args) -> int:
 
 
 def main(argv=None) -> int:
+    """The command: ``run``, ``figures`` or ``pictures``."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
     for name in ("run", "figures", "pictures"):

@@ -15,9 +15,9 @@ import argparse
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent.parent  # the checkout the package runs from
-
 from . import terrain
+
+ROOT = Path(__file__).resolve().parent.parent.parent  # the checkout the package runs from
 
 MESHES = {
     "stairs.obj": lambda: terrain.stairs(steps=4, rise=2.0, run=6.0, width=30.0, start=6.0, back=20.0),
@@ -26,6 +26,7 @@ MESHES = {
 
 
 def main(argv=None) -> int:
+    """The command: write the bundled meshes, or with ``--check`` compare them."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--check", action="store_true", help="compare with the files instead of writing them")
     ap.add_argument("--out", type=Path, default=ROOT / "scenarios" / "meshes", help="the folder")

@@ -53,6 +53,7 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import rb_bullet
+
 from ..cli import Parser, die, finite_float, nonneg_int, pos_int
 from ..core.atomic import atomic_write
 from ..core.config import registry
@@ -279,6 +280,7 @@ def _metric_key(s: dict) -> str:
 
 
 def table(records: list[dict], names: list[str]) -> str:
+    """The Markdown table of a soak: per scenario, runs, ends, stop reasons and fates."""
     reasons = [r for r in STOP_REASONS if any(r in x["stop_reasons"] for x in records)]
     fates = [f for f in ("INT", "TERM", "KILL", "late") if any(x.get("signal") == f for x in records)]
     head = ["scenario", "runs", *PROBLEMS, "robots", *reasons, *(f"sig {f}" for f in fates), "wall med s",
@@ -304,6 +306,7 @@ def table(records: list[dict], names: list[str]) -> str:
 
 
 def main(argv=None) -> int:
+    """The command: run every scenario over its seeds, check each run's output, report."""
     ap = Parser(prog="python tools/soak.py", description="Soak every scenario over consecutive seeds.")
     ap.add_argument("--seeds", type=pos_int, default=20, help="consecutive seeds per scenario (default 20)")
     ap.add_argument("--first-seed", type=nonneg_int, default=0, help="the first seed (default 0)")
