@@ -1,0 +1,420 @@
+"""The lattice module in Bullet: frozen modules as static boxes, one Pivot under joint control, a run's replay.
+
+One pivot (``execute_pivot``): the module's URDF (``urdf/cube.urdf``) is
+loaded with its ``pivot`` base on the Pivot's edge and fixed there
+(``useFixedBase``: what the module pivots on, a frozen neighbour or the
+ground, is static, so a base fixed to the world is fixed to it), turned so
+that the hinge lies along the edge and the cube fills the start cell. The
+hinge is driven under position control with a torque limit along a cosine
+ramp through the Pivot's angle, then held a few steps; Bullet steps the
+cube against gravity, the frozen modules and the environment. Bullet then
+says where the cube is: its center and orientation against the end cell's,
+and the deepest penetration seen at any step (and with which bodies) say
+whether it landed and whether it touched what it should not. The multibody
+is then removed: ``replay`` puts the module, snapped to its end cell, in the
+next pivot's multibody or, after its last pivot, in a frozen static box.
+
+What it does not do: choose pivots (the engine-free lattice planner does)
+or draw frames (``media.cube_video`` does, through ``replay``'s
+``on_frame``).
+
+Units: lengths in sphere radii, masses in sphere masses, gravity 1 and time
+in tau, as in ``sim.world``; angles in radians.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..core import cube
+from ..core.checks import integer, number
+from ..core.kinematics import matrix_to_quat, quat_to_matrix, rot_axis
+from .world import World, pb
+
+#: Center of lattice cell (0, 0, 0), in sphere radii: cells of layer k = 0 rest on a floor at z = 0.
+ORIGIN = (0.0, 0.0, 0.5 * cube.EDGE)
+#: Color (RGBA) of a frozen module: the module's own, darkened, so the moving one stands out.
+FROZEN_COLOR = tuple(0.7 * c for c in cube.COLOR) + (1.0,)
+#: Corners of a module about its center (8, 3), axis-aligned, in sphere radii (what a camera frames).
+CORNERS = 0.5 * cube.EDGE * np.array([(x, y, z) for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=float)
+#: The ends of a pivot (radians from its start and its end) where contacts off the edge are its lift-off
+#: and its landing.
+LANDING = 0.05
+#: Contacts within this distance of the pivot edge's line are the edge's own, in sphere radii.
+EDGE_BAND = 0.1
+#: How far from lattice-exact a Pivot's geometry may be (rounding in the planner), in sphere radii.
+GEOMETRY_TOL = 1e-6
+
+
+@dataclass(frozen=True)
+class CubeExec:
+    """How a Pivot is executed in Bullet, and what counts as done.
+
+    Attributes:
+        rad_per_step: hinge travel per sim step at cruise, radians.
+        max_accel: largest hinge acceleration of the ramp, radians per step^2.
+        torque_limit: the hinge motor's torque limit, in weight x sphere radius (a module
+            held level off its edge needs ``MASS * EDGE / 2`` = 3.7; 1/sqrt(2) of its edge's
+            diagonal away, 5.3).
+        position_gain: Bullet's position-control gain (the fraction of the angle's error corrected per step).
+        settle_steps: steps held at the end angle before the landing is read.
+        land_tol: largest distance of the cube's center from the end cell's, in sphere radii.
+        turn_tol: largest angle between the cube's orientation and the turned start orientation, radians.
+        pen_tol: deepest penetration into anything that still counts as touching, in sphere radii.
+    """
+
+    rad_per_step: float = 0.05
+    max_accel: float = 0.003
+    torque_limit: float = 20.0
+    position_gain: float = 0.8
+    settle_steps: int = 4
+    land_tol: float = 0.02
+    turn_tol: float = 0.01
+    pen_tol: float = 0.01
+
+    def __post_init__(self):
+        for name in ("rad_per_step", "max_accel", "torque_limit", "position_gain", "land_tol", "turn_tol",
+                     "pen_tol"):
+            number(getattr(self, name), name, lo=0.0, lo_open=True)
+        integer(self.settle_steps, "settle_steps", lo=0)
+
+
+@dataclass(frozen=True)
+class PivotResult:
+    """What one executed Pivot did.
+
+    Attributes:
+        start, end: the Pivot's cells.
+        center: the cube's center after the pivot, as Bullet has it (3,), sphere radii.
+        target: the end cell's center (3,), sphere radii.
+        position_error: ``|center - target|``, sphere radii.
+        orientation: the cube link's rotation after the pivot (3, 3), as Bullet has it.
+        turn_error: angle between ``orientation`` and the start frame turned by the Pivot, radians.
+        hinge: the hinge's final angle, radians.
+        steps: sim steps taken (the ramp and the settling).
+        penetration: deepest penetration of the cube into anything at any step, sphere radii (0: none).
+        hits: Bullet body ids the cube touched where it should not, sorted: penetrated deeper than
+            ``pen_tol``, or touched off the pivot edge mid-swing (``LANDING`` rad past the start and short of
+            the end). A pivot that cannot start (its way blocked) stalls at the torque limit: its
+            landing error says so.
+        peak_torque: the largest hinge motor torque applied, weight x sphere radius.
+        ok: landed within ``land_tol`` and ``turn_tol``, and ``hits`` is empty.
+    """
+
+    start: tuple[int, int, int]
+    end: tuple[int, int, int]
+    center: tuple[float, float, float]
+    target: tuple[float, float, float]
+    position_error: float
+    orientation: tuple
+    turn_error: float
+    hinge: float
+    steps: int
+    penetration: float
+    hits: tuple[int, ...]
+    peak_torque: float
+    ok: bool
+
+
+def cell_center(cell, origin=ORIGIN) -> np.ndarray:
+    """Center (3,) of lattice ``cell`` (i, j, k): ``origin + EDGE * cell``, in sphere radii."""
+    return np.asarray(origin, dtype=float) + cube.EDGE * np.asarray(cell, dtype=float)
+
+
+def _lattice_axis(v: np.ndarray) -> bool:
+    return bool(np.allclose(v, np.round(v), atol=GEOMETRY_TOL) and np.isclose(np.abs(v).sum(), 1.0,
+                                                                               atol=GEOMETRY_TOL))
+
+
+def pivot_frame(pivot: cube.Pivot, origin=ORIGIN) -> tuple[np.ndarray, np.ndarray]:
+    """Where the URDF's base goes for ``pivot``: its position (3,) and rotation (3, 3).
+
+    The base sits on the pivot edge at the foot of the start cell's center;
+    its x is the edge axis and its y, z are the lattice axes along which the
+    cube lies from the edge (the cube's center is at ``(0, EDGE/2, EDGE/2)``
+    in the base frame, as the URDF has it).
+
+    Raises:
+        ValueError: the edge axis is not a lattice axis, the edge is not an
+            edge of the start cell, or the turn does not carry the start
+            cell's center onto the end cell's (to ``GEOMETRY_TOL``).
+    """
+    x = np.asarray(pivot.edge_axis, dtype=float)
+    if x.shape != (3,) or not _lattice_axis(x):
+        raise ValueError(f"pivot edge_axis must be a unit lattice axis (+-x, +-y or +-z), got {pivot.edge_axis}")
+    x = np.round(x)
+    c = cell_center(pivot.start, origin)
+    p = np.asarray(pivot.edge_point, dtype=float)
+    e0 = p + ((c - p) @ x) * x
+    v = (c - e0) / (0.5 * cube.EDGE)  # = y + z for the base's y and z
+    w = np.cross(x, v)
+    y, z = 0.5 * (v - w), 0.5 * (v + w)
+    if not (_lattice_axis(y) and _lattice_axis(z)):
+        raise ValueError(f"pivot edge through {pivot.edge_point} along {pivot.edge_axis} is not an edge of "
+                         f"start cell {pivot.start} (its center {c.round(6).tolist()})")
+    if tuple(pivot.start) == tuple(pivot.end):
+        raise ValueError(f"pivot starts and ends in cell {pivot.start}")
+    end = cell_center(pivot.end, origin)
+    lands = e0 + rot_axis(x, pivot.angle) @ (c - e0)
+    if np.linalg.norm(lands - end) > GEOMETRY_TOL * cube.EDGE:
+        raise ValueError(f"pivot of {pivot.angle:.6g} rad about that edge carries cell {pivot.start} to "
+                         f"{lands.round(6).tolist()}, not to end cell {pivot.end}'s center {end.round(6).tolist()}")
+    return e0, np.column_stack([x, np.round(y), np.round(z)])
+
+
+def _ramp(angle: float, exe: CubeExec) -> np.ndarray:
+    """Hinge targets (rad), one a step: a cosine ramp 0 -> ``angle``, at rest at both ends, then the hold.
+
+    It cruises at ``rad_per_step`` and never accelerates harder than
+    ``max_accel`` (a cosine ramp over n steps peaks at
+    ``angle * (pi / n)^2 / 2`` per step^2).
+    """
+    a = abs(angle)
+    n = max(8, int(np.ceil(a / exe.rad_per_step)), int(np.ceil(np.pi * np.sqrt(a / (2.0 * exe.max_accel)))))
+    profile = 0.5 - 0.5 * np.cos(np.pi * np.arange(1, n + 1) / n)
+    return angle * np.concatenate([profile, np.ones(exe.settle_steps)])
+
+
+def _off_edge(point, e0: np.ndarray, axis: np.ndarray) -> bool:
+    """Whether a contact ``point`` (3,) lies farther than ``EDGE_BAND`` from the pivot edge's line."""
+    r = np.asarray(point) - e0
+    return bool(np.linalg.norm(r - (r @ axis) * axis) > EDGE_BAND)
+
+
+def add_frozen_cube(world: World, center, color=FROZEN_COLOR) -> int:
+    """A frozen module: a static box of edge ``EDGE`` centered at ``center`` (3,), axis-aligned; its body id.
+
+    Static (mass 0, maximal coordinates) and asleep, like ``World``'s frozen
+    robots: it costs almost nothing per step, and the moving cube collides with it.
+    """
+    bc, half = world.bc, [0.5 * cube.EDGE] * 3
+    col = bc.createCollisionShape(pb.GEOM_BOX, halfExtents=half)
+    vis = bc.createVisualShape(pb.GEOM_BOX, halfExtents=half, rgbaColor=list(color))
+    body = bc.createMultiBody(0, col, vis, basePosition=[float(v) for v in center], useMaximalCoordinates=True)
+    bc.changeDynamics(body, -1, activationState=pb.ACTIVATION_STATE_SLEEP)
+    return body
+
+
+def execute_pivot(world: World, pivot: cube.Pivot, origin=ORIGIN, exe: CubeExec | None = None,
+                  on_step=None) -> PivotResult:
+    """Execute one Pivot in ``world`` under joint control; Bullet says where the cube landed.
+
+    Args:
+        world: the Bullet world (its environment, and the frozen modules added with ``add_frozen_cube``).
+        pivot: the step; checked against the lattice first (``pivot_frame``).
+        origin: center of cell (0, 0, 0), sphere radii.
+        exe: execution parameters (default ``CubeExec()``).
+        on_step: ``on_step(body, i, n)`` after sim step ``i`` of ``n`` (the cube multibody is ``body``),
+            e.g. to draw a frame; it must not step the simulation.
+
+    Returns:
+        The ``PivotResult``. The cube's multibody has been removed from the world.
+
+    Raises:
+        ValueError: the Pivot is not a lattice pivot (``pivot_frame``).
+    """
+    exe = exe or CubeExec()
+    e0, frame = pivot_frame(pivot, origin)
+    bc = world.bc
+    body = bc.loadURDF(str(cube.urdf_path()), e0.tolist(), matrix_to_quat(frame), useFixedBase=True,
+                       flags=pb.URDF_USE_INERTIA_FROM_FILE)
+    targets = _ramp(pivot.angle, exe)
+    pen, peak, hits = 0.0, 0.0, set()
+    try:
+        for i, target in enumerate(targets):
+            bc.setJointMotorControl2(body, cube.HINGE, pb.POSITION_CONTROL, targetPosition=float(target),
+                                     force=exe.torque_limit, positionGain=exe.position_gain)
+            bc.stepSimulation()
+            world.sim_steps += 1
+            q = bc.getJointState(body, cube.HINGE)
+            peak = max(peak, abs(q[3]))
+            turned = q[0] * np.sign(pivot.angle)  # the cube's own angle, so a stalled cube is not mid-swing
+            swing = LANDING < turned < abs(pivot.angle) - LANDING
+            for c in bc.getContactPoints(bodyA=body):
+                pen = max(pen, -c[8])
+                if -c[8] > exe.pen_tol or (swing and c[8] <= 0.0 and _off_edge(c[5], e0, frame[:, 0])):
+                    hits.add(int(c[2]))
+            if on_step is not None:
+                on_step(body, i, len(targets))
+        st = bc.getLinkState(body, cube.HINGE, computeForwardKinematics=True)
+        hinge = bc.getJointState(body, cube.HINGE)[0]
+    finally:
+        bc.removeBody(body)
+    center, rot = np.array(st[0]), quat_to_matrix(st[1])
+    target = cell_center(pivot.end, origin)
+    expected = rot_axis(frame[:, 0], pivot.angle) @ frame
+    cos = np.clip(0.5 * (np.trace(rot.T @ expected) - 1.0), -1.0, 1.0)
+    pos_err, turn_err = float(np.linalg.norm(center - target)), float(np.arccos(cos))
+    return PivotResult(
+        tuple(int(v) for v in pivot.start), tuple(int(v) for v in pivot.end), tuple(center.tolist()),
+        tuple(target.tolist()), pos_err, tuple(map(tuple, rot.tolist())), turn_err, float(hinge), len(targets),
+        float(pen), tuple(sorted(hits)), float(peak),
+        pos_err <= exe.land_tol and turn_err <= exe.turn_tol and not hits)
+
+
+# ---------------------------------------------------------------- a run's replay
+
+@dataclass(frozen=True)
+class ModulePath:
+    """One module of a run: the cell it spawned in and its pivots, in the order it took them.
+
+    Attributes:
+        spawn: the spawn cell (i, j, k).
+        pivots: its ``cube.Pivot`` steps; each starts where the one before ended (the first at ``spawn``).
+    """
+
+    spawn: tuple[int, int, int]
+    pivots: tuple = ()
+
+
+@dataclass
+class ReplayResult:
+    """What a replay did.
+
+    Attributes:
+        results: every executed pivot's ``PivotResult``, in execution order.
+        modules: the module index of each result.
+        cells: each module's final cell (where it was frozen), in module order.
+        sim_steps: Bullet steps taken.
+        wall_s: wall-clock time of the replay, seconds.
+    """
+
+    results: list = field(default_factory=list)
+    modules: list = field(default_factory=list)
+    cells: list = field(default_factory=list)
+    sim_steps: int = 0
+    wall_s: float = 0.0
+
+    @property
+    def ok(self) -> bool:
+        """Whether every pivot landed and touched nothing it should not."""
+        return all(r.ok for r in self.results)
+
+    def failures(self) -> list[tuple[int, int, PivotResult]]:
+        """(module, that module's pivot index, result) of every pivot that was not ``ok``."""
+        count: dict[int, int] = {}
+        out = []
+        for m, r in zip(self.modules, self.results):
+            i = count[m] = count.get(m, -1) + 1
+            if not r.ok:
+                out.append((m, i, r))
+        return out
+
+    def worst(self) -> dict:
+        """The largest landing error (sphere radii), turn error (rad), penetration (sphere radii) and torque."""
+        def peak(name):
+            return max((getattr(r, name) for r in self.results), default=0.0)
+
+        return {n: peak(n) for n in ("position_error", "turn_error", "penetration", "peak_torque")}
+
+
+def _corners_of(center, rot=None) -> np.ndarray:
+    """A module's eight corners (8, 3), sphere radii: ``center`` (3,) and its rotation (3, 3) (None: axis-aligned)."""
+    return np.asarray(center, dtype=float) + (CORNERS if rot is None else CORNERS @ np.asarray(rot).T)
+
+
+def _paths(modules) -> list[ModulePath]:
+    return [m if isinstance(m, ModulePath) else ModulePath(tuple(m[0]), tuple(m[1])) for m in modules]
+
+
+def run_points(modules, origin=ORIGIN, frozen=()) -> np.ndarray:
+    """Every point a replay's modules reach (m, 3), sphere radii: what a fixed camera must frame.
+
+    The corners of the frozen and spawn cells, and of each pivot's cube at
+    every eighth of its turn (the swept volume, closely enough for framing).
+    """
+    pts = [_corners_of(cell_center(c, origin)) for c in frozen]
+    for path in _paths(modules):
+        pts.append(_corners_of(cell_center(path.spawn, origin)))
+        for pivot in path.pivots:
+            e0, frame = pivot_frame(pivot, origin)
+            start = _corners_of(cell_center(pivot.start, origin)) - e0
+            for f in np.linspace(0.125, 1.0, 8):
+                pts.append(e0 + start @ rot_axis(frame[:, 0], f * pivot.angle).T)
+    return np.vstack(pts) if pts else np.zeros((0, 3))
+
+
+def replay(env, modules, origin=ORIGIN, frozen=(), exe: CubeExec | None = None, on_frame=None,
+           frame_every: int = 4, world: World | None = None) -> ReplayResult:
+    """Execute a run's pivots in Bullet, module after module, under joint control.
+
+    Each module spawns at its cell, takes its pivots one after another
+    (``execute_pivot``; between two pivots it is snapped to the lattice at
+    the cell the last one ended in), and after its last one is frozen there
+    as a static box; then the next module comes, among all frozen so far.
+
+    Args:
+        env: the environment (``core.env.Environment``); ignored when ``world`` is given.
+        modules: the run's modules in the order they were added: ``ModulePath``, or
+            ``(spawn, pivots)`` pairs.
+        origin: center of cell (0, 0, 0), sphere radii (the lattice planner's ``Lattice.origin``).
+        frozen: cells frozen before the first module (a seed structure).
+        exe: execution parameters (default ``CubeExec()``).
+        on_frame: ``on_frame(world, points, caption)``, called every ``frame_every`` sim steps of a
+            pivot, at each pivot's last step, and when a module is frozen; ``points`` (m, 3) are the
+            corners of every module in sight (for a camera), in sphere radii. It must not step the
+            simulation (``media.cube_video.CubeRecorder.frame`` draws a frame).
+        frame_every: sim steps between two frames, >= 1.
+        world: a ``World`` to run in (kept open); None makes one from ``env`` and closes it.
+
+    Returns:
+        The ``ReplayResult`` (its ``ok`` says whether every pivot landed cleanly).
+
+    Raises:
+        ValueError: a module spawns in an occupied cell, a pivot does not start where its module
+            is, or a pivot is not a lattice pivot (the message names the module and the pivot).
+    """
+    frame_every = integer(frame_every, "frame_every", lo=1)
+    paths = _paths(modules)
+    own = world is None
+    w = World(env) if own else world
+    t0, steps0 = time.perf_counter(), w.sim_steps
+    out = ReplayResult()
+    occupied: dict[tuple, object] = {}
+    still: list[np.ndarray] = []  # the frozen modules' corners
+
+    def freeze(cell, who) -> None:
+        occupied[cell] = who
+        add_frozen_cube(w, cell_center(cell, origin))
+        still.append(_corners_of(cell_center(cell, origin)))
+
+    try:
+        for cell in frozen:
+            freeze(tuple(int(v) for v in cell), "seed")
+        for m, path in enumerate(paths):
+            cell = tuple(int(v) for v in path.spawn)
+            if cell in occupied:
+                raise ValueError(f"module {m} spawns in cell {cell}, which is occupied")
+            for i, pivot in enumerate(path.pivots):
+                if tuple(pivot.start) != cell:
+                    raise ValueError(f"module {m}, pivot {i}: starts in cell {tuple(pivot.start)}, "
+                                     f"but the module is in cell {cell}")
+                try:
+                    pivot_frame(pivot, origin)
+                except ValueError as e:
+                    raise ValueError(f"module {m}, pivot {i}: {e}") from None
+                on_step = None
+                if on_frame is not None:
+                    caption = (f"module {m}  pivot {i + 1}/{len(path.pivots)}  {np.degrees(pivot.angle):+.0f} deg  "
+                               f"{tuple(pivot.start)} -> {tuple(pivot.end)}")
+
+                    def on_step(body, k, n, caption=caption):
+                        if k % frame_every == 0 or k == n - 1:
+                            st = w.bc.getLinkState(body, cube.HINGE, computeForwardKinematics=True)
+                            pts = np.vstack(still + [_corners_of(st[0], quat_to_matrix(st[1]))])
+                            on_frame(w, pts, caption)
+                out.results.append(execute_pivot(w, pivot, origin, exe, on_step))
+                out.modules.append(m)
+                cell = tuple(int(v) for v in pivot.end)
+            freeze(cell, m)
+            out.cells.append(cell)
+            if on_frame is not None:
+                on_frame(w, np.vstack(still), f"module {m} frozen at {cell}")
+    finally:
+        out.sim_steps = w.sim_steps - steps0
+        out.wall_s = time.perf_counter() - t0
+        if own:
+            w.close()
+    return out
