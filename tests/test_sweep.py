@@ -514,3 +514,44 @@ def test_chain_stops_sorts_robots_by_where_they_joined(tmp_path):
         r = subprocess.run([sys.executable, "tools/chain_stops.py", *args], cwd=ROOT, env=TOOLS_ENV,
                            capture_output=True, text=True, timeout=60)
         assert r.returncode == 2 and match in r.stderr and "Traceback" not in r.stderr
+
+
+def test_bond_study_runs_through_the_sweep_and_reruns_a_stored_record(tmp_path):
+    """The bond study's grid goes through the sweep API; a stored run with a break comes back field for field."""
+    from rb_bullet.experiments import archive, bond_study
+
+    stored = next(r for r in archive.read(ROOT / "docs" / "records" / "bonds-tower.jsonl.gz")
+                  if r["run_id"] == "tower-n60-g0-F5-S100-s0")
+    assert stored["bonds_broken"] > 0
+    out = tmp_path / "b.jsonl.gz"
+    assert bond_study.main(["run", "--scenario", "tower", "--robots", "60", "--F", "5", "--S", "100",
+                            "--seeds", "1", "--workers", "1", "--work", str(tmp_path / "sweep"),
+                            "--out", str(out)]) == 0
+    got, = archive.read(out)
+    assert (tmp_path / "sweep" / "records").is_dir()           # the sweep's own records, kept with --work
+    # to 1e-6: the stored records predate solver changes that move the stress in its eleventh digit
+    assert got["peak_stress"] == pytest.approx(stored["peak_stress"], rel=1e-6)
+    assert {k: v for k, v in got.items() if k not in ("wall_s", "peak_stress")} == \
+        {k: v for k, v in stored.items() if k not in ("wall_s", "peak_stress")}
+    # a rerun finds it recorded and runs nothing
+    bond_study.main(["run", "--scenario", "tower", "--robots", "60", "--F", "5", "--S", "100", "--seeds", "1",
+                     "--workers", "1", "--out", str(out)])
+    assert archive.read(out) == [got]
+
+
+def test_crowd_study_runs_through_the_sweep_and_reruns_a_stored_record(tmp_path):
+    """The K experiment's cells go through the sweep API; a stored run comes back field for field."""
+    from rb_bullet.experiments import archive, crowd_study
+
+    rid = "bridge20-K2-s7"
+    stored = next(r for r in archive.read(ROOT / "docs" / "records" / "crowd.jsonl.gz") if r["run_id"] == rid)
+    assert crowd_study.main(["run", "--out", str(tmp_path), "--seeds", "1", "--ks", "2", "--cells", "bridge20"]) == 0
+    assert [r["run_id"] for r in crowd_study._load([tmp_path])] == ["bridge20-K2-s0"]
+    # the stored seed: through the same cell specs the command runs
+    spec, = crowd_study.cell_specs("bridge20", [2], [7])
+    got = crowd_study.study_record(sweep.run_one(spec))
+    assert got["run_id"] == rid and got["stop_reasons"] == stored["stop_reasons"]
+    # to 1e-6: the stored records predate solver changes that move the stress in its ninth digit
+    assert got["peak_stress"] == pytest.approx(stored["peak_stress"], rel=1e-6)
+    skip = ("wall_s", "cpu_s", "version", "peak_stress")
+    assert {k: v for k, v in got.items() if k not in skip} == {k: v for k, v in stored.items() if k not in skip}

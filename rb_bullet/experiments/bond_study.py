@@ -20,12 +20,9 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
-
-from ..core.output import structure_json
 
 
 def _floats(text: str) -> list[float]:
@@ -38,59 +35,60 @@ def _floats(text: str) -> list[float]:
     return vals
 
 
-def run_one(spec: dict) -> dict:
-    """One run of the grid: its record."""
-    from scipy.spatial.distance import cdist
+def study_id(scenario: str, robots: int, gap, F: float, S: float, seed: int) -> str:
+    """A run's id in the study's records: ``<scenario>-n<robots>-g<gap>-F<F>-S<S>-s<seed>`` (S = 0: unbreakable)."""
+    return f"{scenario}-n{robots}-g{gap or 0:g}-F{F:g}-S{S:g}-s{seed}"
 
-    from ..core.config import RECORD_BASE, get
-    from ..sim import build
 
-    # the readings the stored records were made under, the record base, so that a resumed or rerun grid
-    # stays the grid of docs/bonds.md: moments in radii with the progress rule (the defaults before 0.3),
-    # and the gap between the edge cylinders' faces (the default before 0.2)
-    kw = {"robots": spec["robots"], "F": spec["F"], "seed": spec["seed"],
-          "bond_strength": spec["S"] or None, "model": RECORD_BASE}
-    if spec.get("gap"):
-        kw["gap"] = spec["gap"]
-    sc = get(spec["scenario"]).with_overrides(**kw)
-    res = build.run(sc)
-    s = res.summary()
-    data = structure_json(res)
-    sp = res.structure.spheres.reshape(-1, 3)
-    own = np.repeat(np.arange(res.structure.n_robots), 3)
-    d = cdist(sp, sp)
-    d[own[:, None] == own[None, :]] = np.inf
-    rec = {"run_id": spec["run_id"], **{k: spec[k] for k in ("scenario", "robots", "F", "S", "seed", "gap")},
-           "added": s["robots"], "joined": s["joined"], "metric": s[sc.metric], "metric_name": sc.metric,
-           "peak_stress": s["peak_stress"], "max_bond_stress": max([b["stress"] for b in data["bonds"]] or [0.0]),
-           "min_center_distance": float(d.min()) if len(sp) > 3 else None,
-           "bonds_broken": s.get("bonds_broken", 0), "collapses": s.get("collapses", 0),
-           "robots_lost": s.get("robots_lost", 0), "fall_penetration": s.get("fall_penetration", 0.0),
-           "crossed": s.get("crossed"), "robots_to_cross": s.get("robots_to_cross"), "wall_s": s["wall_s"]}
-    return rec
+def study_record(rec: dict) -> dict:
+    """A sweep record (``experiments.sweep.run_one``) as a row of the study: the fields docs/bonds.md reads."""
+    S = rec.get("bond_strength") or 0.0
+    return {"run_id": study_id(rec["scenario"], rec["robots"], rec["gap"], rec["F"], S, rec["seed"]),
+            **{k: rec[k] for k in ("scenario", "robots", "F", "seed", "gap")}, "S": S,
+            "added": rec["n_robots"], "joined": rec["joined"], "metric": rec["value"], "metric_name": rec["metric"],
+            "peak_stress": rec["peak_stress"], "max_bond_stress": rec["max_bond_stress"],
+            "min_center_distance": rec["min_center_distance"],
+            "bonds_broken": rec.get("bonds_broken", 0), "collapses": rec.get("collapses", 0),
+            "robots_lost": rec.get("robots_lost", 0), "fall_penetration": rec.get("fall_penetration", 0.0),
+            "crossed": rec["crossed"], "robots_to_cross": rec["robots_to_cross"], "wall_s": rec["wall_s"]}
 
 
 def cmd_run(args) -> int:
-    """``run``: the (F, S, seed) grid not yet in the output file, packed after every run."""
+    """``run``: the (F, S, seed) grid not yet in the output file, through the sweep, packed as runs finish."""
+    import tempfile
+
+    from ..core.config import RECORD_BASE
     from . import archive
+    from . import sweep as sw
 
     out = Path(args.out)
     have = {r["run_id"]: r for r in archive.read(out)} if out.exists() else {}
-    specs = []
-    for F in args.F:
-        for S in args.S:
-            for seed in range(args.seed_start, args.seed_start + args.seeds):
-                rid = f"{args.scenario}-n{args.robots}-g{args.gap or 0:g}-F{F:g}-S{S:g}-s{seed}"
-                if rid not in have:
-                    specs.append({"run_id": rid, "scenario": args.scenario, "robots": args.robots, "F": F, "S": S,
-                                  "seed": seed, "gap": args.gap})
+    # the readings the stored records were made under, the record base, so that a resumed or rerun grid
+    # stays the grid of docs/bonds.md: moments in radii with the progress rule (the defaults before 0.3),
+    # and the gap between the edge cylinders' faces (the default before 0.2)
+    grid = sw.grid(args.scenario, range(args.seed_start, args.seed_start + args.seeds), robots=args.robots,
+                   F=args.F, gap=args.gap, bond_strength=[S or None for S in args.S], model=dict(RECORD_BASE))
+    specs = [s for s in grid
+             if study_id(s.scenario, s.robots, s.gap, s.F, s.bond_strength or 0.0, s.seed) not in have]
     print(f"{len(specs)} runs to do, {len(have)} recorded", file=sys.stderr)
-    with ProcessPoolExecutor(max_workers=args.workers) as pool:
-        for rec in pool.map(run_one, specs):
-            have[rec["run_id"]] = rec
-            archive.pack(list(have.values()), out)  # after every run: an interrupted sweep keeps what it did
-            print(json.dumps({k: rec[k] for k in ("run_id", "bonds_broken", "robots_lost", "metric", "wall_s")}),
-                  file=sys.stderr)
+    with tempfile.TemporaryDirectory() as tmp:
+        store = sw.RecordStore(Path(args.work) if args.work else Path(tmp))
+        executor = sw.SerialExecutor() if args.workers == 1 else sw.local_executor(args.workers)
+
+        def finished(_report) -> None:  # after every run: an interrupted sweep keeps what it did
+            for rec in store.collect():
+                if rec.get("error") is None and rec["run_id"] in {s.run_id for s in specs}:
+                    row = study_record(rec)
+                    if row["run_id"] not in have:
+                        have[row["run_id"]] = row
+                        print(json.dumps({k: row[k] for k in ("run_id", "bonds_broken", "robots_lost", "metric")}),
+                              file=sys.stderr)
+            archive.pack(list(have.values()), out)
+
+        try:
+            sw.execute(specs, executor, store, progress=finished)
+        finally:
+            executor.shutdown()
     return 0
 
 
@@ -179,6 +177,7 @@ def main(argv=None) -> int:
     r.add_argument("--seeds", type=int, default=3)
     r.add_argument("--seed-start", type=int, default=0)
     r.add_argument("--workers", type=int, default=2)
+    r.add_argument("--work", help="a sweep folder for the runs' own records (default: a temporary one)")
     r.add_argument("--out", required=True)
     f = sub.add_parser("figure", help="draw the F-S figure from packed records")
     f.add_argument("records", nargs="+")

@@ -22,10 +22,7 @@ the active-load option, ``tower-noload`` and ``bridge20-noload`` (``active_load
 from __future__ import annotations
 
 import argparse
-import concurrent.futures as cf
-import json
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -55,57 +52,69 @@ def run_id(cell: str, k: int, seed: int) -> str:
     return f"{cell}-K{k}-s{seed}"
 
 
-def run_one(cell: str, k: int, seed: int) -> dict:
-    """One run's record: its summary's figures, the CPU seconds, and the joins' sim times and metric."""
-    import dataclasses
-
-    from ..core.config import get
-    from ..sim import build
+def cell_specs(cell: str, ks, seeds) -> list:
+    """The sweep's specs of one cell for each K and seed (``experiments.sweep.grid``)."""
+    from . import sweep as sw
 
     spec = dict(CELLS[cell])
-    load = spec.pop("active_load", "contacts")
-    sc = get(spec.pop("scenario")).with_overrides(seed=seed, **spec)
-    sc = dataclasses.replace(sc, active=k, active_load=load)
-    t0, c0 = time.perf_counter(), time.process_time()
-    res = build.run(sc)
-    s = res.summary()
-    metric = sc.metric
-    return {"run_id": run_id(cell, k, seed), "cell": cell, "structure": sc.structure, "K": k, "seed": seed,
-            "robots": sc.robots, "gap": spec.get("gap"), "F": sc.params.F, "active_load": load, "n_robots": s["robots"],
-            "joined": s["joined"], "metric": metric, "value": s[metric], "peak_stress": s["peak_stress"],
-            "sim_time": s["sim_time"], "waits": s["waits"], "stop_reasons": s["stop_reasons"],
-            "crossed": s.get("crossed"), "robots_to_cross": s.get("robots_to_cross"), "sim_steps": s["sim_steps"],
-            "wall_s": round(time.perf_counter() - t0, 3), "cpu_s": round(time.process_time() - c0, 3),
-            "t": [r["t"] for r in res.rows], "growth": [r[metric] for r in res.rows],
-            "version": s["version"]}
+    return sw.grid(spec.pop("scenario"), seeds, robots=spec["robots"], F=spec.get("F"), gap=spec.get("gap"),
+                   active=list(ks), active_load=spec.get("active_load"), model=dict(spec["model"]))
+
+
+def cell_of(rec: dict) -> str:
+    """The cell a sweep record belongs to (its scenario, budget, gap, F and active load)."""
+    load = rec.get("active_load") or "contacts"
+    for cell, spec in CELLS.items():
+        if (spec["scenario"], spec["robots"], spec.get("gap"), spec.get("active_load", "contacts")) == \
+                (rec["scenario"], rec["robots"], rec["gap"], load) and rec["F"] == spec.get("F", rec["F"]):
+            return cell
+    raise ValueError(f"record {rec['run_id']} is of no cell of the K experiment")
+
+
+def study_record(rec: dict) -> dict:
+    """A sweep record (``experiments.sweep.run_one``) as a row of the study: the fields docs/crowd.md reads."""
+    cell, k = cell_of(rec), rec["active"]
+    reasons = {key[5:]: v for key, v in rec.items() if key.startswith("stop_") and v}
+    return {"run_id": run_id(cell, k, rec["seed"]), "cell": cell, "structure": rec["structure"], "K": k,
+            "seed": rec["seed"], "robots": rec["robots"], "gap": rec["gap"], "F": rec["F"],
+            "active_load": rec.get("active_load") or "contacts", "n_robots": rec["n_robots"],
+            "joined": rec["joined"], "metric": rec["metric"], "value": rec["value"],
+            "peak_stress": rec["peak_stress"], "sim_time": rec["sim_time"], "waits": rec["waits"],
+            "stop_reasons": dict(sorted(reasons.items())), "crossed": rec["crossed"],
+            "robots_to_cross": rec["robots_to_cross"], "sim_steps": rec["sim_steps"], "wall_s": rec["wall_s"],
+            "cpu_s": rec["cpu_s"], "t": rec["growth"]["t"], "growth": rec["growth"]["value"],
+            "version": rec["version"]}
 
 
 def _run(args) -> int:
-    out = Path(args.out) / "records"
-    out.mkdir(parents=True, exist_ok=True)
-    todo = [(c, k, s) for s in range(args.seeds) for c in args.cells for k in args.ks
-            if not (out / f"{run_id(c, k, s)}.json").exists()]
-    print(f"{len(todo)} runs to do", file=sys.stderr)
-    with cf.ProcessPoolExecutor(args.workers) as ex:
-        futs = {ex.submit(run_one, *t): t for t in todo}
-        for i, f in enumerate(cf.as_completed(futs), 1):
-            rec = f.result()
-            tmp = out / f".{rec['run_id']}.tmp"
-            tmp.write_text(json.dumps(rec) + "\n")
-            tmp.replace(out / f"{rec['run_id']}.json")
-            print(f"[{i}/{len(todo)}] {rec['run_id']}: {rec['value']:.2f}, sim {rec['sim_time']:.0f} tau, "
-                  f"{rec['waits']} waits, {rec['cpu_s']:.1f} s cpu", file=sys.stderr)
+    from . import sweep as sw
+
+    specs = []
+    for cell in args.cells:
+        specs += cell_specs(cell, args.ks, range(args.seeds))
+    store = sw.RecordStore(Path(args.out))
+    executor = sw.SerialExecutor() if args.workers == 1 else sw.local_executor(args.workers)
+
+    def finished(report) -> None:
+        print(f"[{report.skipped + report.ran}/{report.total}] runs done", file=sys.stderr)
+
+    try:
+        sw.execute(specs, executor, store, progress=finished)
+    finally:
+        executor.shutdown()
     return 0
 
 
 def _load(paths) -> list[dict]:
+    """The study's records: packed files as they are, sweep folders' records as study rows."""
     from . import archive
+    from . import sweep as sw
 
     recs = []
     for p in paths:
         p = Path(p)
         if p.is_dir():
-            recs += [json.loads(f.read_text()) for f in sorted((p / "records").glob("*.json"))]
+            recs += [study_record(r) for r in sw.RecordStore(p).collect() if r.get("error") is None]
         else:
             recs += archive.read(p)
     return recs

@@ -224,7 +224,10 @@ def run_one(spec: RunSpec) -> dict:
     sphere centers, ``[[x, y, z], ...]`` rounded to 0.01 sphere radii), and
     ``error`` (None, or the exception's one-line message); ``model`` (the
     readings that differ from ``config.RECORD_BASE``) when there are any; with ``active``:
-    ``active``, ``sim_time`` (tau) and ``waits``.
+    ``active``, ``sim_time`` (tau), ``waits`` and ``growth["t"]`` (each join's sim time); with
+    ``bond_strength``: it, ``bonds_broken``, ``collapses``, ``robots_lost`` and
+    ``fall_penetration``; always ``max_bond_stress`` (the final structure's, weights),
+    ``min_center_distance`` (its closest sphere centers of two robots, radii) and ``cpu_s``.
     """
     limit_threads()
     rec = {"run_id": spec.run_id, "scenario": spec.scenario, "seed": spec.seed, "robots": spec.robots,
@@ -245,14 +248,33 @@ def run_one(spec: RunSpec) -> dict:
                                                model={**RECORD_BASE, **dict(spec.model)},
                                                active=spec.active, bond_strength=spec.bond_strength,
                                                active_load=spec.active_load)
+        c0 = time.process_time()
         res = build.run(sc)
         rec.update(_metrics(res))
+        rec["cpu_s"] = round(time.process_time() - c0, 3)
         rec["error"] = None
     except Exception as e:  # one failing run must not lose the others
         msg = " ".join(str(e).split()) or "(no message)"
         rec.update({"structure": None, "wall_s": round(time.perf_counter() - t0, 3),
                     "error": f"{type(e).__name__}: {msg}"})
     return rec
+
+
+def _final_checks(res) -> dict:
+    """The final structure's largest bond stress (weights) and its closest sphere centers of two robots (radii)."""
+    import numpy as np
+    from scipy.spatial import cKDTree
+
+    from ..core.output import structure_json
+
+    out = {"max_bond_stress": max([b["stress"] for b in structure_json(res)["bonds"]] or [0.0]),
+           "min_center_distance": None}
+    sp = res.structure.spheres.reshape(-1, 3)
+    if len(sp) > 3:  # a sphere's nearest other robot's sphere is among its three nearest: it has two siblings
+        d, j = cKDTree(sp).query(sp, k=4)
+        other = (j // 3) != (np.arange(len(sp)) // 3)[:, None]
+        out["min_center_distance"] = float(d[other].min())
+    return out
 
 
 def _metrics(res) -> dict:
@@ -268,12 +290,12 @@ def _metrics(res) -> dict:
     if "active" in s:
         out.update({"sim_time": s["sim_time"], "waits": s["waits"]})
     if "bond_strength" in s:
-        from ..core.output import structure_json
-
         out.update({k: s[k] for k in ("bonds_broken", "collapses", "robots_lost", "fall_penetration")})
-        out["max_bond_stress"] = max([b["stress"] for b in structure_json(res)["bonds"]] or [0.0])
+    out.update(_final_checks(res))
     out["growth"] = {"n": [r["n"] for r in res.rows], "value": [r[metric] for r in res.rows],
                      "peak_stress": [r["peak_stress"] for r in res.rows]}
+    if "active" in s:  # the sim time of each join (tau)
+        out["growth"]["t"] = [r["t"] for r in res.rows]
     sp = res.structure.spheres.reshape(-1, 3)
     out["spheres"] = [[round(float(c), 2) for c in p] for p in sp]
     return out
