@@ -174,3 +174,20 @@ def test_what_the_lattice_does_not_take():
         LatticeParams(env_rule="nearest")
     with pytest.raises(ValueError, match="reversal"):
         ClimbParams(reversal="back")
+
+
+def test_the_run_files():
+    import json
+
+    res = run(tower(4))
+    f = res.files()
+    assert set(f) == {"summary.json", "growth.csv", "structure.json", "pivots.json"}
+    lines = f["growth.csv"].splitlines()
+    assert lines[0].split(",")[:3] == ["n", "height", "peak_stress"] and len(lines) == 5
+    assert lines[1].startswith("1,1.2,0.538194,")      # one module on the ground: W / a^2
+    piv = json.loads(f["pivots.json"])
+    assert len(piv) == res.summary()["pivots"] and piv[0]["start"] == list(res.robot_info[0]["start"])
+    # a column of four: the ground carries 4 W, a stress of 4 W / a^2
+    assert res.cells == [(0, 0, k) for k in range(4)]
+    assert json.loads(f["structure.json"])["bonds"][0] == {"a": [0, 5], "b": "env", "point": [0.0, 0.0, 0.0],
+                                                           "stress": round(4 * cube.MASS / A**2, 6)}

@@ -30,6 +30,7 @@ Units: lengths in sphere radii, forces in sphere weights, stresses in weight per
 from __future__ import annotations
 
 import dataclasses
+import json
 import time
 from collections import Counter
 from dataclasses import dataclass, field
@@ -43,6 +44,7 @@ from .lattice_climb import ClimbParams, climb, zone_values
 from .lattice_truss import CubeTrussParams, CubeTrussResult
 from .lattice_truss import solve as solve_truss
 from .layout import Layout, NoStart, layout
+from .output import growth_csv
 from .registry import STRUCTURE_KINDS
 from .version import __version__
 
@@ -165,6 +167,21 @@ class LatticeResult:
                           "stress": round(float(fem.bond_stress[k]), 6)})
         return {"robot": ROBOT, "lattice": {"origin": [float(x) for x in lat.origin], "pitch": lat.pitch,
                                             "env_rule": lat.rule}, "modules": mods, "bonds": bonds}
+
+    def pivots_json(self) -> list[dict]:
+        """``pivot_log`` as plain data: ``module``, ``start``, ``end``, ``edge_point``, ``edge_axis``, ``angle``."""
+        return [{"module": i, "start": list(p.start), "end": list(p.end), "edge_point": list(p.edge_point),
+                 "edge_axis": list(p.edge_axis), "angle": p.angle} for i, p in self.pivot_log()]
+
+    def files(self) -> dict[str, str]:
+        """The run's files as text, by name.
+
+        ``summary.json``, ``growth.csv`` (``core.output``'s columns), ``structure.json`` (``structure``) and
+        ``pivots.json`` (``pivots_json``): what a command writes (atomically, as ``core.output.write`` does).
+        """
+        return {"summary.json": json.dumps(self.summary(), indent=1) + "\n", "growth.csv": growth_csv(self),
+                "structure.json": json.dumps(self.structure()) + "\n",
+                "pivots.json": json.dumps(self.pivots_json()) + "\n"}
 
 
 def _check(sc: Scenario) -> None:
