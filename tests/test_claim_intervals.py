@@ -127,3 +127,25 @@ def test_the_same_seed_gives_the_same_vector_intervals():
     assert a == ci.shape_intervals(recs, draws=100, seed=3)
     assert [r["lo"] for r in a] != [r["lo"] for r in ci.shape_intervals(recs, draws=100, seed=9)] or \
         [r["hi"] for r in a] != [r["hi"] for r in ci.shape_intervals(recs, draws=100, seed=9)]
+
+
+def test_bridge_trend_share_of_steps():
+    # gap 25 at B=3, J=5: F=5 all cross at 10 (SR 1), F=10 none (SR 0), F=25 all (SR 1): of the two steps
+    # in F, 5 -> 10 goes against the paper (0 < 1), 10 -> 25 with it; every resample the same: 0.5 exactly
+    recs = [bridge(25.0, 10, s, F=5.0) for s in range(4)] + [bridge(25.0, None, s, F=10.0) for s in range(4)] + \
+        [bridge(25.0, 10, s, F=25.0) for s in range(4)]
+    (row,) = ci.bridge_trend_intervals(recs, draws=100)
+    assert row["claim"] == "higher F more reliable over wider gaps (SR at gaps 25, 30)"
+    assert (row["figure"], row["lo"], row["hi"], row["paper"], row["inside"]) == (0.5, 0.5, 0.5, 1.0, False)
+    assert "2 steps" in row["what"] and row["runs"] == 12
+
+
+def test_every_trend_is_a_claim_of_the_scorecard():
+    from rb_bullet.experiments import claims
+    from rb_bullet.experiments.archive import load_checked
+
+    recs = [r for r in load_checked(["docs/records/results-matrix.jsonl.gz"]) if not r.get("error")]
+    names = {(c["section"], c["claim"]) for c in claims.scorecard(recs, 1.0, t1.read_paper())[0]}
+    ours = {(t[0], t[-1]) for t in ci.TRENDS} | {("bridge", n) for n in ci.BRIDGE_TRENDS} | \
+        {(s, n) for s, n in ci.SHAPE_CLAIMS.items()} | {("cantilever", ci.STALL_CLAIM), ("cantilever", ci.KEEPS_CLAIM)}
+    assert ours <= names, ours - names

@@ -15,7 +15,8 @@ of the resampled figure), on the figures the scorecard's rules judge
   17, 20 at F = 1, 2.5, 5; "still lengthening", the last 20% of the run, at
   F = 10 and 25);
 - Table 1: each cell's Weibull median (right-censored at the run's cap) and
-  success rate.
+  success rate; the bridge's trends, the share of steps between cells whose
+  success rates go the paper's way.
 
 Reads records only.
 """
@@ -217,8 +218,8 @@ def table1_statistic(cells: dict) -> np.ndarray:
     return np.array(out)
 
 
-def table1_intervals(recs: list[dict], draws: int = 1000, seed: int = 0, paper_rows=None) -> list[dict]:
-    """Each Table 1 cell run: its Weibull median and success rate with intervals, and the cell's verdict."""
+def _table1_cells(recs: list[dict], paper_rows=None) -> tuple[dict, dict]:
+    """({(F, B, J, gap): rows as ``table1_statistic`` takes them}, {the same key: ``table1.table``'s row})."""
     paper_rows = t1.read_paper() if paper_rows is None else paper_rows
     bridges = [r for r in recs if r.get("scenario") == "bridge"]
     cells, rows = {}, {}
@@ -232,6 +233,12 @@ def table1_intervals(recs: list[dict], draws: int = 1000, seed: int = 0, paper_r
         cells[key] = np.array([(1.0 if r.get("crossed") else 0.0,
                                 r["robots_to_cross"] if r.get("crossed") else math.nan, r["n_robots"]) for r in rs])
         rows[key] = row
+    return cells, rows
+
+
+def table1_intervals(recs: list[dict], draws: int = 1000, seed: int = 0, paper_rows=None) -> list[dict]:
+    """Each Table 1 cell run: its Weibull median and success rate with intervals, and the cell's verdict."""
+    cells, rows = _table1_cells(recs, paper_rows)
     if not cells:
         return []
     fig, lo, hi = bootstrap(cells, table1_statistic, draws, seed)
@@ -249,7 +256,43 @@ def table1_intervals(recs: list[dict], draws: int = 1000, seed: int = 0, paper_r
     return out
 
 
+def _sr(a: np.ndarray) -> float:
+    """A Table 1 cell's success rate (rows as ``table1_statistic`` takes them)."""
+    return float(np.mean((a[:, 0] > 0) & (a[:, 1] < t1.SUCCESS_BELOW)))
+
+
+#: The bridge's trends as the scorecard names them: (better, worse) cells (F, B, J, gap) whose success
+#: rates the paper orders, at the gaps 25 and 30 (higher F, lower B, lower J more reliable).
+BRIDGE_TRENDS = {
+    "higher F more reliable over wider gaps (SR at gaps 25, 30)":
+        [((b, 3.0, 5, g), (a, 3.0, 5, g)) for g in (25.0, 30.0) for a, b in ((5.0, 10.0), (10.0, 25.0))],
+    "lower B more reliable over wider gaps (SR at gaps 25, 30, F=10)":
+        [((10.0, a, 5, g), (10.0, b, 5, g)) for g in (25.0, 30.0) for a, b in ((1.5, 3.0), (3.0, 6.0))],
+    "lower J more reliable over wider gaps (SR at gaps 25, 30, F=10)":
+        [((10.0, 3.0, a, g), (10.0, 3.0, b, g)) for g in (25.0, 30.0) for a, b in ((2, 5), (5, 10))]}
+
+
+def bridge_trend_intervals(recs: list[dict], draws: int = 1000, seed: int = 0) -> list[dict]:
+    """The bridge's trends: the share of steps whose success rates go the paper's way (ties count), with intervals.
+
+    The resamples are Table 1's (the same cells, the same seed).
+    """
+    cells = _table1_cells(recs)[0]
+    out = []
+    for text, steps in BRIDGE_TRENDS.items():
+        steps = [(b, w) for b, w in steps if b in cells and w in cells]
+        if not steps:
+            continue
+        fig, lo, hi = bootstrap(cells, lambda c, s=steps: float(np.mean([_sr(c[b]) >= _sr(c[w]) for b, w in s])),
+                                draws, seed)
+        keys = {k for st in steps for k in st}
+        out.append(_row("bridge", text, f"share of {len(steps)} steps the paper's way", fig, lo, hi, 1.0,
+                        sum(len(cells[k]) for k in keys)))
+    return out
+
+
 def claim_intervals(recs: list[dict], draws: int = 1000, seed: int = 0) -> list[dict]:
     """Every claim's interval that ``intervals.law_intervals`` does not give, by structure."""
     return (shape_intervals(recs, draws, seed) + trend_intervals(recs, draws, seed)
-            + stall_intervals(recs, draws, seed) + table1_intervals(recs, draws, seed))
+            + stall_intervals(recs, draws, seed) + table1_intervals(recs, draws, seed)
+            + bridge_trend_intervals(recs, draws, seed))
