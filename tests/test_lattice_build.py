@@ -53,6 +53,12 @@ def test_a_climber_is_recruited_by_the_face_it_touches():
     assert recruited(lat, (1, 1, 0), z)            # on module 1's +y face, value 1
     assert not recruited(lat, (2, 1, 0), z)        # on module 2's +y face, value 0
     assert not recruited(lat, (1, 1, 0), None)
+    # the face touched is the module's own: module 1's -y face (on module 3, recruiting 2) holds 1, its +y
+    # face 0; a climber at (1, 1, 0) touches the +y face
+    lat = ground([(0, 0, 0), (1, 0, 0), (2, 0, 0), (1, -1, 0)])
+    z = zone_values([0, 0, 0, 2], [(0, PX, 1), (1, PX, 2), (3, PY, 1)], 4)
+    assert z[1].tolist() == [0, 0, 0, 1, 0, 0]
+    assert not recruited(lat, (1, 1, 0), z) and recruited(lat, (1, -2, 0), z)
 
 
 def test_walks_to_the_goal_and_stops_past_it():
