@@ -37,6 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..core.config import RECORD_BASE
 from . import archive, terrain
 
 ROOT = Path(__file__).resolve().parent.parent.parent  # the checkout the package runs from
@@ -46,6 +47,10 @@ FIGURES = ROOT / "docs" / "figures"
 GOAL_X = 15.0
 TOWER_AREA = [[-14.0, -10.0], [-4.0, 10.0]]
 CHAIN_AREA = [[-24.0, -6.0], [-16.0, 6.0]]
+
+#: The readings its records were made under, kept so that the stored records rerun as they were made: the
+#: record base (moments in radii with the progress rule, the defaults before 0.3).
+MODEL = RECORD_BASE
 
 #: case -> (structure, a mesh maker (or None: the plane; "ledge": the built-in ledge), ground z under a tower's goal)
 CASES = {
@@ -59,38 +64,41 @@ CASES = {
 }
 
 
-def scenario_text(case: str, seed: int, robots: int, mesh: str | None) -> str:
-    """The TOML text of one case's scenario (its environment, goal and spawn area)."""
+def case_scenario(case: str, seed: int, robots: int, mesh: Path | None = None, model: dict | None = None):
+    """One case's ``Scenario``, made in Python: its environment (``mesh``, or the built-in one), goal and spawn area.
+
+    ``model``: the readings (default ``MODEL``, those its stored records were made under).
+    """
+    from ..core.config import parse
+
     structure, _, ground = CASES[case]
     if structure == "tower":
         goal, area = [GOAL_X, 0.0, round(float(ground) + 30.0, 6)], TOWER_AREA
     else:
         goal, area = [2.0, 0.0, -60.0], CHAIN_AREA
     builtin = "plane" if structure == "tower" else "ledge"
-    env = f'kind = "mesh"\npath = "{mesh}"\n' if mesh else f'kind = "{builtin}"\n'
-    return (f'[scenario]\nname = "{case}"\nstructure = "{structure}"\nrobots = {robots}\nseed = {seed}\n'
-            f'[environment]\n{env}[goal]\npoint = {goal}\n[spawn]\narea = {area}\n')
+    env = {"kind": "mesh", "path": str(Path(mesh).resolve())} if mesh else {"kind": builtin}
+    return parse({"scenario": {"name": case, "structure": structure, "robots": robots, "seed": seed},
+                  "environment": env, "goal": {"point": goal}, "spawn": {"area": area},
+                  "model": dict(MODEL if model is None else model)}, source=f"<{case}>")
 
 
-def write_case(folder: Path, case: str, seed: int, robots: int) -> Path:
-    """The case's mesh (if any) and scenario file in ``folder``; returns the scenario file."""
+def write_case(folder: Path, case: str, seed: int, robots: int):
+    """The case's mesh (if any) written in ``folder``, and its ``Scenario``."""
     make = CASES[case][1]
     mesh = None
     if callable(make):
-        mesh = f"{case}.obj"
-        if not (folder / mesh).exists():
-            terrain.write_obj(folder / mesh, *make())
-    path = folder / f"{case}-s{seed}.toml"
-    path.write_text(scenario_text(case, seed, robots, mesh))
-    return path
+        mesh = folder / f"{case}.obj"
+        if not mesh.exists():
+            terrain.write_obj(mesh, *make())
+    return case_scenario(case, seed, robots, mesh)
 
 
 def one_run(case: str, seed: int, robots: int, folder: Path, still: Path | None = None) -> dict:
     """Build one case for one seed in ``folder``; its record (optionally a still of the end)."""
-    from ..core.config import load
     from ..sim.build import run
 
-    sc = load(write_case(folder, case, seed, robots))
+    sc = write_case(folder, case, seed, robots)
     on_end = None
     if still is not None:
         on_end = _still_hook(sc, still)
