@@ -185,7 +185,10 @@ def markdown(rows: list[dict], draws: int, verdicts: dict | None = None) -> list
          "`experiments.intervals`): how far each claim's figure moves with the sample. *Inside*: the "
          "paper's value lies in the interval (a range of the paper's: the two overlap); *verdict*: the "
          "claim's by the rules above, on the figure itself. 'no fit': nothing crossed (a median beyond any "
-         "cap; the paper's '-').", "",
+         "cap; the paper's '-'). A resample repeats some structures and leaves others out, so a figure that "
+         "turns on one structure (an exponent summed at common heights: the tallest tower) or on a mean "
+         "curve's smoothness (an R^2) can sit at an end of its interval, or past it: the interval is the "
+         "figure's spread, not centred on it.", "",
          "| structure | claim | figure | ours | 95% interval | the paper's | inside | verdict |",
          "|---|---|---|---|---|---|---|---|"]
     for r in rows:
