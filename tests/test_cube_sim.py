@@ -14,6 +14,7 @@ import pytest
 from rb_bullet.core import cube
 from rb_bullet.core.env import Environment, Plane
 from rb_bullet.sim import cube as sc
+from rb_bullet.sim import cube_replay as cr
 from rb_bullet.sim.world import World
 
 A, H = 2.4, 1.2
@@ -107,6 +108,14 @@ def test_convex_half_turn_down_a_side(world):
     assert r.ok and r.penetration < 0.01 and r.steps == HALF_STEPS
 
 
+def test_side_face_slides_past_neighbours_untouched(world):
+    """A flat step along a row of neighbours: the +y face turns in its own plane, against theirs."""
+    _frozen(world, [(0, 1, 0), (1, 1, 0)])
+    r = sc.execute_pivot(world, cube.Pivot((0, 0, 0), (1, 0, 0), (H, 0, 0), (0, 1, 0), math.pi / 2))
+    np.testing.assert_allclose(r.center, [A, 0, H], atol=1e-3)
+    assert r.ok and r.hits == () and r.penetration < 0.01
+
+
 # ---------------------------------------------------------------- what it should not touch
 
 def test_pivot_into_an_occupied_cell_is_reported(world):
@@ -163,7 +172,7 @@ RUN = [((-2, 0, 0), (_step((-2,), 1), _step((-1,), 1))),            # module 0 w
 
 
 def test_replay_builds_a_stack():
-    res = sc.replay(FLOOR, RUN)
+    res = cr.replay(FLOOR, RUN)
     assert res.ok and res.failures() == []
     assert res.cells == [(0, 0, 0), (0, 0, 1)]
     assert res.modules == [0, 0, 1, 1]
@@ -175,17 +184,17 @@ def test_replay_builds_a_stack():
 def test_replay_is_deterministic_and_leaves_frozen_boxes():
     w = World(FLOOR)
     try:
-        first = sc.replay(None, RUN, world=w)
+        first = cr.replay(None, RUN, world=w)
         assert w.bc.getNumBodies() == 1 + 2  # the floor and the two frozen modules; no multibody left
     finally:
         w.close()
-    again = sc.replay(FLOOR, RUN)
+    again = cr.replay(FLOOR, RUN)
     assert [r.center for r in first.results] == [r.center for r in again.results]
 
 
 def test_replay_frames():
     seen = []
-    sc.replay(FLOOR, RUN[:1], on_frame=lambda w, pts, cap: seen.append((pts.shape, cap)), frame_every=10)
+    cr.replay(FLOOR, RUN[:1], on_frame=lambda w, pts, cap: seen.append((pts.shape, cap)), frame_every=10)
     # by hand, each quarter turn's 55 steps give frames at steps 0, 10, ..., 50 and its last (54): 7;
     # then one when the module is frozen
     assert len(seen) == 2 * 7 + 1
@@ -195,17 +204,35 @@ def test_replay_frames():
 
 def test_replay_refuses_an_inconsistent_run():
     with pytest.raises(ValueError, match=r"module 0, pivot 1: starts in cell \(-2, 0, 0\)"):
-        sc.replay(FLOOR, [((-2, 0, 0), (_step((-2,), 1), _step((-2,), 1)))])
+        cr.replay(FLOOR, [((-2, 0, 0), (_step((-2,), 1), _step((-2,), 1)))])
     with pytest.raises(ValueError, match=r"module 1 spawns in cell \(0, 0, 0\), which is occupied"):
-        sc.replay(FLOOR, [((0, 0, 0), ()), ((0, 0, 0), ())])
+        cr.replay(FLOOR, [((0, 0, 0), ()), ((0, 0, 0), ())])
 
 
 def test_recorded_replay_writes_frames(tmp_path):
     from rb_bullet.media.cube_video import record_replay
 
     res, errors = record_replay(FLOOR, RUN[:1], video=tmp_path / "v.mp4", snap_dir=tmp_path / "f",
-                                size=(64, 48), frame_every=30)
+                                size=(64, 48), max_frames=4)
     assert res.ok and errors == []
     frames = sorted((tmp_path / "f").glob("frame_*.png"))
-    assert len(frames) == 2 * 3 + 1  # steps 0, 30 and 54 of each quarter turn, and the freeze
+    # 110 planned steps over 4 frames: a frame every 28 steps, so steps 0, 28 and 54 of each
+    # quarter turn, and the freeze
+    assert len(frames) == 2 * 3 + 1
     assert (tmp_path / "v.mp4").stat().st_size > 0
+
+
+def test_replay_of_a_planned_tower_lands_every_pivot():
+    """The engine-free build loop's run, replayed: every pivot lands where the planner put it."""
+    import dataclasses
+
+    from rb_bullet.core import config, lattice_build
+
+    res = lattice_build.run(dataclasses.replace(config.get("tower"), robots=4, seed=0))
+    mods = cr.modules_of(res)
+    assert [m.spawn for m in mods] == [tuple(i["start"]) for i in res.robot_info]
+    rp = cr.replay(res.layout.env, mods, origin=res.lattice.origin)
+    assert rp.ok, rp.failures()
+    assert rp.cells == [tuple(c) for c in res.cells]
+    assert len(rp.results) == sum(len(p) for p in res.pivots) > 0
+    assert rp.sim_steps == cr.planned_steps(mods)

@@ -1,6 +1,6 @@
 """Frames of a lattice replay: an MP4 and/or PNG stills of the modules pivoting.
 
-``CubeRecorder.frame`` is ``sim.cube.replay``'s ``on_frame``: it renders the
+``CubeRecorder.frame`` is ``sim.cube_replay.replay``'s ``on_frame``: it renders the
 world (``media.frames.render_frame``, a following ``Camera``) and writes the
 frame to a ``VideoWriter`` and/or a numbered PNG. ``record_replay`` runs a
 replay with one. It does not run the simulation itself.
@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..sim import cube as sim_cube
+from ..sim import cube_replay
 from .camera import Camera, CameraSpec
 from .frames import render_frame, write_image
 from .recording import _finish, _why
@@ -30,7 +30,7 @@ class CubeRecorder:
         size: frame size (width, height), even.
         fps: the video's frames per second.
         camera: the camera (default: ``CameraSpec`` of ``size``).
-        extent: points (m, 3) the view frames once and holds (``sim.cube.run_points``: the
+        extent: points (m, 3) the view frames once and holds (``sim.cube_replay.run_points``: the
             whole run, so nothing leaves the picture and the view does not jump); None follows
             the modules in sight (smoothed).
     """
@@ -81,27 +81,34 @@ class CubeRecorder:
 
 
 def record_replay(env, modules, video=None, snap_dir=None, size=(640, 480), fps: float = 24,
-                  frame_every: int = 4, **replay_args):
-    """``sim.cube.replay`` with its frames written: the video shows the modules pivoting.
+                  frame_every: int = 4, max_frames: int | None = None, **replay_args):
+    """``sim.cube_replay.replay`` with its frames written: the video shows the modules pivoting.
 
-    The camera frames the whole run once (``sim.cube.run_points``) and holds.
+    The camera frames the whole run once (``sim.cube_replay.run_points``) and holds.
 
     Args:
-        env, modules: as ``sim.cube.replay``.
+        env, modules: as ``sim.cube_replay.replay``.
         video: path of the MP4 (None: none).
         snap_dir: folder of the PNG stills (None: none).
         size: frame size (width, height), even.
         fps: the video's frames per second.
         frame_every: sim steps between two frames.
+        max_frames: with it, ``frame_every`` is raised so that the pivots' frames number about this
+            many at most (``planned_steps / frame_every``; each pivot's last step and each freeze add one).
         **replay_args: ``origin``, ``frozen``, ``exe``, ``world``, passed on.
 
     Returns:
         ``(ReplayResult, errors)``: the replay's result and the media errors (one line each; empty when none).
     """
-    extent = sim_cube.run_points(modules, replay_args.get("origin", sim_cube.ORIGIN), replay_args.get("frozen", ()))
+    modules = cube_replay._paths(modules)
+    if max_frames is not None:
+        steps = cube_replay.planned_steps(modules, replay_args.get("exe"))
+        frame_every = max(frame_every, -(-steps // max(1, int(max_frames))))
+    extent = cube_replay.run_points(modules, replay_args.get("origin", cube_replay.ORIGIN),
+                                    replay_args.get("frozen", ()))
     rec = CubeRecorder(video, snap_dir, size, fps, extent=extent)
     try:
-        result = sim_cube.replay(env, modules, on_frame=rec.frame, frame_every=frame_every, **replay_args)
+        result = cube_replay.replay(env, modules, on_frame=rec.frame, frame_every=frame_every, **replay_args)
     except BaseException:
         rec.abort()
         raise

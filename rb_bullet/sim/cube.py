@@ -11,20 +11,20 @@ cube against gravity, the frozen modules and the environment. Bullet then
 says where the cube is: its center and orientation against the end cell's,
 and the deepest penetration seen at any step (and with which bodies) say
 whether it landed and whether it touched what it should not. The multibody
-is then removed: ``replay`` puts the module, snapped to its end cell, in the
-next pivot's multibody or, after its last pivot, in a frozen static box.
+is then removed: ``sim.cube_replay.replay`` puts the module, snapped to its
+end cell, in the next pivot's multibody or, after its last pivot, in a
+frozen static box (``add_frozen_cube``).
 
-What it does not do: choose pivots (the engine-free lattice planner does)
-or draw frames (``media.cube_video`` does, through ``replay``'s
-``on_frame``).
+What it does not do: choose pivots (the engine-free lattice planner,
+``core.lattice``, does), replay a run (``sim.cube_replay``) or draw frames
+(``media.cube_video``).
 
 Units: lengths in sphere radii, masses in sphere masses, gravity 1 and time
 in tau, as in ``sim.world``; angles in radians.
 """
 from __future__ import annotations
 
-import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -44,6 +44,8 @@ CORNERS = 0.5 * cube.EDGE * np.array([(x, y, z) for x in (-1, 1) for y in (-1, 1
 LANDING = 0.05
 #: Contacts within this distance of the pivot edge's line are the edge's own, in sphere radii.
 EDGE_BAND = 0.1
+#: A contact whose normal is this close to the edge axis (|cos|) is a side face sliding past a neighbour.
+SLIDING = 0.999
 #: How far from lattice-exact a Pivot's geometry may be (rounding in the planner), in sphere radii.
 GEOMETRY_TOL = 1e-6
 
@@ -96,9 +98,9 @@ class PivotResult:
         steps: sim steps taken (the ramp and the settling).
         penetration: deepest penetration of the cube into anything at any step, sphere radii (0: none).
         hits: Bullet body ids the cube touched where it should not, sorted: penetrated deeper than
-            ``pen_tol``, or touched off the pivot edge mid-swing (``LANDING`` rad past the start and short of
-            the end). A pivot that cannot start (its way blocked) stalls at the torque limit: its
-            landing error says so.
+            ``pen_tol``, or touched mid-swing (``LANDING`` rad past the start and short of the end) off
+            the pivot edge and not sliding past a side face (``_blocking``). A pivot that cannot start
+            (its way blocked) stalls at the torque limit: its landing error says so.
         peak_torque: the largest hinge motor torque applied, weight x sphere radius.
         ok: landed within ``land_tol`` and ``turn_tol``, and ``hits`` is empty.
     """
@@ -121,6 +123,11 @@ class PivotResult:
 def cell_center(cell, origin=ORIGIN) -> np.ndarray:
     """Center (3,) of lattice ``cell`` (i, j, k): ``origin + EDGE * cell``, in sphere radii."""
     return np.asarray(origin, dtype=float) + cube.EDGE * np.asarray(cell, dtype=float)
+
+
+def corners_of(center, rot=None) -> np.ndarray:
+    """A module's eight corners (8, 3), sphere radii: ``center`` (3,) and its rotation (3, 3) (None: axis-aligned)."""
+    return np.asarray(center, dtype=float) + (CORNERS if rot is None else CORNERS @ np.asarray(rot).T)
 
 
 def _lattice_axis(v: np.ndarray) -> bool:
@@ -164,7 +171,7 @@ def pivot_frame(pivot: cube.Pivot, origin=ORIGIN) -> tuple[np.ndarray, np.ndarra
     return e0, np.column_stack([x, np.round(y), np.round(z)])
 
 
-def _ramp(angle: float, exe: CubeExec) -> np.ndarray:
+def ramp(angle: float, exe: CubeExec) -> np.ndarray:
     """Hinge targets (rad), one a step: a cosine ramp 0 -> ``angle``, at rest at both ends, then the hold.
 
     It cruises at ``rad_per_step`` and never accelerates harder than
@@ -177,10 +184,18 @@ def _ramp(angle: float, exe: CubeExec) -> np.ndarray:
     return angle * np.concatenate([profile, np.ones(exe.settle_steps)])
 
 
-def _off_edge(point, e0: np.ndarray, axis: np.ndarray) -> bool:
-    """Whether a contact ``point`` (3,) lies farther than ``EDGE_BAND`` from the pivot edge's line."""
-    r = np.asarray(point) - e0
-    return bool(np.linalg.norm(r - (r @ axis) * axis) > EDGE_BAND)
+def _blocking(contact, e0: np.ndarray, axis: np.ndarray) -> bool:
+    """Whether a Bullet contact point mid-swing is in the cube's way.
+
+    Not when it lies within ``EDGE_BAND`` of the pivot edge's line (the edge
+    the cube turns on), nor when its normal is along the edge (a side face
+    sliding in its own plane past a neighbour's, as the pivoting-cube model
+    lets it: the turn moves it along that face, never into it).
+    """
+    r = np.asarray(contact[5]) - e0
+    if np.linalg.norm(r - (r @ axis) * axis) <= EDGE_BAND:
+        return False
+    return abs(float(np.dot(contact[7], axis))) < SLIDING
 
 
 def add_frozen_cube(world: World, center, color=FROZEN_COLOR) -> int:
@@ -220,7 +235,7 @@ def execute_pivot(world: World, pivot: cube.Pivot, origin=ORIGIN, exe: CubeExec 
     bc = world.bc
     body = bc.loadURDF(str(cube.urdf_path()), e0.tolist(), matrix_to_quat(frame), useFixedBase=True,
                        flags=pb.URDF_USE_INERTIA_FROM_FILE)
-    targets = _ramp(pivot.angle, exe)
+    targets = ramp(pivot.angle, exe)
     pen, peak, hits = 0.0, 0.0, set()
     try:
         for i, target in enumerate(targets):
@@ -234,7 +249,7 @@ def execute_pivot(world: World, pivot: cube.Pivot, origin=ORIGIN, exe: CubeExec 
             swing = LANDING < turned < abs(pivot.angle) - LANDING
             for c in bc.getContactPoints(bodyA=body):
                 pen = max(pen, -c[8])
-                if -c[8] > exe.pen_tol or (swing and c[8] <= 0.0 and _off_edge(c[5], e0, frame[:, 0])):
+                if -c[8] > exe.pen_tol or (swing and c[8] <= 0.0 and _blocking(c, e0, frame[:, 0])):
                     hits.add(int(c[2]))
             if on_step is not None:
                 on_step(body, i, len(targets))
@@ -253,168 +268,3 @@ def execute_pivot(world: World, pivot: cube.Pivot, origin=ORIGIN, exe: CubeExec 
         float(pen), tuple(sorted(hits)), float(peak),
         pos_err <= exe.land_tol and turn_err <= exe.turn_tol and not hits)
 
-
-# ---------------------------------------------------------------- a run's replay
-
-@dataclass(frozen=True)
-class ModulePath:
-    """One module of a run: the cell it spawned in and its pivots, in the order it took them.
-
-    Attributes:
-        spawn: the spawn cell (i, j, k).
-        pivots: its ``cube.Pivot`` steps; each starts where the one before ended (the first at ``spawn``).
-    """
-
-    spawn: tuple[int, int, int]
-    pivots: tuple = ()
-
-
-@dataclass
-class ReplayResult:
-    """What a replay did.
-
-    Attributes:
-        results: every executed pivot's ``PivotResult``, in execution order.
-        modules: the module index of each result.
-        cells: each module's final cell (where it was frozen), in module order.
-        sim_steps: Bullet steps taken.
-        wall_s: wall-clock time of the replay, seconds.
-    """
-
-    results: list = field(default_factory=list)
-    modules: list = field(default_factory=list)
-    cells: list = field(default_factory=list)
-    sim_steps: int = 0
-    wall_s: float = 0.0
-
-    @property
-    def ok(self) -> bool:
-        """Whether every pivot landed and touched nothing it should not."""
-        return all(r.ok for r in self.results)
-
-    def failures(self) -> list[tuple[int, int, PivotResult]]:
-        """(module, that module's pivot index, result) of every pivot that was not ``ok``."""
-        count: dict[int, int] = {}
-        out = []
-        for m, r in zip(self.modules, self.results):
-            i = count[m] = count.get(m, -1) + 1
-            if not r.ok:
-                out.append((m, i, r))
-        return out
-
-    def worst(self) -> dict:
-        """The largest landing error (sphere radii), turn error (rad), penetration (sphere radii) and torque."""
-        def peak(name):
-            return max((getattr(r, name) for r in self.results), default=0.0)
-
-        return {n: peak(n) for n in ("position_error", "turn_error", "penetration", "peak_torque")}
-
-
-def _corners_of(center, rot=None) -> np.ndarray:
-    """A module's eight corners (8, 3), sphere radii: ``center`` (3,) and its rotation (3, 3) (None: axis-aligned)."""
-    return np.asarray(center, dtype=float) + (CORNERS if rot is None else CORNERS @ np.asarray(rot).T)
-
-
-def _paths(modules) -> list[ModulePath]:
-    return [m if isinstance(m, ModulePath) else ModulePath(tuple(m[0]), tuple(m[1])) for m in modules]
-
-
-def run_points(modules, origin=ORIGIN, frozen=()) -> np.ndarray:
-    """Every point a replay's modules reach (m, 3), sphere radii: what a fixed camera must frame.
-
-    The corners of the frozen and spawn cells, and of each pivot's cube at
-    every eighth of its turn (the swept volume, closely enough for framing).
-    """
-    pts = [_corners_of(cell_center(c, origin)) for c in frozen]
-    for path in _paths(modules):
-        pts.append(_corners_of(cell_center(path.spawn, origin)))
-        for pivot in path.pivots:
-            e0, frame = pivot_frame(pivot, origin)
-            start = _corners_of(cell_center(pivot.start, origin)) - e0
-            for f in np.linspace(0.125, 1.0, 8):
-                pts.append(e0 + start @ rot_axis(frame[:, 0], f * pivot.angle).T)
-    return np.vstack(pts) if pts else np.zeros((0, 3))
-
-
-def replay(env, modules, origin=ORIGIN, frozen=(), exe: CubeExec | None = None, on_frame=None,
-           frame_every: int = 4, world: World | None = None) -> ReplayResult:
-    """Execute a run's pivots in Bullet, module after module, under joint control.
-
-    Each module spawns at its cell, takes its pivots one after another
-    (``execute_pivot``; between two pivots it is snapped to the lattice at
-    the cell the last one ended in), and after its last one is frozen there
-    as a static box; then the next module comes, among all frozen so far.
-
-    Args:
-        env: the environment (``core.env.Environment``); ignored when ``world`` is given.
-        modules: the run's modules in the order they were added: ``ModulePath``, or
-            ``(spawn, pivots)`` pairs.
-        origin: center of cell (0, 0, 0), sphere radii (the lattice planner's ``Lattice.origin``).
-        frozen: cells frozen before the first module (a seed structure).
-        exe: execution parameters (default ``CubeExec()``).
-        on_frame: ``on_frame(world, points, caption)``, called every ``frame_every`` sim steps of a
-            pivot, at each pivot's last step, and when a module is frozen; ``points`` (m, 3) are the
-            corners of every module in sight (for a camera), in sphere radii. It must not step the
-            simulation (``media.cube_video.CubeRecorder.frame`` draws a frame).
-        frame_every: sim steps between two frames, >= 1.
-        world: a ``World`` to run in (kept open); None makes one from ``env`` and closes it.
-
-    Returns:
-        The ``ReplayResult`` (its ``ok`` says whether every pivot landed cleanly).
-
-    Raises:
-        ValueError: a module spawns in an occupied cell, a pivot does not start where its module
-            is, or a pivot is not a lattice pivot (the message names the module and the pivot).
-    """
-    frame_every = integer(frame_every, "frame_every", lo=1)
-    paths = _paths(modules)
-    own = world is None
-    w = World(env) if own else world
-    t0, steps0 = time.perf_counter(), w.sim_steps
-    out = ReplayResult()
-    occupied: dict[tuple, object] = {}
-    still: list[np.ndarray] = []  # the frozen modules' corners
-
-    def freeze(cell, who) -> None:
-        occupied[cell] = who
-        add_frozen_cube(w, cell_center(cell, origin))
-        still.append(_corners_of(cell_center(cell, origin)))
-
-    try:
-        for cell in frozen:
-            freeze(tuple(int(v) for v in cell), "seed")
-        for m, path in enumerate(paths):
-            cell = tuple(int(v) for v in path.spawn)
-            if cell in occupied:
-                raise ValueError(f"module {m} spawns in cell {cell}, which is occupied")
-            for i, pivot in enumerate(path.pivots):
-                if tuple(pivot.start) != cell:
-                    raise ValueError(f"module {m}, pivot {i}: starts in cell {tuple(pivot.start)}, "
-                                     f"but the module is in cell {cell}")
-                try:
-                    pivot_frame(pivot, origin)
-                except ValueError as e:
-                    raise ValueError(f"module {m}, pivot {i}: {e}") from None
-                on_step = None
-                if on_frame is not None:
-                    caption = (f"module {m}  pivot {i + 1}/{len(path.pivots)}  {np.degrees(pivot.angle):+.0f} deg  "
-                               f"{tuple(pivot.start)} -> {tuple(pivot.end)}")
-
-                    def on_step(body, k, n, caption=caption):
-                        if k % frame_every == 0 or k == n - 1:
-                            st = w.bc.getLinkState(body, cube.HINGE, computeForwardKinematics=True)
-                            pts = np.vstack(still + [_corners_of(st[0], quat_to_matrix(st[1]))])
-                            on_frame(w, pts, caption)
-                out.results.append(execute_pivot(w, pivot, origin, exe, on_step))
-                out.modules.append(m)
-                cell = tuple(int(v) for v in pivot.end)
-            freeze(cell, m)
-            out.cells.append(cell)
-            if on_frame is not None:
-                on_frame(w, np.vstack(still), f"module {m} frozen at {cell}")
-    finally:
-        out.sim_steps = w.sim_steps - steps0
-        out.wall_s = time.perf_counter() - t0
-        if own:
-            w.close()
-    return out
