@@ -87,6 +87,21 @@ def test_climbs_a_column_and_stops_on_top_or_goes_over():
     assert c.cell == (1, 0, 1)
 
 
+def test_the_three_reversal_readings():
+    from rb_bullet.core.lattice_climb import _reverses
+
+    # the best pivot lands on (0, 0, 0), visited two pivots ago; the module just left (2, 0, 0)
+    best = lattice.pivots(ground(), (1, 0, 0))[1]
+    assert best.end == (0, 0, 0)
+    visited, prev = {(0, 0, 0), (2, 0, 0), (1, 0, 0)}, (2, 0, 0)
+    assert _reverses(best, 1.0, 2.0, visited, prev, ClimbParams(reversal="undo"))
+    assert not _reverses(best, 1.0, 2.0, visited, prev, ClimbParams(reversal="last"))
+    # progress: not visited, but 2.0 is no closer than the best so far, 2.0
+    assert _reverses(best, 2.0, 2.0, set(), prev, ClimbParams(reversal="progress"))
+    assert not _reverses(best, 1.9, 2.0, set(), prev, ClimbParams(reversal="progress"))
+    assert _reverses(best, 1.9, 2.0, set(), prev, ClimbParams(reversal="progress", margin=0.2))
+
+
 def test_a_recruiting_face_stops_the_climb():
     # module 1 recruits 1 (its own faces 1): a climber stepping beside it at (1, 1, 0) stops there
     lat = ground([(0, 0, 0), (1, 0, 0)])
