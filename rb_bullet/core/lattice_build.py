@@ -19,7 +19,10 @@ standing where a FireAnt3D's three sphere centers would), and its spawn rule
 (``around`` a tower, ``behind`` on a ledge) with ``spawn.min_distance`` and
 ``spawn.spread``, snapped to the lattice. Not taken: a mesh environment, a
 ``[spawn] area``, several active robots (``active``) and breakable bonds
-(``bond_strength``): each is refused with a ``ScenarioError``.
+(``bond_strength``): each is refused with a ``ScenarioError``. The model's
+readings of FireAnt3D's gait and truss (``policy``, ``reversal``,
+``measure``, ``sensed_at``, ``moment_unit`` and the like) do not apply: the
+module's own are ``LatticeParams``, recorded in the summary's ``lattice``.
 
 Determinism: the one generator (``np.random.default_rng(scenario.seed)``
 unless given) draws every start and breaks every tie, in a fixed order, so
