@@ -214,7 +214,8 @@ def test_reversal_undo_walks_on_where_progress_stops():
     pose = flat_pose((0.0, 0.0), 0.0)
     goal = np.array([0.0, 0.0, 65.0])
     here = {pose_key(pose)}
-    assert choose(pose, [0, 1, 2], obs, goal, config.GaitParams(reversal="progress"), 1.0, visited=here) == (None, "reversal")
+    progress = config.GaitParams(reversal="progress")
+    assert choose(pose, [0, 1, 2], obs, goal, progress, 1.0, visited=here) == (None, "reversal")
     undo = config.GaitParams(reversal="undo")
     flip, reason = choose(pose, [0, 1, 2], obs, goal, undo, 1.0, visited=here)
     assert reason is None and pose_key(flip.pose) not in here

@@ -1,4 +1,4 @@
-"""Configuration: frozen, validated dataclasses for a scenario (loaded from TOML) and the gait.
+"""Configuration: the scenario schema, frozen, validated dataclasses loaded from TOML.
 
 A scenario file has the sections ``[scenario]``, ``[params]``,
 ``[environment]``, ``[goal]``, ``[spawn]`` and ``[model]`` (the readings of
@@ -7,9 +7,9 @@ Unknown sections or keys and wrong types are errors naming the key; command
 line options override the file's values through ``Scenario.with_overrides``.
 The bundled scenario files (``scenarios/``) are found by name: ``registry``,
 ``get``.
-``GaitParams`` holds how a robot chooses its flips (``core.policy``) and
-how they are predicted (``core.flips``). Lengths in sphere radii, angles in
-radians.
+The readings of the paper (``Model``) and the gait's parameters
+(``GaitParams``) are ``core.readings``'s, named here too. Lengths in sphere
+radii.
 """
 from __future__ import annotations
 
@@ -19,10 +19,7 @@ import re
 import stat
 import sys
 from dataclasses import dataclass, field
-from functools import lru_cache
 from pathlib import Path
-
-import numpy as np
 
 from . import robot
 from .checks import brief, choice, cut, integer, number
@@ -30,7 +27,22 @@ from .crowd import ACTIVE_LOADS, check_active
 
 # the [environment] and [spawn] sections (MAX_COORD also bounds the goal: beyond, its squares overflow)
 from .envspec import ENVIRONMENTS, MAX_COORD, MAX_GAP, EnvSpec, ScenarioError, Spawn, resolve_path  # noqa: F401
-from .registry import POLICIES, RECRUITMENT_RULES, SENSED_AT, STOP_RULES
+
+# the model's readings and the gait's parameters (their own module; named here too, where they always were)
+from .readings import (  # noqa: F401
+    BRIDGE_ONLY,
+    DEFAULTS,
+    JOINTS,
+    LENGTH_UNITS,
+    MEASURES,
+    READINGS,
+    RECORD_BASE,
+    WEIGHT_UNITS,
+    GaitParams,
+    Model,
+    parse_readings,
+)
+from .registry import POLICIES  # noqa: F401
 from .registry import STRUCTURE_KINDS as STRUCTURES
 
 if sys.version_info >= (3, 11):
@@ -38,38 +50,6 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-#: Pivot joints: both, or the hinge alone (roll locked).
-JOINTS = ("2dof", "hinge")
-MEASURES = ("center", "sphere")
-#: Where the paper is silent, the readings the model can take (``Model``; docs/fidelity.md):
-#: each choice's name and its values, the record baseline (``RECORD_BASE``) first.
-READINGS = {
-    "force_unit": ("sphere", "robot"),
-    "moment_unit": ("radius", "diameter", "none"),
-    "moment_about": ("center", "sphere"),
-    "axial": ("magnitude", "signed"),
-    "sensed_at": SENSED_AT,
-    "reversal": STOP_RULES,
-    "recruit_contacts": ("nearest", "all"),
-    "bond_contacts": ("all", "nearest"),
-    "policy": POLICIES,
-    "measure": ("sphere", "center"),
-    "gap_measure": ("faces", "axes"),
-    "recruit_rule": RECRUITMENT_RULES,
-}
-#: What every stored record's ``model`` is relative to: a record (and its run id) names the readings off
-#: these (the model's readings when records began), so a record keeps its meaning when a default changes.
-RECORD_BASE = {k: v[0] for k, v in READINGS.items()}
-#: The adopted readings (``Model``'s defaults; evidence in "How the model maps to the paper"): the bridge's
-#: gap between the edge cylinders' axes (the paper measures "to sphere centers"), moments in weight x sphere
-#: diameter and the literal reversal (a return to a visited pose): at 10 seeds a cell, 10 of the 25 claims
-#: and 9 of Table 1's 21 cells reproduce, against 7 and 3 before (docs/fidelity.md).
-DEFAULTS = {**RECORD_BASE, "gap_measure": "axes", "moment_unit": "diameter", "reversal": "undo"}
-#: Readings only a bridge uses (left out of the records of other structures).
-BRIDGE_ONLY = ("gap_measure",)
-#: Sphere weights in one unit of ``force_unit``, and sphere radii in one unit of ``moment_unit`` (none: no bending).
-WEIGHT_UNITS = {"sphere": 1.0, "robot": float(robot.N_SPHERES)}
-LENGTH_UNITS = {"radius": 1.0, "diameter": 2.0, "none": float("inf")}
 MAX_ROBOTS = 5000
 #: Largest J accepted: recruit values are int64 and J must be exact in float64.
 MAX_J = 2**53
@@ -105,106 +85,6 @@ class Params:
                                                              why="a stress, in weight per sphere radius^2"))
 
 
-@dataclass(frozen=True)
-class Model:
-    """The model's reading of the paper where the paper is silent; the defaults are today's adopted ones.
-
-    Each field is one choice, its values listed in ``READINGS``; a scenario
-    file sets them in ``[model]``, the scenario command with ``--model
-    KEY=VALUE``. ``docs/fidelity.md`` scores each reading against the
-    paper's section 4, and ``docs/model.md`` ("The readings") gives the
-    evidence for the defaults.
-
-    Attributes:
-        force_unit: the weight in which ``sensed_force`` is compared with
-            F: ``sphere`` (one sphere's weight, the paper's FEM unit) or
-            ``robot`` (a robot's: 3 sphere weights). ``sensed_force`` in the
-            outputs stays in sphere weights.
-        moment_unit: the length by which bending moments enter ``sensed_force``: ``radius`` (weight x
-            sphere radius) or ``diameter``; ``none`` leaves bending out (an ablation, not a reading).
-        moment_about: where an arm's bending moment is taken: at the
-            robot's ``center`` or at the ``sphere``'s center.
-        axial: ``magnitude`` (|axial|) or ``signed`` (tension positive; the
-            mean floored at 0) in ``sensed_force``.
-        sensed_at: which connections ``sensed_force`` averages: the
-            robot's ``arms`` or its spheres' ``bonds`` (``core.sensing``).
-        reversal: Algorithm 1's "the next step would reverse the last":
-            ``progress`` (no flip gets closer to the goal than the robot's
-            best by the margin, or the best returns to a pose it has been
-            in) or ``undo`` (only the latter: the best next flip, closer or
-            not, returns it to a pose it has been in). It applies to
-            ``lookahead``, ``greedy`` and ``search`` (which also stops when
-            its search reaches nothing closer), not ``naive``.
-        recruit_contacts: which structure zones a climber asks for
-            recruitment: the one each sphere touches most closely
-            (``nearest``) or ``all`` it touches.
-        bond_contacts: what a joining robot bonds to: ``all`` a sphere
-            touches, or only the ``nearest``; a sphere's other contacts
-            then rest unbonded and carry no load (the FEM has no contact).
-        policy: the flip choice (``core.policy``).
-        measure: the robot's distance to the goal: its ``sphere`` nearest
-            the goal, or its ``center``.
-        gap_measure: what a bridge's gap spans: the edge cylinders'
-            ``axes`` (the default: the faces are then ``gap - 2 r`` apart;
-            the paper measures "to sphere centers", and a sphere resting on
-            an edge's top sits over its axis) or their facing ``faces``
-            (the gap a robot must span; the default before 0.2).
-        recruit_rule: the recruit value from the sensed force: ``paper`` (Algorithm 2) or a rule
-            registered in ``core.registry.RECRUITMENT_RULES`` (the flip choice: ``POLICIES``).
-    """
-
-    force_unit: str = DEFAULTS["force_unit"]
-    moment_unit: str = DEFAULTS["moment_unit"]
-    moment_about: str = DEFAULTS["moment_about"]
-    axial: str = DEFAULTS["axial"]
-    sensed_at: str = DEFAULTS["sensed_at"]
-    reversal: str = DEFAULTS["reversal"]
-    recruit_contacts: str = DEFAULTS["recruit_contacts"]
-    bond_contacts: str = DEFAULTS["bond_contacts"]
-    policy: str = DEFAULTS["policy"]
-    measure: str = DEFAULTS["measure"]
-    gap_measure: str = DEFAULTS["gap_measure"]
-    recruit_rule: str = DEFAULTS["recruit_rule"]
-
-    def __post_init__(self):
-        for name, allowed in READINGS.items():
-            choice(getattr(self, name), allowed, f"model.{name}", error=ScenarioError)
-
-    @property
-    def weight_unit(self) -> float:
-        """Sphere weights per unit of ``force_unit`` (what ``sensed_force`` is divided by before F)."""
-        return WEIGHT_UNITS[self.force_unit]
-
-    @property
-    def length_unit(self) -> float:
-        """Sphere radii per unit of ``moment_unit``."""
-        return LENGTH_UNITS[self.moment_unit]
-
-    def changed(self) -> dict[str, str]:
-        """The readings that differ from the defaults, by name (empty for the defaults)."""
-        return {k: getattr(self, k) for k in READINGS if getattr(self, k) != DEFAULTS[k]}
-
-    def recorded(self, bridge: bool = True) -> dict[str, str]:
-        """The readings a record names: those that differ from ``RECORD_BASE`` (a bridge's only if ``bridge``)."""
-        return {k: getattr(self, k) for k in READINGS
-                if getattr(self, k) != RECORD_BASE[k] and (bridge or k not in BRIDGE_ONLY)}
-
-    def gait(self, **kw) -> "GaitParams":
-        """``GaitParams`` with this model's policy, measure and reversal rule (``kw`` sets the rest)."""
-        return GaitParams(**{"policy": self.policy, "measure": self.measure, "reversal": self.reversal, **kw})
-
-
-def parse_readings(items) -> dict[str, str]:
-    """``["KEY=VALUE", ...]`` (the command line's ``--model``) as a dict, checked against ``READINGS``."""
-    out = {}
-    for item in items or ():
-        key, sep, value = str(item).partition("=")
-        key, value = key.strip(), value.strip()
-        if not sep or key not in READINGS:
-            raise ScenarioError(f"--model takes KEY=VALUE with KEY one of {', '.join(READINGS)}, got {item!r}")
-        if out.setdefault(key, choice(value, READINGS[key], f"model.{key}", error=ScenarioError)) != value:
-            raise ScenarioError(f"--model {key} is given twice, as {out[key]} and {value}: give one")
-    return out
 
 
 @dataclass(frozen=True)
@@ -279,68 +159,6 @@ class Scenario:
         return dataclasses.replace(self, params=params, environment=env, **kw)
 
 
-@dataclass(frozen=True)
-class GaitParams:
-    """How a robot chooses its flips, and how they are predicted. Defaults are the adopted policy.
-
-    Attributes:
-        policy: ``lookahead``, ``greedy``, ``naive`` or ``search`` (``core.policy``).
-        joints: ``2dof`` (roll and hinge) or ``hinge`` (roll locked: the 1-DOF baseline).
-        directions: joint-space directions tried per pivot (2dof), integer >= 2.
-        max_angle: longest flip, radians of joint-space travel.
-        sample_angle: path sampling step, radians (the contact is bisected below it).
-        margin: the progress rule's margin, in sphere radii (``policy.progresses``).
-        contact_tol: gap that counts as touching, in sphere radii.
-        beam: candidates given a second flip by the look-ahead.
-        search_nodes: poses the ``search`` policy expands.
-        hang: whether a path that touches nothing may end where the robot hangs.
-        lazy: look a second flip ahead only when no single flip makes progress.
-        measure: ``sphere`` (the sphere nearest the goal) or ``center``: the robot's distance.
-        max_flips: the flip budget of one robot.
-        reversal: when a robot stops by reversal (``Model.reversal``, ``policy.choose``); the
-            default is the model's, read once from ``DEFAULTS``.
-    """
-
-    policy: str = DEFAULTS["policy"]
-    joints: str = "2dof"
-    directions: int = 16
-    max_angle: float = 1.2 * np.pi
-    sample_angle: float = np.radians(6.0)
-    margin: float = 0.05
-    contact_tol: float = 1e-3
-    beam: int = 4
-    search_nodes: int = 40
-    hang: bool = True
-    lazy: bool = True
-    measure: str = DEFAULTS["measure"]
-    max_flips: int = 200
-    reversal: str = DEFAULTS["reversal"]
-
-    def __post_init__(self):
-        choice(self.policy, POLICIES, "policy")
-        choice(self.reversal, READINGS["reversal"], "reversal")
-        choice(self.joints, JOINTS, "joints")
-        choice(self.measure, MEASURES, "measure")
-        integer(self.directions, "directions", lo=2)
-        for name in ("max_angle", "sample_angle", "margin", "contact_tol"):
-            number(getattr(self, name), name, lo=0.0, lo_open=True)
-        for name in ("beam", "search_nodes", "max_flips"):
-            integer(getattr(self, name), name, lo=1)
-
-    def joint_dirs(self) -> np.ndarray:
-        """Candidate directions (m, 2) in (d roll, d hinge) (a read-only array, shared)."""
-        return _joint_dirs(self.joints, int(self.directions))
-
-
-@lru_cache(maxsize=None)
-def _joint_dirs(joints: str, directions: int) -> np.ndarray:
-    if joints == "hinge":
-        out = np.array([[0.0, 1.0], [0.0, -1.0]])
-    else:
-        phi = 2 * np.pi * np.arange(directions) / directions
-        out = np.stack([np.sin(phi), np.cos(phi)], axis=1)
-    out.flags.writeable = False
-    return out
 
 
 _SECTIONS = {

@@ -51,7 +51,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .checks import choice, number, vector
-from .config import DEFAULTS, LENGTH_UNITS, READINGS
+from .readings import DEFAULTS, LENGTH_UNITS, READINGS
 from .robot import N_SPHERES
 from .sensing import sensed_force
 from .structure import Structure
