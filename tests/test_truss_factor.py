@@ -6,7 +6,10 @@ answer must be within 1e-9 (relative to its largest displacement) of a
 direct solve of the same structure from scratch, through plain joins, a join
 that grounds a floating robot, a broken bond and a fall (a robot gone); the
 factor must be updated, not refactorized, on plain joins, and refactorized
-at the three events and when the update block passes ``UPDATE_MAX``.
+at the three events and when the update block passes ``UPDATE_MAX``. A
+structure whose predicted fill passes ``FILL_MAX`` stays on conjugate
+gradients (the same check against the direct solve), its CG reuse handed
+on, and is predicted again every ``RECHECK_SOLVES`` solves.
 """
 
 import numpy as np
@@ -190,3 +193,61 @@ def test_without_the_compiled_kernel_the_columns_come_from_full_solves(monkeypat
         assert r.reuse.lu is prev.reuse.lu
         assert_direct(r, structure(PILE[:m]))
         prev = r
+
+
+def test_the_predicted_fill_of_a_chain_and_of_a_clique_by_hand():
+    # a chain of 10 tetrahedra: minimum degree leaves no fill, L has the 9 blocks of the chain
+    # and 10 diagonal blocks (12 x 12 lower triangles, 78 nonzeros each): (144 * 9 + 78 * 10) / 120
+    chain = np.arange(9)
+    assert truss_factor.predicted_fill(10, chain, chain + 1) == pytest.approx(17.3)
+    # 6 tetrahedra all bonded to each other: L is full, 15 blocks below the diagonal
+    i, j = np.triu_indices(6, 1)
+    assert truss_factor.predicted_fill(6, i, j) == pytest.approx((144 * 15 + 78 * 6) / 72)
+    assert truss_factor.predicted_fill(0, [], []) == 0.0
+
+
+def test_the_predicted_fill_is_near_the_factors_own():
+    s = structure(PILE)
+    r = solve(s, guess=solve(structure(PILE[:-1])))
+    lu = r.reuse.lu                                  # a fresh factor of the whole pile
+    fill = lu.L.nnz / lu.shape[0]
+    k_blocks = r.reuse.keys                          # the pile's blocks between tetrahedra, as keys
+    rows, cols = k_blocks // truss_factor._KEY, k_blocks % truss_factor._KEY
+    assert abs(truss_factor.predicted_fill(len(r.reuse.tets), rows, cols) - fill) <= 0.1 * fill
+
+
+def test_a_structure_past_fill_max_stays_on_cg_and_is_checked_again(monkeypatch):
+    from rb_bullet.core import truss_solver as ts
+    monkeypatch.setattr(ts, "REUSE_FROM", 0)                        # CG keeps its own reuse at every size
+    monkeypatch.setattr(truss_factor, "FILL_MAX", 0.0)              # every structure too dense to factor
+    monkeypatch.setattr(truss_factor, "RECHECK_SOLVES", 3)
+    predicted = []
+    real = truss_factor.predicted_fill
+    monkeypatch.setattr(truss_factor, "predicted_fill", lambda *a: predicted.append(len(a[1])) or real(*a))
+    prev = solve(structure(PILE[:4]), guess=solve(structure(PILE[:3])))
+    calls, solves = [len(predicted)], [prev.reuse.solves]
+    for m in range(5, 11):
+        s = structure(PILE[:m])
+        r = solve(s, guess=prev)
+        assert isinstance(r.reuse, truss_factor.OnCG) and r.iterations is not None    # conjugate gradients
+        assert isinstance(r.reuse.cg, ts.Reuse) and r.reuse.fill > 0
+        if r.reuse.solves > 1:
+            assert r.reuse.cg.solves == prev.reuse.cg.solves + 1, "CG's preconditioner handed on"
+        assert_direct(r, s)
+        calls.append(len(predicted))
+        solves.append(r.reuse.solves)
+        prev = r
+    assert solves == [1, 2, 3, 1, 2, 3, 1]                          # predicted again every RECHECK_SOLVES solves
+    assert calls == [1, 1, 1, 2, 2, 2, 3]
+    monkeypatch.setattr(truss_factor, "FILL_MAX", np.inf)           # sparse enough now: factored at the recheck
+    for m in range(11, len(PILE) + 1):
+        s = structure(PILE[:m])
+        r = solve(s, guess=prev)
+        assert_direct(r, s)
+        prev = r
+    assert isinstance(prev.reuse, truss_factor.Factored) and prev.iterations is None
+
+
+def test_below_fill_max_the_factor_is_kept():
+    prev = solve(structure(PILE[:-1]), guess=solve(structure(PILE[:-2])))
+    assert isinstance(prev.reuse, truss_factor.Factored)

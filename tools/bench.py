@@ -122,8 +122,10 @@ def bench_fem(args: argparse.Namespace) -> dict:
     one by one, with a solve after each, started from zero (cold) or from the
     previous solve's result (warm, ``guess=``: its displacements and its
     preconditioner, grown and reused, or from ``truss_factor.FACTOR_FROM``
-    free tetrahedra on its factor, updated; ``cg``: warm with the factor off,
-    the solver below that size), the three interleaved join by join; median
+    free tetrahedra on its factor, updated, unless the factor's predicted
+    fill passes ``truss_factor.FILL_MAX``; ``cg``: warm with the factor off,
+    the solver below that size; ``factor``: warm with the factor kept
+    whatever its fill), the four interleaved join by join; median
     and mean per solve, wall and CPU (process time: less distorted by
     others' load), the fresh preconditioners or factors built on the way
     (``rebuilt``), and how far the last warm answer is from a direct solve. The targets: 10 ms per join at 100
@@ -135,7 +137,7 @@ def bench_fem(args: argparse.Namespace) -> dict:
     """
     from rb_bullet.core import truss, truss_factor
 
-    factor_from = truss_factor.FACTOR_FROM
+    factor_from, fill_max = truss_factor.FACTOR_FROM, truss_factor.FILL_MAX
     rows = []
     direct_head = f" {'direct ms':>10}" if args.fem_direct else ""
     print(f"{'robots':>7} {'bonds':>6} {'unknowns':>8} {'median ms':>10} {'min ms':>8} {'cg its':>6}"
@@ -163,31 +165,42 @@ def bench_fem(args: argparse.Namespace) -> dict:
     grow = []
     if args.fem_grow:
         print(f"growing pile, {args.fem_grow_steps} robots joining one by one (ms per join; cpu: process time):")
-        print("(cg: warm, conjugate gradients as below truss_factor.FACTOR_FROM; warm: as built, the factor kept "
-              f"across joins from {factor_from} free tetrahedra; modes interleaved join by join)")
-        print(f"{'robots':>7} {'cold ms':>8} {'cold its':>8} {'cg ms':>8} {'cg cpu':>8} {'cg its':>6} "
+        print("(cg: warm, conjugate gradients as below truss_factor.FACTOR_FROM; factor: warm, the factor kept "
+              f"across joins from {factor_from} free tetrahedra whatever its fill; warm: as built, the factor unless "
+              f"its predicted fill passes {fill_max:g} nonzeros of L per unknown; modes interleaved join by join)")
+        print(f"{'robots':>7} {'fill':>6} {'cold ms':>8} {'cold its':>8} {'cg ms':>8} {'cg cpu':>8} {'cg its':>6} "
+              f"{'fac ms':>8} {'fac cpu':>8} {'fac mean':>8} "
               f"{'warm ms':>8} {'warm cpu':>8} {'mean ms':>8} {'warm its':>8} {'rebuilt':>7} {'vs direct':>10}")
     for n in args.fem_grow:
         piles = grown_towers(n, args.fem_grow_steps, slope=args.fem_slope)
         row = {"robots": n, "steps": len(piles) - 1}
-        # the modes interleaved join by join: cold, warm CG (the factor kept across joins off), warm (as built)
-        modes = ("cold", "cg", "warm")
+        # the modes interleaved join by join: cold, warm CG (the factor kept across joins off), warm with the
+        # factor whatever its fill, warm (as built)
+        modes = ("cold", "cg", "factor", "warm")
         first = truss.solve(piles[0])
         prev = dict.fromkeys(modes, first)
         times, cpu, its, fresh = ({m: [] for m in modes} for _ in range(4))
         for s in piles[1:]:
             for mode in modes:
                 truss_factor.FACTOR_FROM = 10 ** 12 if mode == "cg" else factor_from
+                truss_factor.FILL_MAX = float("inf") if mode == "factor" else fill_max
                 t0, c0 = time.perf_counter(), time.process_time()
                 prev[mode] = truss.solve(s, guess=None if mode == "cold" else prev[mode])
                 times[mode].append(time.perf_counter() - t0)
                 cpu[mode].append(time.process_time() - c0)
                 its[mode].append(prev[mode].iterations)
-                fresh[mode].append(prev[mode].reuse is not None and prev[mode].reuse.solves == 1)
-        truss_factor.FACTOR_FROM = factor_from
+                kept = prev[mode].reuse
+                kept = kept.cg if isinstance(kept, truss_factor.OnCG) else kept
+                fresh[mode].append(kept is not None and kept.solves == 1)
+        truss_factor.FACTOR_FROM, truss_factor.FILL_MAX = factor_from, fill_max
+        # the factor's fill (nonzeros of L per unknown) at its last factorization, and what the warm solve chose
+        lu = getattr(prev["factor"].reuse, "lu", None)
+        row["factor_fill"] = None if lu is None else lu.L.nnz / lu.shape[0]
+        row["warm_on"] = "factor" if isinstance(prev["warm"].reuse, truss_factor.Factored) else "cg"
         for mode in modes:
             row[f"{mode}_median_s"], row[f"{mode}_iterations"] = statistics.median(times[mode]), its[mode]
             row[f"{mode}_mean_s"] = statistics.mean(times[mode])
+            row[f"{mode}_cpu_mean_s"] = statistics.mean(cpu[mode])
             row[f"{mode}_cpu_median_s"] = statistics.median(cpu[mode])
             row[f"{mode}_fresh_preconditioners"] = sum(fresh[mode])
         prev = prev["warm"]
@@ -199,17 +212,22 @@ def bench_fem(args: argparse.Namespace) -> dict:
         med_its = {m: statistics.median(i for i in row[f"{m}_iterations"] if i is not None)
                    if any(i is not None for i in row[f"{m}_iterations"]) else "-" for m in modes}
         diff = max(row["max_sensed_diff"], row["max_stress_diff"])
-        print(f"{n:>7} {1e3 * row['cold_median_s']:>8.1f} {med_its['cold']:>8} "
+        fill = "-" if row["factor_fill"] is None else f"{row['factor_fill']:.0f}"
+        print(f"{n:>7} {fill:>6} {1e3 * row['cold_median_s']:>8.1f} {med_its['cold']:>8} "
               f"{1e3 * row['cg_median_s']:>8.1f} {1e3 * row['cg_cpu_median_s']:>8.1f} {med_its['cg']:>6} "
+              f"{1e3 * row['factor_median_s']:>8.1f} {1e3 * row['factor_cpu_median_s']:>8.1f} "
+              f"{1e3 * row['factor_mean_s']:>8.1f} "
               f"{1e3 * row['warm_median_s']:>8.1f} {1e3 * row['warm_cpu_median_s']:>8.1f} "
               f"{1e3 * row['warm_mean_s']:>8.1f} {med_its['warm']:>8} {row['warm_fresh_preconditioners']:>7} "
-              f"{diff:>10.1e}")
+              f"{diff:>10.1e} {row['warm_on']}")
     for n, target in ((100, 10), (1000, 100)):
         row = next((r for r in grow if r["robots"] == n), None)
         if row is not None:
             print(f"truss per join, growing pile of {n}: {1e3 * row['warm_median_s']:.1f} ms wall, "
                   f"{1e3 * row['warm_cpu_median_s']:.1f} ms cpu (target <= {target} ms); cg "
-                  f"{1e3 * row['cg_median_s']:.1f} ms wall, {1e3 * row['cg_cpu_median_s']:.1f} ms cpu")
+                  f"{1e3 * row['cg_median_s']:.1f} ms wall, {1e3 * row['cg_cpu_median_s']:.1f} ms cpu; "
+                  f"cpu means: warm {1e3 * row['warm_cpu_mean_s']:.1f}, factor {1e3 * row['factor_cpu_mean_s']:.1f}, "
+                  f"cg {1e3 * row['cg_cpu_mean_s']:.1f} ms")
     if grow:
         load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
         print(f"('vs direct': the largest difference in sensed force or bond stress, in weights, of the last "

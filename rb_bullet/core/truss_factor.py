@@ -33,12 +33,24 @@ backward-error check, and once the updates' counted work passes
 Every answer passes the same check as the other solves
 (``truss_solver.RESIDUAL_TOL``). The rule counts, never times, so a run
 is the same each time.
+
+Compact structures stay on conjugate gradients. The factor's fill grows
+with how compact a structure is (a pile's L holds 264 nonzeros per unknown
+at 1000 robots, a tower's 49), and with it the solve with K0's factor and
+the forward solves' reach; past about 220 a join costs what CG's does, or
+more. So before each factorization the fill is predicted from the
+tetrahedra's graph (``predicted_fill``: minimum degree on the block
+pattern, a few ms at 1000 robots, within 6% of the factor's own); past
+``FILL_MAX`` the structure is solved by ``truss_solver.solve_free`` instead,
+and the decision is carried across joins (``OnCG``, beside CG's own
+reuse) and made again every ``RECHECK_SOLVES`` solves. It, too, counts.
 """
 from __future__ import annotations
 
 import copy
 
 import numpy as np
+from scipy.sparse import coo_matrix
 from scipy.sparse.linalg import splu
 
 from .truss_solver import Reuse, StructureError, _block_rows, _check_backward_error, _to_csc
@@ -60,6 +72,15 @@ UPDATE_MAX = 6000
 #: timing, so runs repeat). Measured on the 1000-robot tower's joins 940-1000:
 #: 0.5, 1.5 and 4 give 61-65, 59-60 and 64-66 ms a join (docs/speed.md).
 REFACTOR_WORK = 1.5
+
+#: Nonzeros of L per unknown, predicted (``predicted_fill``), past which a
+#: structure is solved by conjugate gradients, not factored. On the
+#: benchmark's growing pile (docs/speed.md): 123 at 250 robots, 180 at 500 (the
+#: factor 2.2 times faster than CG), 226 at 750 (the same), 281 at 1000 (no
+#: faster; mean 1.9 times slower); seed 7's tower at 1000 robots: about 50.
+FILL_MAX = 200.0
+#: Solves on conjugate gradients (``OnCG``) after which the fill is predicted again.
+RECHECK_SOLVES = 50
 
 _KEY = np.int64(1) << np.int64(32)
 
@@ -134,6 +155,48 @@ def _old_pairs(off, rows, cols, n_old: int):
     key = np.minimum(r, c).astype(np.int64) * _KEY + np.maximum(r, c)
     order = np.argsort(key, kind="stable")
     return key[order], blk[order]
+
+
+def predicted_fill(n_free: int, rows, cols) -> float:
+    """Nonzeros of K's factor L per unknown, as the factorization would give, from the tetrahedra's graph.
+
+    The block pattern (one node per free tetrahedron, an edge per block
+    ``rows[i]``, ``cols[i]``; its diagonal made dominant, so it factors
+    without pivoting) is factored as K is (SuperLU, minimum degree on A +
+    A^T, symmetric mode). Its L's off-diagonal nonzeros are 12 x 12 blocks of
+    K's L, its diagonal ones 12 x 12 lower triangles (78 nonzeros).
+
+    Args:
+        n_free: free tetrahedra (K has 12 ``n_free`` unknowns).
+        rows, cols: (B,) the tetrahedra of each off-diagonal block (each pair once).
+
+    Returns:
+        The predicted nonzeros of L (unit diagonal included) per unknown.
+    """
+    if n_free == 0:
+        return 0.0
+    rows, cols = np.asarray(rows, dtype=np.int64), np.asarray(cols, dtype=np.int64)
+    degree = np.bincount(rows, minlength=n_free) + np.bincount(cols, minlength=n_free)
+    diag = np.arange(n_free)
+    pattern = coo_matrix((np.concatenate([-np.ones(2 * len(rows)), degree + 1.0]),
+                          (np.concatenate([rows, cols, diag]), np.concatenate([cols, rows, diag]))),
+                         shape=(n_free, n_free)).tocsc()
+    lower = splu(pattern, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                 options={"SymmetricMode": True}).L
+    return (144 * (lower.nnz - n_free) + 78 * n_free) / (12 * n_free)
+
+
+class OnCG:
+    """What a solve left when the predicted fill kept the structure on conjugate gradients.
+
+    Attributes:
+        cg: ``truss_solver.solve_free``'s own reuse (a ``truss_solver.Reuse``, or None).
+        fill: the fill predicted (``predicted_fill``) when the decision was made.
+        solves: solves on CG since then (the first included); at ``RECHECK_SOLVES`` it is made again.
+    """
+
+    def __init__(self, cg, fill: float, solves: int = 1):
+        self.cg, self.fill, self.solves = cg, fill, solves
 
 
 def _dofs(tets: np.ndarray) -> np.ndarray:
@@ -271,7 +334,9 @@ def factored_solve(k, dblk, off, rows, cols, f, tets, centers, state):
     in the caller's numbering and their centers; ``state`` what the last
     solve left (a ``Factored``, or anything else: then a fresh factor).
     None when K cannot be factored or the answer fails the backward-error
-    check (the caller then solves another way).
+    check (the caller then solves another way); an ``OnCG`` (its ``cg``
+    None), and no factor, when the fill predicted for a fresh one is past
+    ``FILL_MAX``.
     """
     if isinstance(state, Factored) and state.fits(off, rows, cols, tets, centers):
         try:
@@ -281,6 +346,9 @@ def factored_solve(k, dblk, off, rows, cols, f, tets, centers, state):
                 return got[0], None, got[1]
         except (StructureError, RuntimeError, np.linalg.LinAlgError):
             pass                                            # inaccurate, or C or the dense system singular: refactorize
+    fill = predicted_fill(len(dblk), rows, cols)
+    if fill > FILL_MAX:
+        return OnCG(None, fill)                             # too dense to pay: conjugate gradients
     try:
         state = Factored(k, dblk, off, rows, cols, tets, centers)
     except RuntimeError:
@@ -299,14 +367,29 @@ def solve_free(k, dblk, off, rows, cols, n_arms, centers, nodes, f, method, x0, 
 
     The same arguments and return. From ``FACTOR_FROM`` free tetrahedra, with
     ``method="auto"`` and a warm start (``x0``), ``factored_solve`` answers
-    unless it cannot; then, and below, ``truss_solver.solve_free`` does, given
-    ``reuse`` only if it is its own (a ``truss_solver.Reuse``).
+    unless it cannot or the structure is too compact (its predicted fill past
+    ``FILL_MAX``: then an ``OnCG`` is returned, holding CG's reuse, and the
+    structure stays on CG for ``RECHECK_SOLVES`` solves before the fill is
+    predicted again); then, and below, ``truss_solver.solve_free`` does, given
+    ``reuse`` only if it is its own (a ``truss_solver.Reuse``, or the one an
+    ``OnCG`` holds).
     """
+    on_cg = None
     if method == "auto" and x0 is not None and len(dblk) >= FACTOR_FROM:
-        tets = np.arange(len(dblk)) if tets is None else tets
-        got = factored_solve(k, dblk, off, rows, cols, f, tets, centers, reuse)
-        if got is not None:
-            return got
-    return _solve_cg(k, dblk, off, rows, cols, n_arms, centers, nodes, f, method, x0, tets,
-                     reuse if isinstance(reuse, Reuse) else None)
+        if isinstance(reuse, OnCG) and reuse.solves < RECHECK_SOLVES:
+            on_cg = OnCG(None, reuse.fill, reuse.solves + 1)
+        else:
+            tets = np.arange(len(dblk)) if tets is None else tets
+            got = factored_solve(k, dblk, off, rows, cols, f, tets, centers, reuse)
+            if isinstance(got, tuple):
+                return got
+            on_cg = got
+    if isinstance(reuse, OnCG):
+        reuse = reuse.cg
+    u, iterations, cg = _solve_cg(k, dblk, off, rows, cols, n_arms, centers, nodes, f, method, x0, tets,
+                                  reuse if isinstance(reuse, Reuse) else None)
+    if on_cg is not None:
+        on_cg.cg = cg
+        return u, iterations, on_cg
+    return u, iterations, cg
 
