@@ -60,7 +60,8 @@ def test_flat_step_lands_one_edge_over(world, t, point, axis):
     assert r.position_error < 1e-3 and r.turn_error < 1e-3
     assert r.steps == QUARTER_STEPS
     assert r.hinge == pytest.approx(math.pi / 2, abs=1e-3)
-    assert r.penetration < 0.01 and r.hits == () and r.ok
+    # nothing came closer than the clearance: the floor's gap is 0.01, the edge turned on included
+    assert r.closest >= 0.01 - 1e-6 and r.hits == () and r.ok
     if t == (1, 0, 0):
         # the cube link's start frame (x along the edge, +y; y toward the cell's center, -x; z up),
         # turned by +pi/2 about +y
@@ -75,8 +76,8 @@ def test_climb_onto_a_neighbours_top_face(world):
     r = sc.execute_pivot(world, cube.Pivot((0, 0, 0), (1, 0, 1), (H, 0, A), (0, 1, 0), math.pi))
     np.testing.assert_allclose(r.center, [A, 0, A + H], atol=1e-3)  # on top of the neighbour at x = 2.4
     assert r.ok and r.hits == () and r.steps == HALF_STEPS
-    # the neighbour is touched along the edge and at the landing, never penetrated
-    assert r.penetration < 0.01 and n not in r.hits
+    # the shared edge and the landing face keep twice the clearance (both boxes keep 0.01 inside their cells)
+    assert r.closest >= 0.01 - 1e-6 and n not in r.hits
 
 
 def test_quarter_turn_along_the_tops_onto_a_neighbours_top_face(world):
@@ -105,7 +106,7 @@ def test_convex_half_turn_down_a_side(world):
     np.testing.assert_allclose(r.center, [2.4, 0, 1.2], atol=1e-3)
     begin = np.array([[0, -1, 0], [1, 0, 0], [0, 0, 1]], dtype=float)  # as for the flat step: x +y, y -x, z up
     np.testing.assert_allclose(r.orientation, ry(math.pi) @ begin, atol=1e-3)
-    assert r.ok and r.penetration < 0.01 and r.steps == HALF_STEPS
+    assert r.ok and r.hits == () and r.penetration == 0.0 and r.steps == HALF_STEPS
 
 
 def test_side_face_slides_past_neighbours_untouched(world):
@@ -113,7 +114,7 @@ def test_side_face_slides_past_neighbours_untouched(world):
     _frozen(world, [(0, 1, 0), (1, 1, 0)])
     r = sc.execute_pivot(world, cube.Pivot((0, 0, 0), (1, 0, 0), (H, 0, 0), (0, 1, 0), math.pi / 2))
     np.testing.assert_allclose(r.center, [A, 0, H], atol=1e-3)
-    assert r.ok and r.hits == () and r.penetration < 0.01
+    assert r.ok and r.hits == () and r.closest >= 0.01 - 1e-6
 
 
 # ---------------------------------------------------------------- what it should not touch
@@ -126,21 +127,24 @@ def test_pivot_into_an_occupied_cell_is_reported(world):
     assert r.position_error > 1.0  # it never got there
 
 
-def test_penetration_past_pen_tol_is_a_hit_even_on_a_good_landing(world):
-    """The landing onto floor and wall at once sinks in by a little; a stricter ``pen_tol`` calls it a hit."""
-    frozen = _frozen(world, [(0, 0, 0)])
-    strict = sc.CubeExec(pen_tol=1e-4)
-    r = sc.execute_pivot(world, cube.Pivot((0, 0, 1), (1, 0, 0), (H, 0, A), (0, 1, 0), math.pi), exe=strict)
-    assert r.position_error < 1e-3 and r.turn_error < 1e-3  # it landed
-    assert r.penetration > strict.pen_tol
-    assert set(r.hits) <= {world.env_bodies[0], *frozen} and r.hits
-    assert not r.ok
+@pytest.mark.parametrize("height, touches", [(0.007, True), (0.004, False)])
+def test_a_touch_inside_the_clearance_is_a_hit_even_on_a_good_landing(height, touches):
+    """A floor raised into the clearance: 0.01 - 0.007 = 0.003 < touch_gap 0.005 is a touch; 0.006 is not."""
+    w = World(Environment((Plane(height=height),)))
+    try:
+        r = sc.execute_pivot(w, cube.Pivot((0, 0, 0), (1, 0, 0), (H, 0, 0), (0, 1, 0), math.pi / 2))
+    finally:
+        w.close()
+    assert r.position_error < 1e-3 and r.turn_error < 1e-3  # it landed either way
+    assert r.closest == pytest.approx(0.01 - height, abs=1e-4)
+    assert r.hits == ((0,) if touches else ())
+    assert r.ok is not touches
 
 
 def test_blocked_pivot_stalls_where_it_was(world):
-    _frozen(world, [(0, 0, 1)])  # a module on top: the turning cube's top face meets it at once
+    (above,) = _frozen(world, [(0, 0, 1)])  # a module on top: the turning cube's top face meets it at once
     r = sc.execute_pivot(world, cube.Pivot((0, 0, 0), (1, 0, 0), (H, 0, 0), (0, 1, 0), math.pi / 2))
-    assert not r.ok
+    assert not r.ok and r.hits == (above,)
     assert r.position_error == pytest.approx(A, abs=0.05)  # still in its start cell, one edge short
     assert abs(r.hinge) < 0.05
     assert r.peak_torque == pytest.approx(sc.CubeExec().torque_limit)

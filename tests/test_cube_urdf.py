@@ -27,6 +27,8 @@ README = URDF.parent / "README.md"
 SECTION = "# The lattice module's URDF"
 #: By hand: edge 2.4, mass 3.1, so m a^2 / 6 = 3.1 * 5.76 / 6.
 CUBE_INERTIA = 2.976
+#: The collision box's edge, by hand: 2.4 less the clearance of 0.01 on both sides.
+COLLISION_EDGE = 2.38
 #: The box's center in the cube link's frame (the frame on the hinge edge): (0, a/2, a/2).
 BOX_CENTER = (0.0, 1.2, 1.2)
 
@@ -73,6 +75,7 @@ def test_checked_in_urdf_equals_generated():
 def test_constants_by_hand():
     assert cube.EDGE == pytest.approx(2.4)      # FireAnt3D's flat step, 2 * 1.2
     assert cube.MASS == pytest.approx(3.1)      # three spheres of 1 and a center of 0.1
+    assert cube.EDGE - 2 * cube.CLEARANCE == pytest.approx(COLLISION_EDGE)
     assert cube.cube_inertia(cube.MASS, cube.EDGE) == pytest.approx(CUBE_INERTIA)
     assert cube.cube_inertia(6.0, 1.0) == pytest.approx(1.0)
 
@@ -101,10 +104,10 @@ def test_xml_masses_inertias_geometry_and_hinge():
     assert (a["ixx"], a["iyy"], a["izz"]) == pytest.approx((cube.PIVOT_INERTIA,) * 3)
     assert links["pivot"].find("visual") is None and links["pivot"].find("collision") is None
 
-    for kind in ("collision", "visual"):
+    for kind, edge in (("collision", COLLISION_EDGE), ("visual", 2.4)):
         el = links["cube"].find(kind)
         size = [float(v) for v in el.find("geometry/box").get("size").split()]
-        assert size == pytest.approx([2.4] * 3)
+        assert size == pytest.approx([edge] * 3)
         assert [float(v) for v in el.find("origin").get("xyz").split()] == pytest.approx(BOX_CENTER)
     color = root.find("material/color").get("rgba").split()
     assert [float(c) for c in color[:3]] == pytest.approx(cube.COLOR)
@@ -138,7 +141,7 @@ def test_pybullet_loads_masses_inertias_geometry(client):
     assert dyn[2] == pytest.approx((CUBE_INERTIA,) * 3)
     assert dyn[3] == pytest.approx(BOX_CENTER)
     (shape,) = client.getCollisionShapeData(free, cube.HINGE)
-    assert shape[2] == pybullet.GEOM_BOX and shape[3] == pytest.approx((2.4, 2.4, 2.4))
+    assert shape[2] == pybullet.GEOM_BOX and shape[3] == pytest.approx((COLLISION_EDGE,) * 3)
     # the cube's center is its link's center of mass: (0, 1.2, 1.2) in the base frame
     base = _pose(client, *client.getBasePositionAndOrientation(free))
     center = client.getLinkState(free, cube.HINGE, computeForwardKinematics=True)[0]
@@ -208,7 +211,7 @@ def test_mujoco_compiles_unchanged_file():
     np.testing.assert_allclose(model.body_inertia[1], [CUBE_INERTIA] * 3)
     np.testing.assert_allclose(model.body_ipos[1], BOX_CENTER)
     (g,) = [g for g in range(model.ngeom) if model.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX]
-    np.testing.assert_allclose(model.geom_size[g], [1.2] * 3)
+    np.testing.assert_allclose(model.geom_size[g], [COLLISION_EDGE / 2] * 3)  # MuJoCo keeps the collision box
 
 
 def test_mujoco_hinge_swings_about_its_edge():
@@ -252,7 +255,7 @@ def test_readme_section_snippets_run():
 def test_readme_section_table_matches_code():
     section = _section()
     table = dict(re.findall(r"^\|[^|\n]*\|\s*`([A-Z_]+)`\s*\|\s*([^|\n]*?)\s*\|", section, flags=re.M))
-    for name in ("EDGE", "MASS", "PIVOT_MASS", "PIVOT_INERTIA"):
+    for name in ("EDGE", "MASS", "CLEARANCE", "PIVOT_MASS", "PIVOT_INERTIA"):
         assert name in table, f"the README section has no row for {name}"
         assert float(table[name]) == pytest.approx(getattr(cube, name)), name
     row = re.search(r"^\| module inertia \|[^|]*\|\s*([0-9.]+)\s*\|", section, flags=re.M)

@@ -22,7 +22,7 @@
     </visual>
     <collision>
       <origin xyz="0 1.2 1.2" rpy="0 0 0"/>
-      <geometry><box size="2.4 2.4 2.4"/></geometry>
+      <geometry><box size="2.38 2.38 2.38"/></geometry>
     </collision>
   </link>
   <joint name="hinge" type="continuous">

@@ -8,9 +8,12 @@ that the hinge lies along the edge and the cube fills the start cell. The
 hinge is driven under position control with a torque limit along a cosine
 ramp through the Pivot's angle, then held a few steps; Bullet steps the
 cube against gravity, the frozen modules and the environment. Bullet then
-says where the cube is: its center and orientation against the end cell's,
-and the deepest penetration seen at any step (and with which bodies) say
-whether it landed and whether it touched what it should not. The multibody
+says where the cube is: its center and orientation against the end cell's;
+and whether it touched anything: a module's collision box keeps
+``cube.CLEARANCE`` inside its cell on every side (the URDF's, and the frozen
+boxes'), so a pivot the lattice allows passes everything it turns on, slides
+past or lands on at that gap, and any contact (Bullet's, closer than
+``CubeExec.touch_gap``) is something in the way. The multibody
 is then removed: ``sim.cube_replay.replay`` puts the module, snapped to its
 end cell, in the next pivot's multibody or, after its last pivot, in a
 frozen static box (``add_frozen_cube``).
@@ -39,13 +42,6 @@ ORIGIN = (0.0, 0.0, 0.5 * cube.EDGE)
 FROZEN_COLOR = tuple(0.7 * c for c in cube.COLOR) + (1.0,)
 #: Corners of a module about its center (8, 3), axis-aligned, in sphere radii (what a camera frames).
 CORNERS = 0.5 * cube.EDGE * np.array([(x, y, z) for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=float)
-#: The ends of a pivot (radians from its start and its end) where contacts off the edge are its lift-off
-#: and its landing.
-LANDING = 0.05
-#: Contacts within this distance of the pivot edge's line are the edge's own, in sphere radii.
-EDGE_BAND = 0.1
-#: A contact whose normal is this close to the edge axis (|cos|) is a side face sliding past a neighbour.
-SLIDING = 0.999
 #: How far from lattice-exact a Pivot's geometry may be (rounding in the planner), in sphere radii.
 GEOMETRY_TOL = 1e-6
 
@@ -64,7 +60,8 @@ class CubeExec:
         settle_steps: steps held at the end angle before the landing is read.
         land_tol: largest distance of the cube's center from the end cell's, in sphere radii.
         turn_tol: largest angle between the cube's orientation and the turned start orientation, radians.
-        pen_tol: deepest penetration into anything that still counts as touching, in sphere radii.
+        touch_gap: a contact closer than this (sphere radii) is a touch; a pivot the lattice allows keeps
+            ``cube.CLEARANCE`` (0.01) from the environment and twice that from a frozen module.
     """
 
     rad_per_step: float = 0.05
@@ -74,11 +71,11 @@ class CubeExec:
     settle_steps: int = 4
     land_tol: float = 0.02
     turn_tol: float = 0.01
-    pen_tol: float = 0.01
+    touch_gap: float = 0.5 * cube.CLEARANCE
 
     def __post_init__(self):
         for name in ("rad_per_step", "max_accel", "torque_limit", "position_gain", "land_tol", "turn_tol",
-                     "pen_tol"):
+                     "touch_gap"):
             number(getattr(self, name), name, lo=0.0, lo_open=True)
         integer(self.settle_steps, "settle_steps", lo=0)
 
@@ -96,11 +93,11 @@ class PivotResult:
         turn_error: angle between ``orientation`` and the start frame turned by the Pivot, radians.
         hinge: the hinge's final angle, radians.
         steps: sim steps taken (the ramp and the settling).
-        penetration: deepest penetration of the cube into anything at any step, sphere radii (0: none).
-        hits: Bullet body ids the cube touched where it should not, sorted: penetrated deeper than
-            ``pen_tol``, or touched mid-swing (``LANDING`` rad past the start and short of the end) off
-            the pivot edge and not sliding past a side face (``_blocking``). A pivot that cannot start
-            (its way blocked) stalls at the torque limit: its landing error says so.
+        closest: the smallest gap between the cube's collision box and anything, at any step, sphere
+            radii (negative: penetration; ``inf``: nothing within Bullet's contact distance).
+        penetration: ``max(0, -closest)``, sphere radii.
+        hits: Bullet body ids the cube touched (closer than ``touch_gap``) at any step, sorted. A pivot
+            whose way is blocked stalls at the torque limit: its landing error says so too.
         peak_torque: the largest hinge motor torque applied, weight x sphere radius.
         ok: landed within ``land_tol`` and ``turn_tol``, and ``hits`` is empty.
     """
@@ -114,6 +111,7 @@ class PivotResult:
     turn_error: float
     hinge: float
     steps: int
+    closest: float
     penetration: float
     hits: tuple[int, ...]
     peak_torque: float
@@ -184,29 +182,17 @@ def ramp(angle: float, exe: CubeExec) -> np.ndarray:
     return angle * np.concatenate([profile, np.ones(exe.settle_steps)])
 
 
-def _blocking(contact, e0: np.ndarray, axis: np.ndarray) -> bool:
-    """Whether a Bullet contact point mid-swing is in the cube's way.
-
-    Not when it lies within ``EDGE_BAND`` of the pivot edge's line (the edge
-    the cube turns on), nor when its normal is along the edge (a side face
-    sliding in its own plane past a neighbour's, as the pivoting-cube model
-    lets it: the turn moves it along that face, never into it).
-    """
-    r = np.asarray(contact[5]) - e0
-    if np.linalg.norm(r - (r @ axis) * axis) <= EDGE_BAND:
-        return False
-    return abs(float(np.dot(contact[7], axis))) < SLIDING
-
-
 def add_frozen_cube(world: World, center, color=FROZEN_COLOR) -> int:
-    """A frozen module: a static box of edge ``EDGE`` centered at ``center`` (3,), axis-aligned; its body id.
+    """A frozen module centered at ``center`` (3,), axis-aligned: a static box; its body id.
 
-    Static (mass 0, maximal coordinates) and asleep, like ``World``'s frozen
-    robots: it costs almost nothing per step, and the moving cube collides with it.
+    Its collision box keeps ``cube.CLEARANCE`` inside the cell, as the URDF's
+    does; its visual box fills the cell. Static (mass 0, maximal coordinates)
+    and asleep, like ``World``'s frozen robots: it costs almost nothing per
+    step, and the moving cube collides with it.
     """
-    bc, half = world.bc, [0.5 * cube.EDGE] * 3
-    col = bc.createCollisionShape(pb.GEOM_BOX, halfExtents=half)
-    vis = bc.createVisualShape(pb.GEOM_BOX, halfExtents=half, rgbaColor=list(color))
+    bc, half = world.bc, 0.5 * cube.EDGE
+    col = bc.createCollisionShape(pb.GEOM_BOX, halfExtents=[half - cube.CLEARANCE] * 3)
+    vis = bc.createVisualShape(pb.GEOM_BOX, halfExtents=[half] * 3, rgbaColor=list(color))
     body = bc.createMultiBody(0, col, vis, basePosition=[float(v) for v in center], useMaximalCoordinates=True)
     bc.changeDynamics(body, -1, activationState=pb.ACTIVATION_STATE_SLEEP)
     return body
@@ -236,20 +222,17 @@ def execute_pivot(world: World, pivot: cube.Pivot, origin=ORIGIN, exe: CubeExec 
     body = bc.loadURDF(str(cube.urdf_path()), e0.tolist(), matrix_to_quat(frame), useFixedBase=True,
                        flags=pb.URDF_USE_INERTIA_FROM_FILE)
     targets = ramp(pivot.angle, exe)
-    pen, peak, hits = 0.0, 0.0, set()
+    closest, peak, hits = np.inf, 0.0, set()
     try:
         for i, target in enumerate(targets):
             bc.setJointMotorControl2(body, cube.HINGE, pb.POSITION_CONTROL, targetPosition=float(target),
                                      force=exe.torque_limit, positionGain=exe.position_gain)
             bc.stepSimulation()
             world.sim_steps += 1
-            q = bc.getJointState(body, cube.HINGE)
-            peak = max(peak, abs(q[3]))
-            turned = q[0] * np.sign(pivot.angle)  # the cube's own angle, so a stalled cube is not mid-swing
-            swing = LANDING < turned < abs(pivot.angle) - LANDING
+            peak = max(peak, abs(bc.getJointState(body, cube.HINGE)[3]))
             for c in bc.getContactPoints(bodyA=body):
-                pen = max(pen, -c[8])
-                if -c[8] > exe.pen_tol or (swing and c[8] <= 0.0 and _blocking(c, e0, frame[:, 0])):
+                closest = min(closest, c[8])
+                if c[8] < exe.touch_gap:
                     hits.add(int(c[2]))
             if on_step is not None:
                 on_step(body, i, len(targets))
@@ -265,6 +248,6 @@ def execute_pivot(world: World, pivot: cube.Pivot, origin=ORIGIN, exe: CubeExec 
     return PivotResult(
         tuple(int(v) for v in pivot.start), tuple(int(v) for v in pivot.end), tuple(center.tolist()),
         tuple(target.tolist()), pos_err, tuple(map(tuple, rot.tolist())), turn_err, float(hinge), len(targets),
-        float(pen), tuple(sorted(hits)), float(peak),
+        float(closest), float(max(0.0, -closest)), tuple(sorted(hits)), float(peak),
         pos_err <= exe.land_tol and turn_err <= exe.turn_tol and not hits)
 

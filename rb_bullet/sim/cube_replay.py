@@ -80,11 +80,17 @@ class ReplayResult:
         return out
 
     def worst(self) -> dict:
-        """The largest landing error (sphere radii), turn error (rad), penetration (sphere radii) and torque."""
+        """The replay's extremes: the largest landing and turn errors, penetration and torque; the smallest gap.
+
+        Keys: ``position_error`` and ``penetration`` (sphere radii), ``turn_error`` (radians),
+        ``peak_torque`` (weight x sphere radius), ``closest`` (sphere radii).
+        """
         def peak(name):
             return max((getattr(r, name) for r in self.results), default=0.0)
 
-        return {n: peak(n) for n in ("position_error", "turn_error", "penetration", "peak_torque")}
+        out = {n: peak(n) for n in ("position_error", "turn_error", "penetration", "peak_torque")}
+        out["closest"] = min((r.closest for r in self.results), default=float("inf"))
+        return out
 
 
 def _paths(modules) -> list[ModulePath]:
