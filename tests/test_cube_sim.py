@@ -204,6 +204,10 @@ def test_replay_frames():
     assert len(seen) == 2 * 7 + 1
     assert seen[0] == ((8, 3), "module 0  pivot 1/2  +90 deg  (-2, 0, 0) -> (-1, 0, 0)")
     assert seen[-1] == ((8, 3), "module 0 frozen at (0, 0, 0)")
+    assert cr.planned_frames(RUN[:1], 10) == 2 * 7 + 1
+    # at most 9 frames: 4 a quarter turn and the freeze; steps 0, e, 2e and 54 need 3e >= 54
+    assert cr.frame_every_for(RUN[:1], 9) == 18
+    assert cr.frame_every_for(RUN[:1], 1) == QUARTER_STEPS  # 5 frames at the least: each pivot's ends, the freeze
 
 
 def test_replay_refuses_an_inconsistent_run():
@@ -217,11 +221,10 @@ def test_recorded_replay_writes_frames(tmp_path):
     from rb_bullet.media.cube_video import record_replay
 
     res, errors = record_replay(FLOOR, RUN[:1], video=tmp_path / "v.mp4", snap_dir=tmp_path / "f",
-                                size=(64, 48), max_frames=4)
+                                size=(64, 48), max_frames=7)
     assert res.ok and errors == []
     frames = sorted((tmp_path / "f").glob("frame_*.png"))
-    # 110 planned steps over 4 frames: a frame every 28 steps, so steps 0, 28 and 54 of each
-    # quarter turn, and the freeze
+    # at most 7: 3 a quarter turn (steps 0, e and 54 for 27 <= e < 54: e = 27) and the freeze
     assert len(frames) == 2 * 3 + 1
     assert (tmp_path / "v.mp4").stat().st_size > 0
 

@@ -93,8 +93,9 @@ def record_replay(env, modules, video=None, snap_dir=None, size=(640, 480), fps:
         size: frame size (width, height), even.
         fps: the video's frames per second.
         frame_every: sim steps between two frames.
-        max_frames: with it, ``frame_every`` is raised so that the pivots' frames number about this
-            many at most (``planned_steps / frame_every``; each pivot's last step and each freeze add one).
+        max_frames: with it, ``frame_every`` is raised until the replay has at most this many frames
+            (``sim.cube_replay.frame_every_for``; a frame at each pivot's start and end and at each
+            freeze are always drawn).
         **replay_args: ``origin``, ``frozen``, ``exe``, ``world``, passed on.
 
     Returns:
@@ -102,8 +103,7 @@ def record_replay(env, modules, video=None, snap_dir=None, size=(640, 480), fps:
     """
     modules = cube_replay._paths(modules)
     if max_frames is not None:
-        steps = cube_replay.planned_steps(modules, replay_args.get("exe"))
-        frame_every = max(frame_every, -(-steps // max(1, int(max_frames))))
+        frame_every = cube_replay.frame_every_for(modules, max_frames, replay_args.get("exe"), frame_every)
     extent = cube_replay.run_points(modules, replay_args.get("origin", cube_replay.ORIGIN),
                                     replay_args.get("frozen", ()))
     rec = CubeRecorder(video, snap_dir, size, fps, extent=extent)

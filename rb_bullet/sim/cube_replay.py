@@ -109,6 +109,35 @@ def planned_steps(modules, exe: CubeExec | None = None) -> int:
     return sum(len(ramp(p.angle, exe)) for path in _paths(modules) for p in path.pivots)
 
 
+def planned_frames(modules, frame_every: int, exe: CubeExec | None = None) -> int:
+    """The frames ``replay`` hands ``on_frame`` at ``frame_every``, known before it runs.
+
+    A pivot of n steps gives ``ceil((n - 1) / frame_every) + 1`` (steps 0, ``frame_every``, ... and its
+    last); each module one more when it is frozen.
+    """
+    exe, every = exe or CubeExec(), integer(frame_every, "frame_every", lo=1)
+    paths = _paths(modules)
+    return len(paths) + sum(-(-(len(ramp(p.angle, exe)) - 1) // every) + 1 for path in paths for p in path.pivots)
+
+
+def frame_every_for(modules, max_frames: int, exe: CubeExec | None = None, least: int = 1) -> int:
+    """The smallest ``frame_every`` >= ``least`` at which a replay has at most ``max_frames`` frames.
+
+    When even a frame at each pivot's first and last steps and at each freeze is more, the
+    longest pivot's steps (those frames only).
+    """
+    exe = exe or CubeExec()
+    longest = max((len(ramp(p.angle, exe)) for path in _paths(modules) for p in path.pivots), default=1)
+    lo, hi = integer(least, "frame_every", lo=1), max(longest, least)
+    while lo < hi:  # planned_frames does not grow with frame_every
+        mid = (lo + hi) // 2
+        if planned_frames(modules, mid, exe) <= max_frames:
+            hi = mid
+        else:
+            lo = mid + 1
+    return lo
+
+
 def run_points(modules, origin=ORIGIN, frozen=()) -> np.ndarray:
     """Every point a replay's modules reach (m, 3), sphere radii: what a fixed camera must frame.
 
