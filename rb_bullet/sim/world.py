@@ -26,7 +26,7 @@ import numpy as np
 
 from ..core import robot
 from ..core.checks import number
-from ..core.env import Box, Cylinder, Environment, Plane
+from ..core.env import Box, Cylinder, Environment, Plane, Turned
 from ..core.flips import Obstacles
 from ..core.kinematics import Pose, matrix_to_quat, quat_to_matrix
 from ..core.mesh import TriMesh
@@ -150,6 +150,7 @@ class World:
         self.visual = visual
         self.frozen_bodies: list[int] = []   # visual bodies, one per frozen robot (visual=True)
         self.frozen_poses: list[Pose] = []
+        self._frozen_c: list[np.ndarray] = []  # each frozen pose's sphere centers (3, 3), as it joined
         self._chunks: list = []              # [collision body, robot ids], up to CHUNK robots each
         self._open: dict = {}                # where the next robot goes: None, or its cell -> a chunk
         self._sphere_col = None
@@ -160,6 +161,9 @@ class World:
     def _add_primitive(self, prim) -> int:
         bc = self.bc
         orn = (0, 0, 0, 1)
+        yaw = 0.0
+        if isinstance(prim, Turned):  # the inner shape, turned about the vertical through its center
+            prim, yaw = prim.inner, prim.yaw
         if isinstance(prim, Plane):
             col = bc.createCollisionShape(pb.GEOM_PLANE)
             vis = bc.createVisualShape(pb.GEOM_BOX, halfExtents=[60, 60, 0.01], rgbaColor=ENV_COLOR,
@@ -169,12 +173,14 @@ class World:
             col = bc.createCollisionShape(pb.GEOM_BOX, halfExtents=list(prim.half))
             vis = bc.createVisualShape(pb.GEOM_BOX, halfExtents=list(prim.half), rgbaColor=ENV_COLOR)
             pos = prim.center
+            if yaw != 0.0:
+                orn = bc.getQuaternionFromEuler([0, 0, yaw])
         elif isinstance(prim, Cylinder):
             h = 2.0 * prim.half_length
             col = bc.createCollisionShape(pb.GEOM_CYLINDER, radius=prim.radius, height=h)
             vis = bc.createVisualShape(pb.GEOM_CYLINDER, radius=prim.radius, length=h, rgbaColor=ENV_COLOR)
             # Bullet's cylinder lies along its local z; turn it onto x or y
-            orn = bc.getQuaternionFromEuler([np.pi / 2, 0, 0] if prim.axis == "y" else [0, np.pi / 2, 0])
+            orn = bc.getQuaternionFromEuler([np.pi / 2, 0, yaw] if prim.axis == "y" else [0, np.pi / 2, yaw])
             pos = prim.center
         elif isinstance(prim, TriMesh):
             return self._add_mesh(prim)
@@ -224,6 +230,7 @@ class World:
         meets are the same.
         """
         self.frozen_poses.append(pose.copy())
+        self._frozen_c.append(self.frozen_poses[-1].spheres())
         self._obstacles = None
         if len(self.frozen_poses) == CELL_CHUNKS_FROM:
             self._regroup()
@@ -305,6 +312,7 @@ class World:
         for body in self.frozen_bodies:
             self.bc.removeBody(body)
         self._chunks, self.frozen_bodies, self.frozen_poses, self._obstacles = [], [], [], None
+        self._frozen_c = []
         self._open = {}
         for pose in poses:
             self.add_frozen(pose)
@@ -314,11 +322,16 @@ class World:
         self.bc.changeVisualShape(self.frozen_bodies[i], -1, rgbaColor=list(rgba))
 
     def frozen_spheres(self) -> tuple[np.ndarray, np.ndarray]:
-        """Joined sphere centers (m, 3) and their (robot, sphere) owners (m, 2)."""
+        """Joined sphere centers (m, 3) and their (robot, sphere) owners (m, 2).
+
+        The centers are each pose's, computed once as it joined (called at
+        every join and spawn, this was some 10 ms a join at 1000 robots).
+        """
         if not self.frozen_poses:
             return np.zeros((0, 3)), np.zeros((0, 2), dtype=int)
-        c = np.vstack([p.spheres() for p in self.frozen_poses])
-        own = np.array([(i, k) for i in range(len(self.frozen_poses)) for k in range(3)])
+        n = len(self.frozen_poses)
+        c = np.vstack(self._frozen_c)
+        own = np.stack([np.repeat(np.arange(n), 3), np.tile(np.arange(3), n)], axis=1)
         return c, own
 
     def obstacles(self) -> Obstacles:
