@@ -58,6 +58,7 @@ from .core.config import (  # noqa: E402
 )
 from .core.crowd import ACTIVE_LOADS, MAX_ACTIVE  # noqa: E402
 from .core.output import IMAGE_SUFFIXES  # noqa: E402
+from .core.registry import ROBOTS  # noqa: E402
 from .startup import interruptible, run_main  # noqa: E402
 
 
@@ -84,7 +85,7 @@ def _size(text: str) -> tuple[int, int]:
 def parser() -> Parser:
     """The command's argument parser."""
     ap = Parser(prog="python -m rb_bullet.scenario",
-                                 description="Run a ReactiveBuild scenario with FireAnt3D robots in PyBullet.")
+                                 description="Run a ReactiveBuild scenario in PyBullet (FireAnt3D robots, or --robot).")
     ap.add_argument("name", nargs="?", help="bundled scenario: tower, chain, cantilever, bridge")
     ap.add_argument("--scenario-file", metavar="PATH", help="run your own scenario file (TOML)")
     ap.add_argument("--list", action="store_true", help="list the bundled scenarios and exit")
@@ -117,6 +118,8 @@ def parser() -> Parser:
     ap.add_argument("--active-load", choices=ACTIVE_LOADS,
                     help="active robots' weight in the truss: at their bonded contacts, or none "
                     f"(default {ACTIVE_LOADS[0]})")
+    ap.add_argument("--robot", choices=ROBOTS,
+                    help=f"the robot (default: the scenario's [robot] kind, {ROBOTS[0]}; see docs/robots.md)")
     ap.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     return ap
 
@@ -156,7 +159,13 @@ def _main(argv=None) -> int:
                 raise ScenarioError(f"--model {key} applies to a bridge only, not a {sc.structure}")
         sc = sc.with_overrides(robots=args.robots, F=args.F, B=args.B, J=args.J, gap=args.gap, seed=args.seed,
                                model=readings, active=args.active, active_load=args.active_load,
-                               bond_strength=args.bond_strength)
+                               bond_strength=args.bond_strength, robot=args.robot)
+        kind = ROBOTS.get(sc.robot)
+        kind.validate(sc)
+        for flag in ("video", "snapshot", "view"):
+            if getattr(args, flag) and flag not in kind.media:
+                raise ScenarioError(f"--{flag} is not made for the {sc.robot} robot (it makes "
+                                    f"{', '.join('--' + m for m in kind.media) or 'no media'})")
         from .core.layout import layout
         layout(sc)  # validates the geometry (a goal inside the environment) before anything is written
         # every check before anything is created: bad input leaves no folder behind
@@ -173,8 +182,8 @@ def _main(argv=None) -> int:
         lock = FolderLock(out)
     except ValueError as e:  # ScenarioError too
         die(str(e))
-    with lock:
-        return _run(sc, gait, out, args, exiting=argv is None)
+    with lock:  # the robot's own run (core.robots): FireAnt3D's is run_fireant3d
+        return kind.commander()(sc, gait, out, args, exiting=argv is None)
 
 
 def _check_media(args, out: str) -> None:
@@ -267,8 +276,8 @@ def _complete(res) -> bool:
             and res.structure.n_robots == len(res.robot_info))
 
 
-def _run(sc: Scenario, gait, out: Path, args, exiting: bool = False) -> int:
-    """Run, write the data, then the media; ``exiting``: the process ends after (the command itself)."""
+def run_fireant3d(sc: Scenario, gait, out: Path, args, exiting: bool = False) -> int:
+    """FireAnt3D's run: build, write the data, then the media; ``exiting``: the process ends after (the command)."""
     from .core import output
     from .sim import build
 

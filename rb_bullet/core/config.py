@@ -1,8 +1,9 @@
 """Configuration: the scenario schema, frozen, validated dataclasses loaded from TOML.
 
 A scenario file has the sections ``[scenario]``, ``[params]``,
-``[environment]``, ``[goal]``, ``[spawn]`` and ``[model]`` (the readings of
-the paper, ``Model``; see ``scenarios/*.toml``).
+``[environment]``, ``[goal]``, ``[spawn]``, ``[model]`` (the readings of
+the paper, ``Model``; see ``scenarios/*.toml``) and ``[robot]`` (its
+``kind``, a ``core.robots`` name; FireAnt3D when absent).
 Unknown sections or keys and wrong types are errors naming the key; command
 line options override the file's values through ``Scenario.with_overrides``.
 The bundled scenario files (``scenarios/``) are found by name: ``registry``,
@@ -42,7 +43,7 @@ from .readings import (  # noqa: F401
     Model,
     parse_readings,
 )
-from .registry import POLICIES  # noqa: F401
+from .registry import POLICIES, ROBOTS  # noqa: F401
 from .registry import STRUCTURE_KINDS as STRUCTURES
 
 if sys.version_info >= (3, 11):
@@ -102,6 +103,7 @@ class Scenario:
     model: Model = field(default_factory=Model)
     active: int | None = None  # robots climbing at once (core.crowd); None: the paper's loop
     active_load: str = ACTIVE_LOADS[0]
+    robot: str = ROBOTS.bundled[0]  # the robot kind (core.robots; [robot] kind, --robot): fireant3d, the paper's
 
     def __post_init__(self):
         object.__setattr__(self, "active", check_active(self.active, ScenarioError))
@@ -111,6 +113,7 @@ class Scenario:
             raise ScenarioError(f"scenario.name must be letters, digits, '_', '-' or '.' (starting with a letter "
                                 f"or digit, at most 64), got {brief(self.name)}")
         choice(self.structure, STRUCTURES, "scenario.structure", error=ScenarioError)
+        choice(self.robot, ROBOTS, "robot.kind", error=ScenarioError)
         object.__setattr__(self, "robots", integer(self.robots, "robots", lo=1, hi=MAX_ROBOTS, error=ScenarioError))
         object.__setattr__(self, "seed", integer(self.seed, "seed", lo=0, hi=MAX_SEED, error=ScenarioError))
         # a scenario's F and B in a sane range (the recruitment math itself takes any F > 0, B > 1)
@@ -163,6 +166,7 @@ class Scenario:
 
 _SECTIONS = {
     "scenario": {"name", "structure", "robots", "seed", "description", "active", "active_load"},
+    "robot": {"kind"},
     "params": {"F", "B", "J", "bond_strength"},
     "environment": {"kind", "cylinder_radius", "gap", "path", "scale", "offset"},
     "goal": {"point"},
@@ -193,7 +197,7 @@ def parse(data: dict, source: str = "<scenario>") -> Scenario:
     try:
         env = EnvSpec(**resolve_path(data.get("environment", {}), source))
         return Scenario(params=Params(**data.get("params", {})), environment=env,
-                        goal=tuple(point),
+                        goal=tuple(point), robot=data.get("robot", {}).get("kind", ROBOTS.bundled[0]),
                         spawn=Spawn(**data.get("spawn", {})), model=Model(**data.get("model", {})), **sc)
     except ScenarioError as e:
         raise ScenarioError(f"{source}: {e}") from None

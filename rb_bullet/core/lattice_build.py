@@ -187,7 +187,8 @@ class LatticeResult:
                 "pivots.json": json.dumps(self.pivots_json()) + "\n"}
 
 
-def _check(sc: Scenario) -> None:
+def check(sc: Scenario) -> None:
+    """Refuse, with one ``ScenarioError`` line, what the lattice loop does not take (before a run writes anything)."""
     if sc.environment.kind == "mesh":
         raise ScenarioError("the cube robot needs a plane, ledge or gap environment (a mesh has no lattice cells)")
     if sc.spawn.area is not None:
@@ -312,7 +313,7 @@ def run(sc: Scenario, rng: np.random.Generator | None = None, params: LatticePar
             ``bond_strength``), or a bad layout.
     """
     t_run = time.perf_counter()
-    _check(sc)
+    check(sc)
     rng = np.random.default_rng(sc.seed) if rng is None else rng
     params = LatticeParams() if params is None else params
     lay = layout(sc)

@@ -55,14 +55,21 @@ def structure_json(result) -> dict:
 
 
 def write(result, out_dir: Path) -> list[Path]:
-    """Write the three files of a run into ``out_dir`` (which must exist)."""
+    """Write the files of a run into ``out_dir`` (which must exist), the summary last.
+
+    FireAnt3D's run gives three files; a run of another robot that has ``files()`` (name -> text,
+    ``core.lattice_build.LatticeResult``'s) gives its own, written the same way.
+    """
     out_dir = Path(out_dir)
-    files = {
-        "summary.json": json.dumps(result.summary(), indent=1, sort_keys=False) + "\n",
-        "growth.csv": growth_csv(result),
-        "structure.json": json.dumps(structure_json(result)) + "\n",
-    }
-    order = ["growth.csv", "structure.json", "summary.json"]
+    if hasattr(result, "files"):
+        files = result.files()
+    else:
+        files = {
+            "summary.json": json.dumps(result.summary(), indent=1, sort_keys=False) + "\n",
+            "growth.csv": growth_csv(result),
+            "structure.json": json.dumps(structure_json(result)) + "\n",
+        }
+    order = [n for n in files if n != "summary.json"] + ["summary.json"]
     # every file is written in full (and synced) beside the old run before any is renamed: a full disk
     # leaves an older run in the folder as it was
     temps = []

@@ -129,3 +129,7 @@ SENSED_AT: Registry = Registry(
 STRUCTURE_KINDS: Registry = Registry(
     "structure kind", ("tower", "chain", "cantilever", "bridge"), "rb_bullet.core.layout",
     "a core.layout.StructureKind")
+
+#: What a robot is to ReactiveBuild: its zones, bonding, steps, truss, URDF and build (``core.robots.RobotKind``).
+ROBOTS: Registry = Registry(
+    "robot", ("fireant3d", "cube"), "rb_bullet.core.robots", "a core.robots.RobotKind")

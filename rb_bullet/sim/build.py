@@ -7,7 +7,9 @@ the truss, recruitment by Algorithm 2, its metrics row; with a bond
 strength, the bonds that break and the parts that fall, ``sim.fall``); the
 caller's hooks record it (media, progress, interruption). One robot at a
 time is the paper's protocol; ``Scenario.active`` = K climbs K at once. Both
-are the one loop of ``sim.loop``. What the loop records is the output
+are the one loop of ``sim.loop``. The scenario's robot kind (``core.robots``)
+names the build: FireAnt3D's is that loop; the lattice module's is
+``sim.cube_build``. What the loop records is the output
 contract of ``docs/outputs.md``: a metrics row per robot, the final structure, and a
 summary.
 """
@@ -16,7 +18,7 @@ from __future__ import annotations
 from ..core import truss
 from ..core.config import GaitParams, Scenario
 from ..core.join import BuildResult
-from . import loop
+from ..core.registry import ROBOTS
 from .climber import ExecParams
 from .fall import FallParams
 
@@ -43,7 +45,9 @@ def run(sc: Scenario, gait: GaitParams | None = None, exe: ExecParams | None = N
         fall_params: how falls are simulated (``sim.fall``).
 
     Returns:
-        The run's ``BuildResult`` (``end`` says why it ended).
+        The run's ``BuildResult`` (``end`` says why it ended); for another robot than FireAnt3D,
+        what its kind's build returns (``core.robots``; the cube's: ``core.lattice_build.LatticeResult``).
     """
-    return loop.run(sc, gait, exe, fem, on_robot=on_robot, on_flip=on_flip, on_end=on_end, progress=progress,
-                     visual=visual, on_fall=on_fall, fall_params=fall_params)
+    build = ROBOTS.get(sc.robot).builder()   # FireAnt3D's: sim.loop.run (core.robots)
+    return build(sc, gait, exe, fem, on_robot=on_robot, on_flip=on_flip, on_end=on_end, progress=progress,
+                 visual=visual, on_fall=on_fall, fall_params=fall_params)

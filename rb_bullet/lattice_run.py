@@ -1,0 +1,74 @@
+"""The scenario command's run for a lattice robot (``core.robots``' ``cube``): build, write, replay for media.
+
+The build is planned engine-free (``sim.cube_build``, ``core.lattice_build``)
+and written as any run's files are (``core.output.write``: ``summary.json``,
+``growth.csv``, ``structure.json`` and ``pivots.json``, the summary last).
+With ``--video`` or ``--snapshot`` the run is then replayed in Bullet, every
+pivot a driven hinge at its edge (``sim.cube_replay``), and filmed
+(``media.cube_video``); a media failure is reported after the data are
+written (exit status 1), as FireAnt3D's command does.
+"""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+
+def run(sc, gait, out: Path, args, exiting: bool = False) -> int:
+    """Build ``sc`` with cube modules, write its files into ``out``, then its media; the exit status."""
+    from .cli import die
+    from .core import output
+    from .scenario import _progress_bar
+    from .sim import build
+
+    bar = _progress_bar(args.quiet, sc.robots)
+    progress = None if bar is None else (lambda done, total: bar.update(done - bar.n))
+    try:
+        res = build.run(sc, progress=progress)
+    finally:
+        if bar is not None:
+            bar.close()
+    output.write(res, out)
+    errors = _media(res, args) if (args.video or args.snapshot) else []
+    if errors:
+        die(f"{errors[0]}; the run's files were written to {out}/", code=1)
+    if not args.quiet:
+        s = res.summary()
+        line = (f"{sc.name} (cube): {s['robots']} modules, {sc.metric} {s[sc.metric]:.2f}, "
+                f"peak stress {s['peak_stress']:.1f}")
+        if sc.structure == "bridge":
+            line += f", crossed: {s['crossed']}" + (f" with {s['robots_to_cross']} modules" if s["crossed"] else "")
+        reasons = ", ".join(f"{k} {v}" for k, v in s["stop_reasons"].items())
+        media = "".join(f" and {p}" for p in (args.video, args.snapshot) if p)
+        print(f"{line}; stops: {reasons}; {s['wall_s']:.1f} s; wrote {out}/{media}")
+    return 0
+
+
+def _media(res, args) -> list[str]:
+    """Replay the run's pivots in Bullet: the video of the modules pivoting, and a still of the end."""
+    from .media.camera import Camera, CameraSpec
+    from .media.cube_video import record_replay
+    from .media.frames import snapshot
+    from .sim import cube_replay
+    from .sim.world import World
+
+    modules = cube_replay.modules_of(res)
+    origin = tuple(res.lattice.origin)
+    errors: list[str] = []
+    with World(res.layout.env, visual=True) as world:
+        if args.video:
+            replayed, errors = record_replay(None, modules, video=args.video, size=args.video_size,
+                                             max_frames=1500, origin=origin, world=world)
+        else:
+            replayed = cube_replay.replay(None, modules, origin=origin, world=world)
+        if not replayed.ok:
+            print("warning: the Bullet replay of the pivots did not land every one cleanly", file=sys.stderr)
+        if args.snapshot:
+            w, h = args.video_size
+            cam = Camera(CameraSpec(width=w, height=h, follow=False))
+            pts = cube_replay.run_points(modules, origin)
+            try:
+                snapshot(world, args.snapshot, cam, f"{res.scenario.name}: {len(res.cells)} modules", points=pts)
+            except Exception as e:  # noqa: BLE001 - the data are written; say what failed
+                errors.append(f"--snapshot {args.snapshot}: {' '.join(str(e).split())}")
+    return errors
