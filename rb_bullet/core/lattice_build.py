@@ -17,9 +17,10 @@ budget, the seed, the recruit rule ``model.recruit_rule`` and its force unit
 edges), the structure kind's metric (measured over module centers, each
 standing where a FireAnt3D's three sphere centers would), and its spawn rule
 (``around`` a tower, ``behind`` on a ledge) with ``spawn.min_distance`` and
-``spawn.spread``, snapped to the lattice. Not taken: a mesh environment, a
-``[spawn] area``, several active robots (``active``) and breakable bonds
-(``bond_strength``): each is refused with a ``ScenarioError``. The model's
+``spawn.spread``, snapped to the lattice, or a ``[spawn] area`` (a start over
+the area's ground); a mesh environment's cells are read from the mesh
+(``core.lattice_mesh``). Not taken: several active robots (``active``) and
+breakable bonds (``bond_strength``): each is refused with a ``ScenarioError``. The model's
 readings of FireAnt3D's gait and truss (``policy``, ``reversal``,
 ``measure``, ``sensed_at``, ``moment_unit`` and the like) do not apply: the
 module's own are ``LatticeParams``, recorded in the summary's ``lattice``.
@@ -42,8 +43,9 @@ import numpy as np
 
 from . import cube, recruitment
 from .config import Scenario, ScenarioError
-from .lattice import ENV_RULES, FACES, Cell, Lattice, add, for_layout
+from .lattice import ENV_RULES, FACES, Cell, Lattice, add
 from .lattice_climb import ClimbParams, climb, zone_values
+from .lattice_mesh import area_cell, for_layout
 from .lattice_truss import CubeTrussParams, CubeTrussResult
 from .lattice_truss import solve as solve_truss
 from .layout import Layout, NoStart, layout
@@ -189,10 +191,6 @@ class LatticeResult:
 
 def check(sc: Scenario) -> None:
     """Refuse, with one ``ScenarioError`` line, what the lattice loop does not take (before a run writes anything)."""
-    if sc.environment.kind == "mesh":
-        raise ScenarioError("the cube robot needs a plane, ledge or gap environment (a mesh has no lattice cells)")
-    if sc.spawn.area is not None:
-        raise ScenarioError("the cube robot starts by its structure's own rule: spawn.area is not taken")
     if sc.active is not None:
         raise ScenarioError("the cube robot's loop runs one module at a time: active is not taken")
     if sc.params.bond_strength is not None:
@@ -212,11 +210,14 @@ def spawn_cell(sc: Scenario, lay: Layout, lat: Lattice, side: int, rng: np.rando
     at ``rad + EDGE + min_distance + U(0, spread)`` from the z axis at a uniform angle (``rad``: the
     modules' furthest center from the axis); ``behind``: ``EDGE + min_distance + U(0, spread)`` behind the
     hindmost module on the side's ledge top (behind its edge), at ``y ~ U(-2, 2)``. After 20 misses each
-    try steps back ``0.5 (attempt - 19)`` further (and counts modules at any height as on top).
+    try steps back ``0.5 (attempt - 19)`` further (and counts modules at any height as on top). With a
+    ``[spawn] area``: ``core.lattice_mesh.area_cell`` (the cell over the ground at a point of the area).
 
     Raises:
         NoStart: no such cell after ``TRIES`` tries.
     """
+    if sc.spawn.area is not None:  # a start over the area's ground (core.lattice_mesh)
+        return area_cell(sc.spawn.area, lat, side, rng)
     sp, kind = sc.spawn, STRUCTURE_KINDS.get(sc.structure).spawn
     centers = np.array([lat.center(c) for c in lat.modules]).reshape(-1, 3)
     for attempt in range(TRIES):
@@ -309,15 +310,15 @@ def run(sc: Scenario, rng: np.random.Generator | None = None, params: LatticePar
         The run's ``LatticeResult``.
 
     Raises:
-        ScenarioError: what the lattice loop does not take (a mesh, a spawn area, ``active``,
-            ``bond_strength``), or a bad layout.
+        ScenarioError: what the lattice loop does not take (``active``, ``bond_strength``), or a bad
+            layout.
     """
     t_run = time.perf_counter()
     check(sc)
     rng = np.random.default_rng(sc.seed) if rng is None else rng
     params = LatticeParams() if params is None else params
     lay = layout(sc)
-    res = LatticeResult(sc, params, for_layout(lay, params.env_rule), lay)
+    res = LatticeResult(sc, params, for_layout(lay, params.env_rule, sc.spawn.area), lay)
     tests = [crossing_test(res.lattice, lay, s) if lay.sides == 2 else None for s in range(lay.sides)]
     for i in range(sc.robots):
         side = i % lay.sides
