@@ -10,6 +10,8 @@ distance of its center is 1.
 """
 from __future__ import annotations
 
+import dataclasses
+import math
 from dataclasses import dataclass
 from typing import Union
 
@@ -117,7 +119,179 @@ class Cylinder:
         return q + c
 
 
-Primitive = Union[Plane, Box, Cylinder]
+@dataclass(frozen=True)
+class Motion:
+    """A rigid motion of the horizontal plane: ``p -> R(yaw) p + (tx, ty)``, z unchanged.
+
+    Attributes:
+        yaw: the turn about the vertical, in radians (counterclockwise seen from above).
+        tx, ty: the shift after the turn, in sphere radii.
+    """
+
+    yaw: float = 0.0
+    tx: float = 0.0
+    ty: float = 0.0
+
+    @classmethod
+    def about(cls, yaw: float, pivot, shift: float = 0.0) -> "Motion":
+        """Shift by ``shift`` along y, then turn by ``yaw`` (radians) about the vertical through ``pivot`` (x, y)."""
+        c, s = math.cos(yaw), math.sin(yaw)
+        px, py = float(pivot[0]), float(pivot[1])
+        # p -> P + R (p - P + (0, shift)) = R p + P - R P + R (0, shift)
+        return cls(yaw, px - (c * px - s * py) - s * shift, py - (s * px + c * py) + c * shift)
+
+    @property
+    def identity(self) -> bool:
+        """Whether the motion moves nothing."""
+        return self.yaw == 0.0 and self.tx == 0.0 and self.ty == 0.0
+
+    def inverse(self) -> "Motion":
+        """The motion that undoes this one."""
+        c, s = math.cos(self.yaw), math.sin(self.yaw)
+        return Motion(-self.yaw, -(c * self.tx + s * self.ty), -(-s * self.tx + c * self.ty))
+
+    def points(self, p) -> np.ndarray:
+        """Points ``p`` (..., 3) moved, (..., 3)."""
+        p = np.asarray(p, dtype=float)
+        c, s = math.cos(self.yaw), math.sin(self.yaw)
+        q = np.array(p, dtype=float)
+        q[..., 0] = c * p[..., 0] - s * p[..., 1] + self.tx
+        q[..., 1] = s * p[..., 0] + c * p[..., 1] + self.ty
+        return q
+
+    def vectors(self, v) -> np.ndarray:
+        """Directions ``v`` (..., 3) turned (not shifted), (..., 3)."""
+        return Motion(self.yaw).points(v)
+
+
+def _segment_box_distance(a: np.ndarray, u: np.ndarray, half: float, lo: np.ndarray, hi: np.ndarray) -> float:
+    """The distance from the segment ``a + s u``, ``|s| <= half``, to the box ``[lo, hi]`` (convex in s)."""
+
+    def d(s: float) -> float:
+        q = a + s * u
+        return float(np.linalg.norm(np.maximum(np.maximum(lo - q, q - hi), 0.0)))
+
+    g = (math.sqrt(5.0) - 1.0) / 2.0
+    x0, x1 = -half, half
+    m1, m2 = x1 - g * (x1 - x0), x0 + g * (x1 - x0)
+    f1, f2 = d(m1), d(m2)
+    for _ in range(80):  # golden section: the bracket shrinks to 0.618^80 of the length
+        if f1 <= f2:
+            x1, m2, f2 = m2, m1, f1
+            m1 = x1 - g * (x1 - x0)
+            f1 = d(m1)
+        else:
+            x0, m1, f1 = m1, m2, f2
+            m2 = x0 + g * (x1 - x0)
+            f2 = d(m2)
+    return min(f1, f2, d(-half), d(half))
+
+
+@dataclass(frozen=True)
+class Turned:
+    """A box or cylinder turned about the vertical through its own center by ``yaw`` (radians).
+
+    What the flip planner asks of any primitive (signed distances, closest
+    points) is the inner primitive's, asked in its own frame; Bullet builds it
+    as the inner shape with its orientation turned (``sim.world``); the lattice
+    asks ``overlaps_box``. ``lo`` and ``hi`` are its bounding box, as a mesh's.
+    """
+
+    inner: Union[Box, Cylinder]
+    yaw: float
+
+    def __post_init__(self):
+        if not isinstance(self.inner, (Box, Cylinder)):
+            raise ValueError(f"only a box or a cylinder is turned, not {type(self.inner).__name__}")
+        number(self.yaw, "turned yaw")
+
+    def _local(self, p) -> np.ndarray:
+        c = np.asarray(self.inner.center)
+        return Motion(-self.yaw).points(np.asarray(p, dtype=float) - c) + c
+
+    def sdf(self, p: np.ndarray) -> np.ndarray:
+        """Signed distance of points ``p`` (..., 3) to the surface, (...)."""
+        return self.inner.sdf(self._local(p))
+
+    def closest(self, p: np.ndarray) -> np.ndarray:
+        """Closest surface points (..., 3) to points ``p`` (..., 3)."""
+        c = np.asarray(self.inner.center)
+        return Motion(self.yaw).points(self.inner.closest(self._local(p)) - c) + c
+
+    def _corners(self) -> np.ndarray:
+        """The inner's bounding box corners in its own frame, turned: (8, 3)."""
+        inn = self.inner
+        if isinstance(inn, Box):
+            h = np.asarray(inn.half)
+        else:
+            h = np.full(3, inn.radius)
+            h[inn._ax] = inn.half_length
+        signs = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)], dtype=float)
+        return Motion(self.yaw).points(signs * h) + np.asarray(inn.center)
+
+    @property
+    def lo(self) -> np.ndarray:
+        """(3,) the bounding box's lower corner, in sphere radii."""
+        return self._corners().min(axis=0)
+
+    @property
+    def hi(self) -> np.ndarray:
+        """(3,) the bounding box's upper corner, in sphere radii."""
+        return self._corners().max(axis=0)
+
+    def overlaps_box(self, lo, hi, tol: float = 1e-9) -> bool:
+        """Whether the solid overlaps the open axis-aligned box ``(lo, hi)`` (3,) each deeper than ``tol``.
+
+        A box: the separating axis test on the two rectangles seen from above (the four edge
+        directions) and on z. A cylinder: whether its axis segment comes nearer the box than its
+        radius (exact along the cylinder; at its flat ends this counts the rounded end of a capsule,
+        up to one radius further, which errs on the side of a solid cell).
+        """
+        lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
+        inn = self.inner
+        c = np.asarray(inn.center)
+        if isinstance(inn, Cylinder):
+            u = Motion(self.yaw).vectors(np.eye(3)[inn._ax])
+            return _segment_box_distance(c, u, inn.half_length, lo, hi) < inn.radius - tol
+        if not (lo[2] < c[2] + inn.half[2] - tol and hi[2] > c[2] - inn.half[2] + tol):
+            return False
+        return rectangles_overlap((lo[:2] + hi[:2]) / 2, (hi[:2] - lo[:2]) / 2, 0.0,
+                                  c[:2], np.asarray(inn.half[:2]), self.yaw, tol)
+
+
+def rectangles_overlap(c1, h1, yaw1: float, c2, h2, yaw2: float, tol: float = 1e-9) -> bool:
+    """Whether two rectangles of the plane overlap by more than ``tol`` (the separating axis test).
+
+    Args:
+        c1, c2: (2,) their centers; h1, h2: (2,) their half extents along their own axes;
+        yaw1, yaw2: their turns, in radians. Lengths in sphere radii; touching is not overlapping.
+    """
+    c1, c2 = np.asarray(c1, dtype=float), np.asarray(c2, dtype=float)
+    rects = []
+    for h, yaw in ((h1, yaw1), (h2, yaw2)):
+        ca, sa = math.cos(yaw), math.sin(yaw)
+        rects.append((np.array([[ca, sa], [-sa, ca]]), np.asarray(h, dtype=float)))
+    d = c2 - c1
+    for axes, _ in rects:
+        for axis in axes:
+            reach = sum(float(np.sum(h * np.abs(ax @ axis))) for ax, h in rects)
+            if abs(float(d @ axis)) >= reach - tol:
+                return False
+    return True
+
+
+def moved(prim, motion: Motion):
+    """A primitive carried by a rigid ``motion`` (a plane stays as it is); a turn that sums to 0 is undone."""
+    if motion.identity or isinstance(prim, Plane):
+        return prim
+    inner, yaw = (prim.inner, prim.yaw) if isinstance(prim, Turned) else (prim, 0.0)
+    center = tuple(float(x) for x in motion.points(np.asarray(inner.center)))
+    inner = dataclasses.replace(inner, center=center)
+    yaw += motion.yaw
+    return inner if yaw == 0.0 else Turned(inner, yaw)
+
+
+Primitive = Union[Plane, Box, Cylinder, Turned]
 
 
 @dataclass(frozen=True)
