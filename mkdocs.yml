@@ -64,6 +64,7 @@ nav:
   - User guide:
       - Scenarios and scenario files: scenarios.md
       - Mesh environments: meshes.md
+      - "Robots: FireAnt3D and a lattice module": robots.md
       - Outputs and what a run guarantees: outputs.md
   - The model and the paper: model.md
   - Results:
@@ -87,6 +88,10 @@ nav:
       - rb_bullet.api: api/api.md
       - rb_bullet.core.registry: api/registry.md
       - rb_bullet.core.config: api/config.md
+      - rb_bullet.core.readings: api/readings.md
+      - rb_bullet.core.robots: api/robots.md
+      - rb_bullet.core.cube: api/cube.md
+      - rb_bullet.core.lattice_build: api/lattice_build.md
       - rb_bullet.sim.build: api/build.md
       - rb_bullet.core.join: api/join.md
       - rb_bullet.core.output: api/output.md

@@ -173,7 +173,10 @@ def test_start_page_renders_in_headless_chromium(site, tmp_path):
 def test_api_page_renders_in_headless_chromium(site, tmp_path):
     dom, img = _render(site / "api" / "config" / "index.html", tmp_path / "api.png")
     assert "<title>rb_bullet.core.config - rb_bullet</title>" in dom
-    for symbol in ("Scenario", "Scenario.with_overrides", "Params", "Model", "get", "load"):
+    for symbol in ("Scenario", "Scenario.with_overrides", "Params", "parse", "get", "load"):
         assert f'id="rb_bullet.core.config.{symbol}"' in dom, f"the API page has no entry for {symbol}"
+    # the readings have a page of their own, as their module
+    readings = (site / "api" / "readings" / "index.html").read_text()
+    assert 'id="rb_bullet.core.readings.Model"' in readings and 'id="rb_bullet.core.readings.GaitParams"' in readings
     assert "A copy with command-line values applied" in _text(dom)  # Scenario.with_overrides's docstring
     assert _drawn(img) > 0.05
