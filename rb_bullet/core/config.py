@@ -168,7 +168,7 @@ _SECTIONS = {
     "scenario": {"name", "structure", "robots", "seed", "description", "active", "active_load"},
     "robot": {"kind"},
     "params": {"F", "B", "J", "bond_strength"},
-    "environment": {"kind", "cylinder_radius", "gap", "path", "scale", "offset"},
+    "environment": {"kind", "cylinder_radius", "gap", "path", "scale", "offset", "far_yaw", "far_offset"},
     "goal": {"point"},
     "spawn": {"min_distance", "spread", "area"},
     "model": set(READINGS),

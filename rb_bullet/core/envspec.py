@@ -18,6 +18,11 @@ MAX_GAP = 200.0
 MAX_COORD = 1e6
 #: A mesh's scale: 0 < scale <= MAX_SCALE.
 MAX_SCALE = 1e4
+#: A bridge's far ledge turns by at most this, in degrees: beyond it the turned ledge (60 wide) would cut
+#: into the near one within 11 sphere radii of the goals' line at a gap of 20.
+MAX_FAR_YAW = 60.0
+#: A bridge's far ledge moves sideways by at most this, in sphere radii (half the ledges' width).
+MAX_FAR_OFFSET = 30.0
 
 
 class ScenarioError(ValueError):
@@ -43,6 +48,11 @@ class EnvSpec:
             relative path is taken from the file's folder.
         scale: the mesh's vertices are multiplied by it (> 0), then ``offset`` is added.
         offset: (3,) the mesh's shift, in sphere radii.
+        far_yaw: a bridge's far ledge (side 1's, at +x) turned about the vertical through its edge
+            cylinder's axis at y = 0, in degrees (counterclockwise seen from above), kind ``gap`` only;
+            0, the default, is the paper's bridge.
+        far_offset: a bridge's far ledge moved along its own edge (sideways) before the turn, in sphere
+            radii, kind ``gap`` only; 0 the default.
     """
 
     kind: str = "plane"
@@ -51,6 +61,8 @@ class EnvSpec:
     path: str | None = None
     scale: float = 1.0
     offset: tuple = (0.0, 0.0, 0.0)
+    far_yaw: float = 0.0
+    far_offset: float = 0.0
 
     def __post_init__(self):
         choice(self.kind, ENVIRONMENTS, "environment.kind", error=ScenarioError)
@@ -61,6 +73,13 @@ class EnvSpec:
         object.__setattr__(self, "scale", number(self.scale, "environment.scale", lo=0.0, lo_open=True,
                                                  hi=MAX_SCALE, error=ScenarioError))
         object.__setattr__(self, "offset", _point(self.offset, 3, "environment.offset"))
+        object.__setattr__(self, "far_yaw", number(self.far_yaw, "environment.far_yaw", lo=-MAX_FAR_YAW,
+                                                   hi=MAX_FAR_YAW, why="degrees", error=ScenarioError))
+        object.__setattr__(self, "far_offset", number(self.far_offset, "environment.far_offset",
+                                                      lo=-MAX_FAR_OFFSET, hi=MAX_FAR_OFFSET, why="sphere radii",
+                                                      error=ScenarioError))
+        if self.kind != "gap" and (self.far_yaw != 0.0 or self.far_offset != 0.0):
+            raise ScenarioError(f"environment.far_yaw and far_offset apply to kind = 'gap' only, not {self.kind!r}")
         if self.kind != "mesh":
             if self.path is not None or self.scale != 1.0 or self.offset != (0.0, 0.0, 0.0):
                 raise ScenarioError(f"environment.path, scale and offset apply to kind = 'mesh' only, "

@@ -110,6 +110,8 @@ class BuildResult:
         params = {"F": sc.params.F, "B": sc.params.B, "J": sc.params.J}
         if sc.structure == "bridge":
             params["gap"] = sc.environment.gap
+            if sc.environment.far_yaw != 0.0 or sc.environment.far_offset != 0.0:  # the far ledge moved
+                params["far_yaw"], params["far_offset"] = sc.environment.far_yaw, sc.environment.far_offset
         reasons = Counter(r["stop_reason"] for r in self.rows)
         out = {"scenario": sc.name, "structure": sc.structure, "seed": sc.seed, "params": params,
                "model": dataclasses.asdict(sc.model),

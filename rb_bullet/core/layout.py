@@ -18,7 +18,7 @@ import numpy as np
 
 from . import robot
 from .config import Scenario, ScenarioError
-from .env import Environment, Plane, ledge
+from .env import Environment, Motion, Plane, ledge, moved
 from .flips import Obstacles
 from .kinematics import Pose, flat_pose
 from .registry import STRUCTURE_KINDS
@@ -39,6 +39,8 @@ class Layout:
     edges: list          # x of each side's edge (cylinder axis); [] for the plane
     sides: int = 1
     radius: float = 1.0  # the edge cylinders' radius
+    far: Motion | None = None  # a bridge's far ledge (side 1's) carried from the paper's place; None: not moved
+    ledges: tuple = ()         # with ``far``: each side's ledge, its primitives as placed
 
 
 @dataclass(frozen=True)
@@ -89,6 +91,13 @@ def _gap(sc: Scenario, mesh) -> Layout:
         half = sc.environment.gap / 2.0
     else:
         half = sc.environment.gap / 2.0 + r
+    e = sc.environment
+    if mesh is None and (e.far_yaw != 0.0 or e.far_offset != 0.0):  # the far ledge turned and moved sideways
+        far = Motion.about(np.deg2rad(e.far_yaw), (half, 0.0), e.far_offset)
+        near_ledge, far_ledge = ledge(-half, +1, r), tuple(moved(p, far) for p in ledge(+half, -1, r))
+        goals = [far.points(np.array([half + g[0], g[1], g[2]])), np.array([-half - g[0], g[1], g[2]])]
+        return Layout(Environment(near_ledge + far_ledge), goals, [-half, +half], sides=2, radius=r, far=far,
+                      ledges=(near_ledge, far_ledge))
     env = Environment(mesh or ledge(-half, +1, r) + ledge(+half, -1, r))
     goals = [np.array([half + g[0], g[1], g[2]]), np.array([-half - g[0], g[1], g[2]])]
     return Layout(env, goals, [-half, +half], sides=2, radius=r)
@@ -109,6 +118,8 @@ def _reach(spheres: np.ndarray, lay: Layout, sides) -> float:
 def _bridge_reach(spheres: np.ndarray, lay: Layout, sides) -> float:
     sides = np.zeros(len(spheres), dtype=int) if sides is None else np.asarray(sides)
     left, right = spheres[sides == 0].reshape(-1, 3), spheres[sides == 1].reshape(-1, 3)
+    if lay.far is not None:  # the far side's reach is measured in its ledge's own frame
+        right = lay.far.inverse().points(right)
     reach_l = left[:, 0].max() - lay.edges[0] if len(left) else 0.0
     reach_r = lay.edges[1] - right[:, 0].min() if len(right) else 0.0
     return float(max(0.0, reach_l, reach_r))
@@ -137,7 +148,10 @@ def layout(sc: Scenario) -> Layout:
       -/+gap/2, faces ``gap - 2 r`` apart); robots from each side target the far
       ledge's top, the goal's x measured beyond the far edge. With ``gap_measure =
       "faces"`` the cylinders' outer faces are ``gap`` apart instead (edges at
-      x = -/+(gap/2 + r)).
+      x = -/+(gap/2 + r)). ``[environment] far_yaw`` and ``far_offset`` move the
+      far ledge (side 1's): along its edge by the offset, then turned about the
+      vertical through its edge's axis at y = 0 (``Layout.far``); side 0's goal
+      moves with it, and the far side's spawn and reach are taken in its frame.
     * a ``mesh`` environment replaces the plane or ledges by the mesh and keeps
       the rest: the goals and edges are where they would be (a chain's depth and
       a cantilever's reach measured from x = 0, z = 0; a bridge's sides from
@@ -207,11 +221,17 @@ def spawn_pose(sc: Scenario, lay: Layout, side: int, st: Structure, obs: Obstacl
         else:
             sign = 1.0 if side == 0 else -1.0  # side 0's ledge extends toward -x
             edge = lay.edges[side]
-            on_top = [c for c in st.spheres.reshape(-1, 3) if (wider or abs(c[2] - 1.0) < 0.5)
+            turned = lay.far is not None and side == 1  # drawn in the far ledge's own frame, then carried
+            centers = st.spheres.reshape(-1, 3)
+            if turned and st.n_robots:
+                centers = lay.far.inverse().points(centers)
+            on_top = [c for c in centers if (wider or abs(c[2] - 1.0) < 0.5)
                       and sign * (c[0] - edge) < 0] if st.n_robots else []
             back = min([sign * (c[0] - edge) for c in on_top], default=-robot.ARM)
             x = edge + sign * (min(back, -robot.ARM) - robot.ARM - extra)
             xy = np.array([x, rng.uniform(-2.0, 2.0)])
+            if turned:
+                xy, yaw = lay.far.points(np.array([xy[0], xy[1], 0.0]))[:2], yaw + lay.far.yaw
         pose = flat_pose(xy, yaw)
         if obs.clearance(pose.spheres(), obs.near(pose.p, 5.0)).min() >= -1e-9 and \
                 float(lay.env.sdf(pose.spheres()).max()) <= robot.SPHERE_RADIUS + 1e-6:
@@ -248,8 +268,17 @@ def touches_far(contacts, lay: Layout, side: int) -> bool:
     nose from below, or its underside, is not crossing (a robot that went
     under the cylinder has not reached the other side).
 
+    With the far ledge moved (``Layout.far``: turned, offset), "beyond the
+    gap's middle" is read as nearer the far ledge's solid than the near one's,
+    the two ledges' primitives as placed (``Layout.ledges``).
+
     ``contacts`` are the climber's ``(sphere, partner, point)`` (``Climber.contacts``).
     """
+    if lay.far is not None:
+        near, far = Environment(lay.ledges[side]), Environment(lay.ledges[1 - side])
+        return any(partner == "env" and point[2] >= -0.5 * lay.radius
+                   and float(far.sdf(np.asarray(point))) < float(near.sdf(np.asarray(point)))
+                   for _, partner, point in contacts)
     sign = 1.0 if side == 0 else -1.0
     for _, partner, point in contacts:
         if partner == "env" and sign * point[0] > 0 and point[2] >= -0.5 * lay.radius:
