@@ -76,7 +76,7 @@ import math
 import numpy as np
 
 from . import cube
-from .env import Box, Cylinder, Environment, Plane
+from .env import Box, Cylinder, Environment, Plane, Turned
 
 Cell = tuple[int, int, int]
 
@@ -111,6 +111,8 @@ def cross(a: Cell, b: Cell) -> Cell:
 
 def _overlaps(prim, lo: np.ndarray, hi: np.ndarray) -> bool:
     """Whether the solid of ``prim`` overlaps the open box ``(lo, hi)`` (3,) each, deeper than ``TOL``."""
+    if isinstance(prim, Turned):  # a turned box or cylinder (a bridge's turned far ledge)
+        return prim.overlaps_box(lo, hi, TOL)
     if isinstance(prim, Plane):
         return bool(lo[2] < prim.height - TOL)
     if isinstance(prim, Box):
@@ -129,6 +131,8 @@ def _overlaps(prim, lo: np.ndarray, hi: np.ndarray) -> bool:
 
 
 def _top(prim) -> float:
+    if isinstance(prim, Turned):  # turning about the vertical keeps the top
+        return _top(prim.inner)
     if isinstance(prim, Plane):
         return float(prim.height)
     if isinstance(prim, Box):
@@ -273,8 +277,8 @@ def pivots(lat: Lattice, start: Cell, clearance: str = CLEARANCES[0], hang: bool
     out = []
     h = 0.5 * lat.pitch
     for s in FACES:
-        if lat.free(add(start, s)):
-            continue  # no supporting neighbour there
+        if lat.at(add(start, s)) is None:
+            continue  # no supporting neighbour there (a module or the environment holds none)
         for t in FACES:
             if t == s or t == neg(s):
                 continue
