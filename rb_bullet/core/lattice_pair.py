@@ -8,8 +8,8 @@ from: side 0's is the bridge's one lattice of ``core.lattice.for_layout``;
 side 1's is that lattice carried with the far ledge (the same turn about the
 vertical and the same sideways move, ``Layout.far``), so that the far ledge
 stands on its lattice as it does on the unmoved bridge's. With no turn and
-no offset the two are one lattice and ``run`` is ``core.lattice_build.run``,
-byte for byte.
+no offset the two are one lattice, as today. ``core.lattice_build.run``
+builds a bridge whose layout has ``Layout.far`` set here (``run_misaligned``).
 
 The rules between the two lattices (``SideLattice``):
 
@@ -56,10 +56,10 @@ from . import lattice_build, recruitment
 from .config import Scenario
 from .env import Environment, Motion, ledge, moved, rectangles_overlap
 from .lattice import ENV, FACES, TOL, Cell, Lattice, _overlaps, add, for_layout
-from .lattice_build import LatticeParams, LatticeResult, _measure, check, spawn_cell
+from .lattice_build import LatticeParams, LatticeResult, _measure, spawn_cell
 from .lattice_climb import climb, zone_values
 from .lattice_truss import solve as solve_truss
-from .layout import Layout, NoStart, layout
+from .layout import Layout, NoStart
 
 
 class SideLattice(Lattice):
@@ -135,11 +135,6 @@ def cubes_overlap(center, pitch: float, others: np.ndarray, yaw: float) -> bool:
         (np.linalg.norm(others[:, :2] - c[:2], axis=1) < 2.0 * math.sqrt(2.0) * h)
     half = np.array([h, h])
     return any(rectangles_overlap(c[:2], half, 0.0, q[:2], half, yaw, TOL) for q in others[near])
-
-
-def misaligned(lay: Layout) -> bool:
-    """Whether the layout's far ledge is moved (turned or offset) from the paper's bridge."""
-    return lay.far is not None
 
 
 def _coincide(lay: Layout, pitch: float) -> Cell | None:
@@ -264,18 +259,17 @@ def _join(res: PairResult, start: Cell, c, side: int, t0: float) -> dict:
 
 def run(sc: Scenario, rng: np.random.Generator | None = None, params: LatticeParams | None = None,
         on_join=None) -> LatticeResult:
-    """Build a bridge with cube modules, each side on its own ledge's lattice (``lattice_build.run`` otherwise).
+    """``core.lattice_build.run``, which builds a misaligned bridge here (``run_misaligned``)."""
+    return lattice_build.run(sc, rng, params, on_join)
 
-    Args and result as ``core.lattice_build.run``'s; a misaligned bridge's result is a ``PairResult``
-    (its pivots' edge points and axes in the world).
+
+def run_misaligned(sc: Scenario, lay: Layout, rng: np.random.Generator, params: LatticeParams, on_join,
+                   t_run: float) -> PairResult:
+    """Build a misaligned bridge (``lay.far`` set) with cube modules, each side on its own ledge's lattice.
+
+    Args and result as ``core.lattice_build.run``'s (``lay``: the scenario's layout; ``t_run``: when the
+    run began, ``time.perf_counter()``); the result's pivots have their edge points and axes in the world.
     """
-    check(sc)
-    lay = layout(sc)
-    if not misaligned(lay):
-        return lattice_build.run(sc, rng, params, on_join)
-    t_run = time.perf_counter()
-    rng = np.random.default_rng(sc.seed) if rng is None else rng
-    params = LatticeParams() if params is None else params
     lats = pair(lay, params.env_rule)
     res = PairResult(sc, params, lats[0], lay, lattices=lats)
     tests = [crossing_test(lats[s], lay, s) for s in (0, 1)]
