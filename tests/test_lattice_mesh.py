@@ -168,3 +168,25 @@ def test_the_lattice_takes_meshes_and_areas_but_not_several_active():
     lattice_build.check(boulders)  # a mesh and a spawn area: taken
     with pytest.raises(ScenarioError, match="active"):
         lattice_build.check(dataclasses.replace(boulders, active=2))
+
+
+def test_the_footprint_measures_by_hand():
+    from rb_bullet.core.env import Environment, Plane
+    from rb_bullet.experiments.uneven_study import conformance
+
+    flat = Environment((Plane(0.0),))
+    # a module resting on the plane: its square 2.4 x 2.4, every column on the ground
+    got = conformance(flat, "cube", [[0.0, 0.0, 1.2]])
+    assert got["footprint"] == pytest.approx(5.76, abs=0.01)
+    assert got["contact_share"] == 1.0 and got["clearance"] == pytest.approx(0.0) and got["depth"] == 0.0
+    # one edge up (resting on a cell the ground only grazes): every column 2.4 above the ground, none in contact
+    got = conformance(flat, "cube", [[0.0, 0.0, 3.6]])
+    assert got["contact_share"] == 0.0 and got["clearance"] == pytest.approx(2.4)
+    # a sphere resting on the plane: the gap 1 - sqrt(1 - r^2) over its disk (area pi) averages 1/3; within 0.2
+    # where r < 0.6, a share 0.36
+    got = conformance(flat, "sphere", [[0.0, 0.0, 1.0]])
+    assert got["footprint"] == pytest.approx(np.pi, rel=0.02)
+    assert got["clearance"] == pytest.approx(1 / 3, abs=0.01) and got["contact_share"] == pytest.approx(0.36, abs=0.02)
+    # half an edge sunk into the ground: every column 1.2 inside
+    got = conformance(flat, "cube", [[0.0, 0.0, 0.0]])
+    assert got["inside_share"] == 1.0 and got["depth"] == pytest.approx(1.2)
