@@ -251,3 +251,28 @@ def test_a_structure_past_fill_max_stays_on_cg_and_is_checked_again(monkeypatch)
 def test_below_fill_max_the_factor_is_kept():
     prev = solve(structure(PILE[:-1]), guess=solve(structure(PILE[:-2])))
     assert isinstance(prev.reuse, truss_factor.Factored)
+
+
+def test_on_cg_through_a_grounding_a_broken_bond_and_a_fall(monkeypatch):
+    monkeypatch.setattr(truss_factor, "FILL_MAX", 0.0)              # every structure on CG
+    floating = site(3, -2, 1, True)
+    bridge = site(3, -2, 0, True)
+    placements = PILE[:-1] + [floating, PILE[-1], bridge]
+    f = len(PILE) - 1
+    prev = solve(structure(placements[:f]), guess=solve(structure(placements[:f - 1])))
+    for m in range(f + 1, len(placements) + 1):                     # a floating robot, then it is grounded
+        s = structure(placements[:m])
+        prev = solve(s, guess=prev)
+        assert isinstance(prev.reuse, truss_factor.OnCG) and prev.iterations is not None
+        assert_direct(prev, s)
+    assert prev.floating == ()
+    full = structure(placements)
+    broken = next(without_bond(full, i) for i, b in enumerate(full.bonds)
+                  if b.b is not None and without_bond(full, i).connected_to_env().all())
+    r = solve(broken, guess=prev)
+    assert isinstance(r.reuse, truss_factor.OnCG) and r.reuse.solves == prev.reuse.solves + 1
+    assert_direct(r, broken)
+    fallen = structure(placements[:3] + placements[4:])             # robot 3 fell: the numbering moved
+    r2 = solve(fallen, guess=r)
+    assert isinstance(r2.reuse, truss_factor.OnCG) and r2.iterations is not None
+    assert_direct(r2, fallen)
