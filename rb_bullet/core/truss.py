@@ -182,7 +182,7 @@ class TrussResult:
             components of every node of the grounded robots' tetrahedra (48
             per robot); 0 when nothing was solved.
         reuse: what a solve given this result as its ``guess`` reuses: a preconditioner it grows
-            (``truss_solver.Reuse``), a factor it updates (``truss_factor.Factored``), or None.
+            (``truss_solver.Reuse``, or a ``truss_factor.OnCG``), a factor (``truss_factor.Factored``), or None.
     """
 
     sensed_force: np.ndarray

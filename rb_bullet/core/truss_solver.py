@@ -24,7 +24,9 @@ Reuse across joins. A join adds a robot's four tetrahedra and its bonds: K
 grows by a few block rows and a few old diagonal blocks stiffen. From
 ``truss_factor.FACTOR_FROM`` free tetrahedra on, a warm-started solve keeps
 a sparse direct factor across joins, applies the joins since exactly
-(``core.truss_factor``, before this module) and falls back to what follows. The preconditioner
+(``core.truss_factor``, before this module; not for a structure whose
+factor's predicted fill passes ``truss_factor.FILL_MAX``) and falls back to
+what follows. The preconditioner
 of the last solve (``Reuse``, handed back with every iterative answer) is
 kept and grown: the coarse factorization stays; the tetrahedra added since,
 those whose blocks changed since and their neighbours (``LOCAL_RINGS``
