@@ -6,6 +6,7 @@ r"""Run a sweep: a grid of scenario runs (or a preset of the paper's matrix), re
         --out runs/sweeps/tower-F [--workers 2 | --scheduler tcp://host:8786] [--quiet]
     python tools/sweep.py --preset table1 --seeds 10 --out runs/sweeps/table1
     python tools/sweep.py --preset tower-F --scale 2.5 --seeds 10 --out runs/sweeps/tower-F-x2.5
+    python tools/sweep.py --preset tower-F --robot cube --seeds 10 --robots 100 --out runs/sweeps/cube-tower-F
     python tools/sweep.py --list-presets
 
 Each finished run is one file ``OUT/records/<run_id>.json``; a rerun of the
@@ -65,6 +66,14 @@ def _b(s):
     return number(pos_float(s), lo=1.0, lo_open=True, shown=s)
 
 
+def _robot(s):
+    from .core.registry import ROBOTS
+
+    if s not in ROBOTS:
+        raise ValueError(f"unknown robot {s!r}; choose one of {', '.join(ROBOTS)}")
+    return s
+
+
 def parser() -> Parser:
     """The command's arguments."""
     ap = Parser(prog="rb-bullet sweep", description="Run a resumable grid of ReactiveBuild scenarios.")
@@ -85,6 +94,8 @@ def parser() -> Parser:
                                            "unbreakable, the paper's bonds; see docs/bonds.md)")
     g.add_argument("--active-load", help=f"with --active, what climbers load: {', '.join(ACTIVE_LOADS)}, "
                                          "comma separated (default: the scenario's)")
+    g.add_argument("--robot", help="robot kinds, comma separated (fireant3d, the default, or cube; see "
+                                   "docs/robots.md)")
     g.add_argument("--model", action="append", metavar="KEY=VALUE",
                    help="a reading of the paper for every run (repeatable; see docs/fidelity.md)")
     ap.add_argument("--out", metavar="DIR", help="sweep folder (records/ is created inside)")
@@ -114,14 +125,16 @@ def specs_from_args(args) -> list[sweep.RunSpec]:
         if text is not None:
             lists[name] = _list(kind, name)(text)
     active = None if args.active is None else _list(pos_int, "active")(args.active)
+    robot = None if args.robot is None else _list(_robot, "robot")(args.robot)
     if args.preset:
         if lists:
             raise ScenarioError(f"--preset fixes the parameters; drop --{', --'.join(lists).replace('_', '-')}")
-        return sweep.preset(args.preset, seeds, scale=args.scale, robots=args.robots, model=readings, active=active)
+        return sweep.preset(args.preset, seeds, scale=args.scale, robots=args.robots, model=readings, active=active,
+                            robot=robot)
     if not args.scenario:
         raise ScenarioError("name a --scenario or a --preset (or --list-presets)")
     return sweep.grid(args.scenario, seeds, robots=args.robots, scale=args.scale, model=readings, active=active,
-                      **lists)
+                      robot=robot, **lists)
 
 
 def _git_rev() -> str | None:

@@ -28,7 +28,7 @@ TINY = dict(scenario="tower", seeds=2, robots=3, F=[1.0, 5.0])
 
 
 def _strip(rec: dict) -> dict:
-    return {k: v for k, v in rec.items() if k != "wall_s"}
+    return {k: v for k, v in rec.items() if k not in ("wall_s", "cpu_s")}   # the times differ run to run
 
 
 def _by_id(records):

@@ -2,11 +2,12 @@
 
 A grid is scenarios x parameter combinations x seeds, expanded into
 ``RunSpec`` objects, each with a stable ``run_id`` (a short hash of the
-scenario, the robot budget, the parameters and the seed). ``run_one`` runs one
-spec (in whatever process the executor chose) and returns one tidy, flat
-record (Mesa's batchrunner style): identifiers and parameters, every summary
-metric, the growth lists and the final sphere centers. A run that raises
-returns a record with ``error`` set; it never takes other runs down.
+scenario, the robot budget, the parameters and the seed; the robot kind when it
+is not FireAnt3D). ``run_one`` runs one spec (in whatever process the executor
+chose) and returns one tidy, flat record (Mesa's batchrunner style):
+identifiers and parameters, every summary metric, the growth lists and the
+final sphere centers (a lattice module's: its module centers). A run that
+raises returns a record with ``error`` set; it never takes other runs down.
 
 Every executor (``experiments.executors``) is a ``concurrent.futures.Executor``
 and goes through the same ``execute`` loop: ``SerialExecutor`` (in this
@@ -46,6 +47,8 @@ TABLE1_ROWS = ((5.0, 3.0, 5), (10.0, 3.0, 5), (25.0, 3.0, 5), (10.0, 3.0, 2), (1
                (10.0, 1.5, 5), (10.0, 6.0, 5))   # (F, B, J): the paper's Table 1, in its order
 TABLE1_GAPS = (20.0, 25.0, 30.0)
 PAPER_F = (1.0, 2.5, 5.0, 10.0, 25.0)
+#: The paper's robot: a spec names it as None (``core.robots``; ``core.registry.ROBOTS``' first bundled kind).
+FIREANT3D = "fireant3d"
 #: The most runs one grid may expand to (beyond, the spec list alone would not fit in memory).
 MAX_RUNS = 1_000_000
 
@@ -73,6 +76,7 @@ class RunSpec:
     active: int | None = None  # robots climbing at once (``--active K``); None: the paper's loop
     bond_strength: float | None = None  # bonds break above this stress (weights); None: unbreakable, the paper's
     active_load: str | None = None  # with ``active``: the climbers' load (``Scenario.active_load``); None: its default
+    robot: str | None = None  # the robot kind (``core.robots``; ``--robot``); None: FireAnt3D, the paper's
 
     @property
     def run_id(self) -> str:
@@ -97,6 +101,8 @@ def run_id(fields: dict) -> str:
     for key, kind in (("bond_strength", float), ("active_load", str)):  # and runs with the paper's bonds
         if fields.get(key) is not None:
             canon[key] = kind(fields[key])
+    if fields.get("robot") not in (None, FIREANT3D):  # and FireAnt3D's runs, by either name
+        canon["robot"] = str(fields["robot"])
     text = json.dumps(canon, sort_keys=True, separators=(",", ":"))
     return hashlib.sha1(text.encode()).hexdigest()[:12]
 
@@ -109,7 +115,7 @@ def _as_list(v) -> list:
 
 def grid(scenario: str, seeds: int | Iterable[int], robots: int | None = None, F=None, B=None, J=None,
          gap=None, scale: float = 1.0, model: dict | None = None, active=None, bond_strength=None,
-         active_load=None) -> list[RunSpec]:
+         active_load=None, robot=None) -> list[RunSpec]:
     """The specs of one grid cell family, ordered seed-major (every cell's seed 0 first).
 
     Args:
@@ -124,12 +130,15 @@ def grid(scenario: str, seeds: int | Iterable[int], robots: int | None = None, F
             (unbreakable, the paper's bonds).
         active_load: with ``active``, what the climbers load (``Scenario.active_load``): a value, a
             list, or None for the scenario's.
+        robot: the robot kind (``core.robots``: ``fireant3d``, ``cube``): a value, a list, or None for
+            the scenario file's; a spec names FireAnt3D as None, so its runs keep their ids.
 
     Raises:
-        ScenarioError: (a ValueError) naming a bad scenario or value.
+        ScenarioError: (a ValueError) naming a bad scenario or value, or what a robot does not take.
     """
     from ..core.checks import brief
     from ..core.config import MAX_SEED, ScenarioError, get
+    from ..core.registry import ROBOTS
 
     base = get(scenario)
     if not (isinstance(scale, (int, float)) and scale > 0 and scale < float("inf")):
@@ -149,12 +158,14 @@ def grid(scenario: str, seeds: int | Iterable[int], robots: int | None = None, F
     if gap is not None and base.structure != "bridge":
         raise ScenarioError(f"gap applies to a bridge only, not a {base.structure}")
     cells = []
-    for f, b, j, g, k, s, ld in product(_as_list(F), _as_list(B), _as_list(J), _as_list(gap), _as_list(active),
-                                        _as_list(bond_strength), _as_list(active_load)):
+    for f, b, j, g, k, s, ld, r in product(_as_list(F), _as_list(B), _as_list(J), _as_list(gap),
+                                           _as_list(active), _as_list(bond_strength), _as_list(active_load),
+                                           _as_list(robot)):
         if f is not None or scale != 1.0:
             f = (base.params.F if f is None else f) * scale
         sc = base.with_overrides(robots=robots, F=f, B=b, J=j, gap=g, model=model or {}, active=k,
-                                 bond_strength=s, active_load=ld)  # validates
+                                 bond_strength=s, active_load=ld, robot=r)  # validates
+        ROBOTS.get(sc.robot).validate(sc)   # what the robot does not take (the cube: active, bond strength)
         cells.append((sc, ld))
     if len(seeds) * len(cells) > MAX_RUNS:
         raise ScenarioError(f"a grid of at most {MAX_RUNS} runs, got {len(seeds) * len(cells)}")
@@ -164,12 +175,12 @@ def grid(scenario: str, seeds: int | Iterable[int], robots: int | None = None, F
             specs.append(RunSpec(scenario, sc.robots, s, sc.params.F, sc.params.B, sc.params.J,
                                  sc.environment.gap if sc.structure == "bridge" else None,
                                  tuple(sorted(sc.model.recorded(sc.structure == "bridge").items())), sc.active,
-                                 sc.params.bond_strength, ld))
+                                 sc.params.bond_strength, ld, None if sc.robot == FIREANT3D else sc.robot))
     return specs
 
 
 def preset(name: str, seeds: int | Iterable[int], scale: float = 1.0, robots: int | None = None,
-           model: dict | None = None, active=None) -> list[RunSpec]:
+           model: dict | None = None, active=None, robot=None) -> list[RunSpec]:
     """The paper's matrix cells (``paper/experiments.md``) by name; see ``PRESETS``."""
     from ..core.config import ScenarioError
 
@@ -177,7 +188,7 @@ def preset(name: str, seeds: int | Iterable[int], scale: float = 1.0, robots: in
         raise ScenarioError(f"unknown preset {name!r}; choose one of {', '.join(PRESETS)}")
     specs = []
     for kw in PRESETS[name]:
-        specs += grid(seeds=seeds, scale=scale, robots=robots, model=model, active=active, **kw)
+        specs += grid(seeds=seeds, scale=scale, robots=robots, model=model, active=active, robot=robot, **kw)
     return _seed_major(specs)
 
 
@@ -228,13 +239,20 @@ def run_one(spec: RunSpec) -> dict:
     ``bond_strength``: it, ``bonds_broken``, ``collapses``, ``robots_lost`` and
     ``fall_penetration``; always ``max_bond_stress`` (the final structure's, weights),
     ``min_center_distance`` (its closest sphere centers of two robots, radii) and ``cpu_s``.
+
+    Another robot than FireAnt3D (``robot``, e.g. ``cube``): the record has ``robot`` and the same
+    fields from its result's summary, rows and structure, except those that do not apply: no
+    ``sim_steps`` (a lattice build is planned without an engine) and no ``spheres``; instead
+    ``centers`` (the modules' centers, ``[[x, y, z], ...]`` to 0.01 radii), ``pivots`` (the run's
+    steps) and ``lattice`` (the module's readings, ``core.lattice_build.LatticeParams``);
+    ``min_center_distance`` is then the closest two module centers (radii).
     """
     limit_threads()
     rec = {"run_id": spec.run_id, "scenario": spec.scenario, "seed": spec.seed, "robots": spec.robots,
            **spec.params()}
     if spec.model:
         rec["model"] = dict(spec.model)
-    for key in ("active", "bond_strength", "active_load"):
+    for key in ("active", "bond_strength", "active_load", "robot"):
         if getattr(spec, key) is not None:
             rec[key] = getattr(spec, key)
     t0 = time.perf_counter()
@@ -247,7 +265,7 @@ def run_one(spec: RunSpec) -> dict:
                                                B=spec.B, J=spec.J, gap=spec.gap,
                                                model={**RECORD_BASE, **dict(spec.model)},
                                                active=spec.active, bond_strength=spec.bond_strength,
-                                               active_load=spec.active_load)
+                                               active_load=spec.active_load, robot=spec.robot)
         c0 = time.process_time()
         res = build.run(sc)
         rec.update(_metrics(res))
@@ -260,19 +278,22 @@ def run_one(spec: RunSpec) -> dict:
     return rec
 
 
-def _final_checks(res) -> dict:
-    """The final structure's largest bond stress (weights) and its closest sphere centers of two robots (radii)."""
+def _final_checks(res, module: bool = False) -> dict:
+    """The final structure's largest bond stress (weights) and its closest sphere centers of two robots (radii).
+
+    ``module``: a lattice module's run, whose closest centers are of two modules.
+    """
     import numpy as np
     from scipy.spatial import cKDTree
 
     from ..core.output import structure_json
 
-    out = {"max_bond_stress": max([b["stress"] for b in structure_json(res)["bonds"]] or [0.0]),
-           "min_center_distance": None}
-    sp = res.structure.spheres.reshape(-1, 3)
-    if len(sp) > 3:  # a sphere's nearest other robot's sphere is among its three nearest: it has two siblings
-        d, j = cKDTree(sp).query(sp, k=4)
-        other = (j // 3) != (np.arange(len(sp)) // 3)[:, None]
+    bonds = (res.structure() if module else structure_json(res))["bonds"]
+    out = {"max_bond_stress": max([b["stress"] for b in bonds] or [0.0]), "min_center_distance": None}
+    sp, per = (res.centers, 1) if module else (res.structure.spheres.reshape(-1, 3), 3)
+    if len(sp) > per:  # a sphere's nearest other robot's sphere is among its per + 1 nearest (it has per - 1 siblings)
+        d, j = cKDTree(sp).query(sp, k=per + 1)
+        other = (j // per) != (np.arange(len(sp)) // per)[:, None]
         out["min_center_distance"] = float(d[other].min())
     return out
 
@@ -280,24 +301,28 @@ def _final_checks(res) -> dict:
 def _metrics(res) -> dict:
     s = res.summary()
     metric = res.scenario.metric
+    module = res.scenario.robot != FIREANT3D   # a lattice module's run: core.lattice_build.LatticeResult
     out = {"structure": s["structure"], "n_robots": s["robots"], "joined": s["joined"],
            "peak_stress": s["peak_stress"], "max_sensed_force": s["max_sensed_force"],
            "metric": metric, "value": s[metric], metric: s[metric],
            "crossed": s.get("crossed"), "robots_to_cross": s.get("robots_to_cross")}
     for reason, count in s["stop_reasons"].items():
         out[f"stop_{reason}"] = count
-    out.update({"sim_steps": s["sim_steps"], "wall_s": s["wall_s"], "version": s["version"]})
+    out.update({"pivots": s["pivots"]} if module else {"sim_steps": s["sim_steps"]})
+    out.update({"wall_s": s["wall_s"], "version": s["version"]})
+    if module:
+        out["lattice"] = s["lattice"]
     if "active" in s:
         out.update({"sim_time": s["sim_time"], "waits": s["waits"]})
     if "bond_strength" in s:
         out.update({k: s[k] for k in ("bonds_broken", "collapses", "robots_lost", "fall_penetration")})
-    out.update(_final_checks(res))
+    out.update(_final_checks(res, module))
     out["growth"] = {"n": [r["n"] for r in res.rows], "value": [r[metric] for r in res.rows],
                      "peak_stress": [r["peak_stress"] for r in res.rows]}
     if "active" in s:  # the sim time of each join (tau)
         out["growth"]["t"] = [r["t"] for r in res.rows]
-    sp = res.structure.spheres.reshape(-1, 3)
-    out["spheres"] = [[round(float(c), 2) for c in p] for p in sp]
+    sp = res.centers if module else res.structure.spheres.reshape(-1, 3)
+    out["centers" if module else "spheres"] = [[round(float(c), 2) for c in p] for p in sp]
     return out
 
 
