@@ -6,6 +6,7 @@
     rb-bullet view runs/tower-s0           # python -m rb_bullet.view ...
     rb-bullet gait --world wall            # python -m rb_bullet.gait ...
     rb-bullet results --records DIR ...    # the scorecard (tools/results.py)
+    rb-bullet bench fem                    # the benchmarks (tools/bench.py)
 
 A console script imports its module before calling it, so the entry point is
 this small module: Ctrl-C during a command's imports is one line
@@ -28,6 +29,7 @@ COMMANDS = {
     "figures": ("rb_bullet.experiments.figures", "the growth and F, B, J figures from sweep records"),
     "fidelity": ("rb_bullet.experiments.fidelity", "the readings of the paper side by side (docs/fidelity.md)"),
     "shapes": ("rb_bullet.experiments.shapes", "the shape exponent against the structures summed (docs/shapes.md)"),
+    "bench": ("rb_bullet.experiments.bench.cli", "the benchmarks: named sections that print their figures"),
 }
 
 
