@@ -83,6 +83,8 @@ MEASURE_AT = 30
 GRID = 0.1
 #: The footprint: columns whose underside lies less than this above the ground, in sphere radii.
 FOOT = 3.0
+#: The side view draws the bodies within this of the median y, in sphere radii.
+BAND = 4.0
 #: A column is in contact when its underside lies within this of the ground, in sphere radii.
 CONTACT = 0.2
 
@@ -250,7 +252,7 @@ def _med(v) -> str:
 
 def table(recs: list[dict]) -> str:
     """A Markdown table: per case and robot, medians (ranges) over the seeds."""
-    lines = [f"| case | robot | seeds | robots to goal (reached) | env bonds at {MEASURE_AT} | robots on the ground "
+    lines = [f"| case | robot | seeds | robots to goal (reached) | env bonds at {MEASURE_AT} | robots bonded to it "
              "| footprint | contact share | clearance | inside share |", "|---|---|---|---|---|---|---|---|---|---|"]
     for case in CASES:
         for robot in ROBOT_KINDS:
@@ -319,9 +321,10 @@ def cmd_figures(args) -> int:
 
 
 def draw_sections(plt, recs: list[dict], out: Path, case: str = "boulders", seed: int = 0) -> None:
-    """Seed ``seed`` of ``case`` for both robots, seen from the side: the bodies within 4 of y = y0, the ground.
+    """Seed ``seed`` of ``case`` for each robot, seen from the side (x right, z up).
 
-    ``y0``: the y of the structure's lowest body; the ground is its section at y0 (x right, z up).
+    The bodies within ``BAND`` of y = y0 (the bodies' median y), the ground's section at y0 and its highest
+    over every y those bodies reach.
     """
     from matplotlib.patches import Circle, Rectangle
 
@@ -337,9 +340,14 @@ def draw_sections(plt, recs: list[dict], out: Path, case: str = "boulders", seed
         b = np.asarray(rec["bodies"]).reshape(-1, 3)
         y0 = float(np.median(b[:, 1]))
         xs = np.linspace(b[:, 0].min() - 6, b[:, 0].max() + 6, 500)
+        h = 0.5 * cube.EDGE if robot != "fireant3d" else 1.0
+        band = np.linspace(y0 - BAND - h, y0 + BAND + h, 41)  # every y the drawn bodies reach
+        X, Y = np.meshgrid(xs, band, indexing="ij")
+        top = ground_under(env, np.column_stack([X.ravel(), Y.ravel()])).reshape(X.shape).max(axis=1)
+        ax.fill_between(xs, top, -1.5, color="#dcdcd4", label=f"ground's highest, y {band[0]:.1f} to {band[-1]:.1f}")
         ax.fill_between(xs, ground_under(env, np.column_stack([xs, np.full_like(xs, y0)])), -1.5,
-                        color="#b8b8b0", label=f"ground at y = {y0:.1f}")
-        near = b[np.abs(b[:, 1] - y0) < 4.0]
+                        color="#a0a098", label=f"ground at y = {y0:.1f}")
+        near = b[np.abs(b[:, 1] - y0) < BAND]
         h = 0.5 * cube.EDGE
         for c in near[np.argsort(-np.abs(near[:, 1] - y0))]:
             if robot != "fireant3d":
@@ -350,9 +358,10 @@ def draw_sections(plt, recs: list[dict], out: Path, case: str = "boulders", seed
         ax.set_xlim(xs[0], xs[-1])
         ax.set_ylim(-1.5, rec["goal_z"] + 4)
         ax.set_aspect("equal")
-        ax.set_title(f"{robot}, {case}, seed {seed}: first {rec['measured_at']} robots (within 4 of y = {y0:.1f}); "
+        ax.set_title(f"{robot}, {case}, seed {seed}: first {rec['measured_at']} robots (within {BAND:g} of "
+                     f"y = {y0:.1f}); "
                      f"clearance {rec['clearance']}", fontsize=8)
-        ax.legend(fontsize=7, loc="upper right")
+        ax.legend(fontsize=7, loc="upper left")
     fig.tight_layout()
     fig.savefig(out, dpi=110)
     plt.close(fig)
