@@ -190,3 +190,13 @@ def test_the_footprint_measures_by_hand():
     # half an edge sunk into the ground: every column 1.2 inside
     got = conformance(flat, "cube", [[0.0, 0.0, 0.0]])
     assert got["inside_share"] == 1.0 and got["depth"] == pytest.approx(1.2)
+
+
+def test_a_stored_uneven_record_reruns():
+    from rb_bullet.experiments import archive, uneven_study
+
+    stored = next(r for r in archive.read(uneven_study.RECORDS) if r["run_id"] == "boulders-cube-s0")
+    again = uneven_study.one_run("boulders", "cube", 0)
+    for rec in (stored, again):
+        rec.pop("cpu_s")
+    assert again == stored

@@ -199,13 +199,14 @@ def one_run(case: str, robot: str, seed: int) -> dict:
     got = run_fireant3d(sc) if kind == "fireant3d" else run_cube(sc, rule)
     cpu = round(time.process_time() - t0, 1)
     hs, goal_z = got["heights"], float(sc.goal[2])
+    bodies = np.round(got["bodies"], 3)  # as stored: ``measure`` gives the same measures from the record
     n = min(MEASURE_AT, len(hs))
     rec = {"run_id": f"{case}-{robot}-s{seed}", "case": case, "robot": robot, "seed": seed,
            "F": sc.params.F, "goal_z": goal_z, "joined": len(hs), "measured_at": n,
            "robots_to_goal": next((i + 1 for i, h in enumerate(hs) if h >= goal_z), None),
            "height_at": hs[n - 1], "env_bonds": got["env_bonds"], "env_bodies": got["env_bodies"],
-           "stops_at": got["stops"], **conformance(layout(sc).env, got["kind"], got["bodies"]),
-           "cpu_s": cpu, "heights": hs, "bodies": np.round(got["bodies"], 3).tolist()}
+           "stops_at": got["stops"], **conformance(layout(sc).env, got["kind"], bodies),
+           "cpu_s": cpu, "heights": hs, "bodies": bodies.tolist()}
     return rec
 
 
