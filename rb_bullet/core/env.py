@@ -166,10 +166,15 @@ class Motion:
 
 def _segment_box_distance(a: np.ndarray, u: np.ndarray, half: float, lo: np.ndarray, hi: np.ndarray) -> float:
     """The distance from the segment ``a + s u``, ``|s| <= half``, to the box ``[lo, hi]`` (convex in s)."""
+    a, u, lo, hi = (tuple(float(x) for x in v) for v in (a, u, lo, hi))
 
     def d(s: float) -> float:
-        q = a + s * u
-        return float(np.linalg.norm(np.maximum(np.maximum(lo - q, q - hi), 0.0)))
+        total = 0.0
+        for i in range(3):
+            q = a[i] + s * u[i]
+            gap = lo[i] - q if q < lo[i] else (q - hi[i] if q > hi[i] else 0.0)
+            total += gap * gap
+        return math.sqrt(total)
 
     g = (math.sqrt(5.0) - 1.0) / 2.0
     x0, x1 = -half, half
@@ -204,6 +209,8 @@ class Turned:
         if not isinstance(self.inner, (Box, Cylinder)):
             raise ValueError(f"only a box or a cylinder is turned, not {type(self.inner).__name__}")
         number(self.yaw, "turned yaw")
+        corners = self._corners()
+        object.__setattr__(self, "_box", (corners.min(axis=0), corners.max(axis=0)))  # kept: asked per cell
 
     def _local(self, p) -> np.ndarray:
         c = np.asarray(self.inner.center)
@@ -232,22 +239,24 @@ class Turned:
     @property
     def lo(self) -> np.ndarray:
         """(3,) the bounding box's lower corner, in sphere radii."""
-        return self._corners().min(axis=0)
+        return self._box[0].copy()
 
     @property
     def hi(self) -> np.ndarray:
         """(3,) the bounding box's upper corner, in sphere radii."""
-        return self._corners().max(axis=0)
+        return self._box[1].copy()
 
     def overlaps_box(self, lo, hi, tol: float = 1e-9) -> bool:
         """Whether the solid overlaps the open axis-aligned box ``(lo, hi)`` (3,) each deeper than ``tol``.
 
         A box: the separating axis test on the two rectangles seen from above (the four edge
         directions) and on z. A cylinder: whether its axis segment comes nearer the box than its
-        radius (exact along the cylinder; at its flat ends this counts the rounded end of a capsule,
-        up to one radius further, which errs on the side of a solid cell).
+        radius, within its bounding box (exact along the cylinder; near its flat ends a cell the rounded
+        end of a capsule would reach is counted, which errs on the side of a solid cell).
         """
         lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
+        if np.any(lo >= self._box[1] - tol) or np.any(hi <= self._box[0] + tol):
+            return False
         inn = self.inner
         c = np.asarray(inn.center)
         if isinstance(inn, Cylinder):

@@ -149,7 +149,8 @@ def summarize(records: list[dict]) -> list[dict]:
 def figure(records: list[dict], path: str | Path) -> Path:
     """Success rate and median robots to cross against the angle: a column per robot, a row per measure.
 
-    Each gap a color, each offset a line style; the robots to cross are the crossed runs' median.
+    Each gap a color, each offset a line style, each line moved sideways by up to 0.6 degrees so that lines
+    that coincide stay apart; the robots to cross are the crossed runs' median.
     """
     import matplotlib
     import numpy as np
@@ -164,13 +165,15 @@ def figure(records: list[dict], path: str | Path) -> Path:
     colors = {20.0: "tab:blue", 25.0: "tab:red"}
     styles = {0.0: "-", 1.2: "--"}
     for col, kind in enumerate(kinds):
-        for g in sorted({r["gap"] for r in rows}):
-            for o in sorted({r["far_offset"] for r in rows}):
+        gaps, offs = sorted({r["gap"] for r in rows}), sorted({r["far_offset"] for r in rows})
+        for gi, g in enumerate(gaps):
+            for oi, o in enumerate(offs):
                 sel = sorted((r for r in rows if r["robot"] == kind and r["gap"] == g and r["far_offset"] == o),
                              key=lambda r: r["far_yaw"])
                 if not sel:
                     continue
-                x = [r["far_yaw"] for r in sel]
+                dx = 0.4 * (gi * len(offs) + oi - (len(gaps) * len(offs) - 1) / 2)  # apart where lines coincide
+                x = [r["far_yaw"] + dx for r in sel]
                 lab = f"gap {g:g}, offset {o:g}"
                 kw = dict(color=colors.get(g, "k"), linestyle=styles.get(o, ":"), marker="o", label=lab)
                 axes[0, col].plot(x, [100 * r["success_rate"] for r in sel], **kw)
