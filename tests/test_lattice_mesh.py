@@ -200,3 +200,13 @@ def test_a_stored_uneven_record_reruns():
     for rec in (stored, again):
         rec.pop("cpu_s")
     assert again == stored
+
+
+def test_the_lattice_stands_on_the_lowest_ground_under_the_area(tmp_path):
+    from rb_bullet.core.lattice_mesh import ground_height
+
+    lay = layout(mesh_tower(tmp_path))
+    # over the block (top 2.0) and the floor around it (top 0): the floor; over the block alone: its top
+    assert ground_height(lay, ((-3.0, -3.0), (3.0, 3.0))) == pytest.approx(0.0, abs=1e-9)
+    assert ground_height(lay, ((-1.0, -1.0), (1.0, 1.0))) == pytest.approx(2.0, abs=1e-9)
+    assert ground_height(lay, ((30.0, 30.0), (40.0, 40.0))) is None  # beyond the mesh

@@ -45,7 +45,7 @@ from . import cube, recruitment
 from .config import Scenario, ScenarioError
 from .lattice import ENV_RULES, FACES, Cell, Lattice, add
 from .lattice_climb import ClimbParams, climb, zone_values
-from .lattice_mesh import area_cell, for_layout
+from .lattice_mesh import area_cell, check_ground, for_layout
 from .lattice_truss import CubeTrussParams, CubeTrussResult
 from .lattice_truss import solve as solve_truss
 from .layout import Layout, NoStart, layout
@@ -195,6 +195,8 @@ def check(sc: Scenario) -> None:
         raise ScenarioError("the cube robot's loop runs one module at a time: active is not taken")
     if sc.params.bond_strength is not None:
         raise ScenarioError("the cube robot's bonds do not break: bond_strength is not taken")
+    if sc.environment.kind == "mesh":
+        check_ground(sc)  # the lattice's ground under the spawn area (core.lattice_mesh)
 
 
 def _near_module(lat: Lattice, cell: Cell) -> bool:

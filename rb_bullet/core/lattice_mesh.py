@@ -36,6 +36,7 @@ import numpy as np
 
 from . import cube
 from .env import Environment, Plane
+from .envspec import ScenarioError
 from .lattice import ENV_RULES, TOL, Cell, Lattice, _overlaps
 from .lattice import for_layout as _plain_layout
 from .layout import NoStart
@@ -163,29 +164,53 @@ def ground_z(mesh: TriMesh, xy, iters: int = 60) -> np.ndarray:
     return np.where(hit, 0.5 * (z_lo + z_hi), np.nan)
 
 
+def ground_height(lay, area=None) -> float | None:
+    """The lowest top of the layout's meshes over ``area`` (a 9 x 9 grid of its points; (0, 0) when None).
+
+    None where no point of the grid has a mesh under it.
+    """
+    if area is None:
+        xy = np.zeros((1, 2))
+    else:
+        xs, ys = (np.linspace(area[0][k], area[1][k], 9) for k in range(2))
+        xy = np.column_stack([g.ravel() for g in np.meshgrid(xs, ys)])
+    tops = np.full(len(xy), -np.inf)
+    for m in (p for p in lay.env.primitives if isinstance(p, TriMesh)):
+        tops = np.fmax(tops, ground_z(m, xy))
+    tops = tops[np.isfinite(tops)]
+    return float(tops.min()) if len(tops) else None
+
+
+def check_ground(sc) -> None:
+    """Refuse a mesh scenario with no ground under its spawn area for the lattice (one ``ScenarioError`` line)."""
+    from .layout import layout
+
+    area = sc.spawn.area
+    if ground_height(layout(sc), area) is None:
+        where = "(0, 0)" if area is None else f"the spawn area {[list(c) for c in area]}"
+        raise ScenarioError(f"the cube robot's lattice needs the mesh's ground under {where}; there is none")
+
+
 def for_layout(lay, rule: str = ENV_RULES[0], area=None) -> Lattice:
     """The lattice of a layout: ``core.lattice.for_layout``'s, or on a mesh a ``MeshLattice``.
 
-    On a mesh, cell (0, 0, 0) rests on the mesh's top surface under the middle of ``area`` (the spawn
-    area; the origin of x and y when None), centered on y = 0 and on x = 0 (or, where the layout has
-    edges, with side 0's edge on a cell boundary, as ``core.lattice.for_layout`` puts it): the ground's
-    top is a cell boundary there, as the plane's is. A layout without a mesh gets ``core.lattice.for_layout``'s
-    lattice unchanged.
+    On a mesh, cell (0, 0, 0) rests on the lowest ground under ``area`` (the spawn area, by
+    ``ground_height``; the point (0, 0) when None), centered on y = 0 and on x = 0 (or, where the
+    layout has edges, with side 0's edge on a cell boundary, as ``core.lattice.for_layout`` puts it):
+    the ground's top is a cell boundary there, as the plane's is. A layout without a mesh gets
+    ``core.lattice.for_layout``'s lattice unchanged.
 
     Raises:
-        ValueError: no ground under the area's middle.
+        ScenarioError: no ground under the area.
     """
-    meshes = [p for p in lay.env.primitives if isinstance(p, TriMesh)]
-    if not meshes:
+    if not any(isinstance(p, TriMesh) for p in lay.env.primitives):
         return _plain_layout(lay, rule)
-    mid = (0.0, 0.0) if area is None else tuple(0.5 * (area[0][k] + area[1][k]) for k in range(2))
-    heights = [float(ground_z(m, [mid])[0]) for m in meshes]
-    heights = [z for z in heights if math.isfinite(z)]
-    if not heights:
-        raise ValueError(f"the mesh has no ground under ({mid[0]:g}, {mid[1]:g})")
+    ground = ground_height(lay, area)
+    if ground is None:
+        raise ScenarioError("the cube robot's lattice needs the mesh's ground under the spawn area; there is none")
     h = 0.5 * cube.EDGE
     x0 = float(lay.edges[0]) + float(lay.radius) + h if lay.edges else 0.0
-    return MeshLattice(lay.env, (x0, 0.0, max(heights) + h), rule)
+    return MeshLattice(lay.env, (x0, 0.0, ground + h), rule)
 
 
 def _near_module(lat: Lattice, cell: Cell) -> bool:
