@@ -287,19 +287,24 @@ def figure_table1(records: list[dict], seeds, path: Path) -> None:
         none = [i for i, r in enumerate(rows) if r[robot] and r[robot]["median"] is None]
         ax[1].plot(x[none] + dx, np.full(len(none), 100.0), "x", color=COLORS[robot], ms=8,
                    label=f"{LABELS[robot]}: none crossed" if none else None)
-    ax[0].set(ylabel="success (% crossed with < 100)", ylim=(0, 105))
+    ax[0].set(ylabel="success (% crossed with < 100)", ylim=(0, 128), yticks=[0, 20, 40, 60, 80, 100])
     found = [r[robot]["median"] for r in rows for robot in ROBOTS if r[robot] and r[robot]["median"] is not None]
     ax[1].set(ylabel="robots to cross (Weibull median)", yscale="log" if found else "linear")
+    ax[1].axhline(100, color="k", ls=":", lw=1, label="the budget (100); a median above it is the fit's")
     for a in ax:
         a.grid(alpha=0.3, axis="y")
         for i in range(3, len(rows), 3):
             a.axvline(i - 0.5, color="k", lw=0.5, alpha=0.4)
-        a.legend(fontsize=8)
+    handles, labels = ax[1].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=len(labels), fontsize=8, frameon=False)
     ax[1].set_xticks(x)
-    ax[1].set_xticklabels([f"F{c[0]:g} B{c[1]:g} J{c[2]}\ngap {c[3]:g}" for c in (r["cell"] for r in rows)],
-                          fontsize=7)
+    ax[1].set_xticklabels([f"{r['cell'][3]:g}" for r in rows], fontsize=8)
+    ax[1].set_xlabel("gap (sphere radii), under each Table 1 row's F, B, J")
+    for i in range(0, len(rows), 3):   # each row of Table 1 names its three gaps' cells once
+        c = rows[i]["cell"]
+        ax[0].text(i + 1, 114, f"F={c[0]:g} B={c[1]:g} J={c[2]}", ha="center", fontsize=8)
     fig.suptitle(f"Table 1's cells, both robots, {len(list(seeds))} seeds, at most 100 robots", fontsize=10)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.04, 1, 1))
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
