@@ -178,3 +178,17 @@ def test_study_command_draws_its_figures_and_refuses_bad_input(tmp_path):
         r = subprocess.run([sys.executable, "tools/robots_study.py", *args], cwd=ROOT, env=TOOLS_ENV,
                            capture_output=True, text=True, timeout=120)
         assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and match in r.stderr, r.stderr
+
+
+def test_stored_cube_records_rerun_to_the_same_record():
+    """The stored cube records keep their meaning: a bridge and a 100-module chain come back field for field."""
+    from rb_bullet.experiments import archive
+
+    stored = {r["run_id"]: r for r in archive.read(ROOT / "docs" / "records" / rs.CUBE_FILE)}
+    assert len(stored) == 360 and not any(r["error"] for r in stored.values())
+    bridge = next(s for s in rs.specs("bridge", "cube", [3]) if (s.F, s.gap) == (10.0, 25.0))
+    chain = next(s for s in rs.specs("chain", "cube", [2]) if s.F == 2.5)
+    for spec in (bridge, chain):
+        got, want = sweep.run_one(spec), stored[spec.run_id]
+        skip = ("wall_s", "cpu_s")
+        assert {k: v for k, v in got.items() if k not in skip} == {k: v for k, v in want.items() if k not in skip}
