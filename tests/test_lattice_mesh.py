@@ -210,3 +210,12 @@ def test_the_lattice_stands_on_the_lowest_ground_under_the_area(tmp_path):
     assert ground_height(lay, ((-3.0, -3.0), (3.0, 3.0))) == pytest.approx(0.0, abs=1e-9)
     assert ground_height(lay, ((-1.0, -1.0), (1.0, 1.0))) == pytest.approx(2.0, abs=1e-9)
     assert ground_height(lay, ((30.0, 30.0), (40.0, 40.0))) is None  # beyond the mesh
+
+
+def test_a_cube_run_on_a_mesh_replays_in_bullet_touching_nothing(tmp_path):
+    from rb_bullet.sim.cube_replay import modules_of, replay
+
+    res = lattice_build.run(mesh_tower(tmp_path, robots=6))
+    rr = replay(res.layout.env, modules_of(res), origin=tuple(res.lattice.origin))
+    assert rr.results and rr.ok, rr.failures()[:2]  # every pivot lands on its cell and enters no solid
+    assert [tuple(c) for c in rr.cells] == list(res.cells)
