@@ -131,7 +131,7 @@ def study(out: str | Path, robots_kinds=ROBOT_KINDS, seeds=range(20), gaps=GAPS,
 
 
 def summarize(records: list[dict]) -> list[dict]:
-    """Per robot, gap, angle and offset: runs, success rate, median robots to cross, halves bonded."""
+    """Per robot, gap, angle and offset: runs, crossed, success rate, median robots to cross, halves bonded."""
     import numpy as np
 
     groups: dict = {}
@@ -140,7 +140,7 @@ def summarize(records: list[dict]) -> list[dict]:
     out = []
     for (robot, g, y, o), rs in sorted(groups.items()):
         ok = [r["robots_to_cross"] for r in rs if r["crossed"] and r["robots_to_cross"] < ROBOTS]
-        out.append({"robot": robot, "gap": g, "far_yaw": y, "far_offset": o, "runs": len(rs),
+        out.append({"robot": robot, "gap": g, "far_yaw": y, "far_offset": o, "runs": len(rs), "crossed": len(ok),
                     "success_rate": len(ok) / len(rs), "median_to_cross": float(np.median(ok)) if ok else None,
                     "halves_bonded": sum(r["halves_bonded"] for r in rs) / len(rs)})
     return out
@@ -150,7 +150,7 @@ def figure(records: list[dict], path: str | Path) -> Path:
     """Success rate and median robots to cross against the angle: a column per robot, a row per measure.
 
     Each gap a color, each offset a line style, each line moved sideways by up to 0.6 degrees so that lines
-    that coincide stay apart; the robots to cross are the crossed runs' median.
+    that coincide stay apart; the robots to cross are the crossed runs' median (hollow: fewer than 10).
     """
     import matplotlib
     import numpy as np
@@ -160,7 +160,8 @@ def figure(records: list[dict], path: str | Path) -> Path:
 
     rows = summarize(records)
     kinds = [k for k in ROBOT_KINDS if any(r["robot"] == k for r in rows)]
-    fig, axes = plt.subplots(2, len(kinds), figsize=(5.2 * len(kinds), 7.0), sharex=True, squeeze=False)
+    fig, axes = plt.subplots(2, len(kinds), figsize=(5.2 * len(kinds), 7.0), sharex=True, sharey="row",
+                             squeeze=False)
     names = {"fireant3d": "FireAnt3D", "cube": "lattice module"}
     colors = {20.0: "tab:blue", 25.0: "tab:red"}
     styles = {0.0: "-", 1.2: "--"}
@@ -179,17 +180,23 @@ def figure(records: list[dict], path: str | Path) -> Path:
                 axes[0, col].plot(x, [100 * r["success_rate"] for r in sel], **kw)
                 med = [r["median_to_cross"] if r["median_to_cross"] is not None else np.nan for r in sel]
                 axes[1, col].plot(x, med, **kw)
+                few = [(xi, m) for xi, m, r in zip(x, med, sel) if 0 < r["crossed"] < 10]
+                if few:  # a median of fewer than 10 crossed runs: drawn hollow
+                    axes[1, col].plot(*zip(*few), linestyle="none", marker="o", markersize=9,
+                                      markerfacecolor="white", markeredgecolor=colors.get(g, "k"))
         n = max((r["runs"] for r in rows if r["robot"] == kind), default=0)
         axes[0, col].set_title(f"{names.get(kind, kind)} ({n} seeds a point)")
         axes[0, col].set_ylabel("success rate (%), crossed under 100 robots")
         axes[0, col].set_ylim(-5, 105)
-        axes[1, col].set_ylabel("robots to cross (median of crossed runs)")
+        axes[1, col].set_ylabel("robots to cross (median of crossed runs;\nhollow: under 10 crossed)")
         axes[1, col].set_xlabel("far ledge turned (degrees)")
-        axes[1, col].set_ylim(bottom=0)
+        axes[1, col].set_yscale("log")
+        axes[1, col].set_ylim(2, ROBOTS * 1.1)
+        axes[1, col].set_yticks([2, 5, 10, 20, 50, 100], ["2", "5", "10", "20", "50", "100"])
         for ax in axes[:, col]:
             ax.set_xticks(YAWS)
             ax.grid(alpha=0.3)
-        axes[0, col].legend(fontsize=8, loc="lower left")
+        axes[0, col].legend(fontsize=8, loc="lower right")
     fig.suptitle(f"Bridge with a misaligned far ledge (F = {FBJ[0]:g}, B = {FBJ[1]:g}, J = {FBJ[2]})")
     fig.tight_layout()
     path = Path(path)
