@@ -206,3 +206,17 @@ def test_a_plain_lattice_is_unchanged_by_the_support_rule():
     lat.place((0, 0, 0), 0)
     for c in ((0, 0, 0), (0, 0, -1), (1, 0, 0), (0, 0, 1)):
         assert (lat.at(c) is None) == lat.free(c)
+
+
+def test_stored_records_rerun():
+    from pathlib import Path
+
+    from rb_bullet.experiments.archive import read
+    from rb_bullet.experiments.misaligned_study import run_one
+
+    stored = Path(__file__).resolve().parent.parent / "docs" / "records" / "robots-misaligned.jsonl.gz"
+    recs = {(r["robot"], r["gap"], r["far_yaw"], r["far_offset"], r["seed"]): r for r in read(stored)}
+    for key in (("cube", 20.0, 45.0, 1.2, 3), ("cube", 25.0, 0.0, 0.0, 2), ("fireant3d", 20.0, 45.0, 0.0, 1)):
+        new, old = run_one(*key), recs[key]
+        for f in ("crossed", "robots_to_cross", "robots", "halves_bonded", "stop_reasons", "reach"):
+            assert new[f] == old[f], (key, f)
