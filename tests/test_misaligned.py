@@ -220,3 +220,18 @@ def test_stored_records_rerun():
         new, old = run_one(*key), recs[key]
         for f in ("crossed", "robots_to_cross", "robots", "halves_bonded", "stop_reasons", "reach"):
             assert new[f] == old[f], (key, f)
+
+
+def test_the_view_draws_the_turned_far_ledge():
+    from rb_bullet.media.scene import _clip_environment, run_environment
+
+    summary = {"structure": "bridge", "scenario": "bridge", "params": {"gap": 20.0, "far_yaw": 30.0,
+                                                                       "far_offset": 1.2}}
+    env = run_environment(summary)
+    assert env.primitives == layout(scenario(20.0, 30.0, 1.2, 0)).env.primitives
+    meshes = [d for d in _clip_environment(env, np.array([[0.0, 0.0, 1.0]])) if d["kind"] == "mesh"]
+    assert len(meshes) == 3   # the far ledge's slab, cylinder and the ground behind, turned
+    turned = [p for p in env.primitives if isinstance(p, Turned)]
+    for d, prim in zip(meshes, turned):
+        v = np.array(d["vertices"])
+        assert np.abs(prim.sdf(v)).max() < 1e-5   # every vertex on the primitive's surface

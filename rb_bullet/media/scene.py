@@ -16,6 +16,7 @@ sphere weights; colors RGBA in 0..1 (sRGB).
 """
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from dataclasses import dataclass
@@ -25,7 +26,7 @@ import numpy as np
 
 from ..core import robot
 from ..core.config import EnvSpec, Scenario, ScenarioError, load, registry
-from ..core.env import Box, Cylinder, Environment, Plane
+from ..core.env import Box, Cylinder, Environment, Motion, Plane, Turned
 from ..core.layout import layout
 from ..core.mesh import TriMesh
 from ..core.registry import STRUCTURE_KINDS
@@ -239,9 +240,14 @@ def run_environment(summary: dict) -> Environment:
             sc = Scenario(name="run", structure=kind, environment=EnvSpec(
                 kind=STRUCTURE_KINDS.get(kind).environment),
                 goal=(0.0, 0.0, 65.0) if kind == "tower" else (5.0, 0.0, 1.0))
-        gap = (summary.get("params") or {}).get("gap")
+        params = summary.get("params") or {}
+        gap = params.get("gap")
         if kind == "bridge" and gap is not None:
             sc = sc.with_overrides(gap=gap)
+        if kind == "bridge" and (params.get("far_yaw") or params.get("far_offset")):  # the far ledge moved
+            env = dataclasses.replace(sc.environment, far_yaw=params.get("far_yaw", 0.0),
+                                      far_offset=params.get("far_offset", 0.0))
+            sc = dataclasses.replace(sc, environment=env)
         return layout(sc).env
     except (KeyError, TypeError, ScenarioError):
         raise ValueError(f"summary.json: structure {kind!r} is not one of tower, chain, cantilever, bridge "
@@ -284,10 +290,48 @@ def _clip_environment(env: Environment, pts: np.ndarray) -> list[dict]:
             c[ax] = float(np.clip(c[ax], lo[ax] + half, hi[ax] - half))
             out.append({"kind": "cylinder", "center": c, "radius": prim.radius, "half_length": half,
                         "axis": prim.axis})
+        elif isinstance(prim, Turned):  # a turned box or cylinder (a bridge's far ledge): as a mesh
+            out.append(_turned_mesh(prim, lo, hi))
         elif isinstance(prim, TriMesh):  # drawn whole
             out.append({"kind": "mesh", "vertices": np.round(prim.vertices, 6).tolist(),
                         "faces": prim.faces.tolist()})
     return out
+
+
+def _turned_mesh(prim: Turned, lo: np.ndarray, hi: np.ndarray, segments: int = 24) -> dict:
+    """A turned box or cylinder as a mesh dict; a box is cut, in its own frame, to ``lo``-``hi`` seen from above."""
+    inner = prim.inner
+    c = np.asarray(inner.center)
+    turn = Motion(prim.yaw)
+    if isinstance(inner, Box):
+        h = np.asarray(inner.half, dtype=float)
+        # the cut's corners in the box's own frame: its extent there, met with the box's
+        corners = np.array([[x, y, 0.0] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])]) - c
+        local = Motion(-prim.yaw).points(corners)
+        a = np.maximum(-h[:2], local[:, :2].min(axis=0))
+        b = np.minimum(h[:2], local[:, :2].max(axis=0))
+        if np.any(b <= a):
+            a, b = -h[:2], h[:2]
+        box = [[x, y, z] for x in (a[0], b[0]) for y in (a[1], b[1]) for z in (-h[2], h[2])]
+        verts = turn.points(np.array(box)) + c
+        faces = [[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
+                 [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]]
+    else:
+        ax = inner._ax
+        ring = []
+        for end in (-inner.half_length, inner.half_length):
+            for k in range(segments):
+                t = 2 * math.pi * k / segments
+                p = np.zeros(3)
+                p[ax] = end
+                p[[i for i in range(3) if i != ax]] = inner.radius * np.array([math.cos(t), math.sin(t)])
+                ring.append(p)
+        verts = turn.points(np.array(ring)) + c
+        faces = []
+        for k in range(segments):
+            j = (k + 1) % segments
+            faces += [[k, j, segments + j], [k, segments + j, segments + k]]
+    return {"kind": "mesh", "vertices": np.round(verts, 6).tolist(), "faces": faces}
 
 
 def run_scene(structure: dict, summary: dict, env: Environment | None = None) -> Scene3D:
