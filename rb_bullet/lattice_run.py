@@ -21,6 +21,11 @@ def run(sc, gait, out: Path, args, exiting: bool = False) -> int:
     from .scenario import _progress_bar
     from .sim import build
 
+    e = sc.environment
+    if (args.video or args.snapshot) and (e.far_yaw != 0.0 or e.far_offset != 0.0):
+        # the replay puts every module on one lattice; a misaligned bridge has two (core.lattice_pair)
+        die("--video and --snapshot replay one lattice: a bridge with far_yaw or far_offset is not replayed yet "
+            "(run it without them)", code=2)
     bar = _progress_bar(args.quiet, sc.robots)
     progress = None if bar is None else (lambda done, total: bar.update(done - bar.n))
     try:

@@ -235,3 +235,15 @@ def test_the_view_draws_the_turned_far_ledge():
     for d, prim in zip(meshes, turned):
         v = np.array(d["vertices"])
         assert np.abs(prim.sdf(v)).max() < 1e-5   # every vertex on the primitive's surface
+
+
+def test_a_misaligned_cube_bridge_is_not_replayed_for_media(tmp_path):
+    f = tmp_path / "b.toml"
+    f.write_text('[scenario]\nname = "b"\nstructure = "bridge"\nrobots = 3\n[robot]\nkind = "cube"\n'
+                 '[environment]\nkind = "gap"\ngap = 20.0\nfar_yaw = 15.0\n[goal]\npoint = [5.0, 0.0, 1.0]\n')
+    cmd = [sys.executable, "-m", "rb_bullet.scenario", "--scenario-file", str(f), "--out", str(tmp_path / "o"),
+           "--snapshot", str(tmp_path / "s.png")]
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 2 and len(out.stderr.strip().splitlines()) == 1, out.stderr
+    assert "replay one lattice" in out.stderr and not (tmp_path / "s.png").exists()
+    assert not (tmp_path / "o" / "summary.json").exists()
