@@ -247,3 +247,8 @@ def test_a_misaligned_cube_bridge_is_not_replayed_for_media(tmp_path):
     assert out.returncode == 2 and len(out.stderr.strip().splitlines()) == 1, out.stderr
     assert "replay one lattice" in out.stderr and not (tmp_path / "s.png").exists()
     assert not (tmp_path / "o" / "summary.json").exists()
+
+
+def test_the_one_lattice_loop_refuses_a_moved_far_ledge():
+    with pytest.raises(ScenarioError, match="core.lattice_pair.run"):
+        lattice_build.run(scenario(20.0, 5.0, 0.0, 0, robots=3))

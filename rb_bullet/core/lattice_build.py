@@ -320,10 +320,9 @@ def run(sc: Scenario, rng: np.random.Generator | None = None, params: LatticePar
     rng = np.random.default_rng(sc.seed) if rng is None else rng
     params = LatticeParams() if params is None else params
     lay = layout(sc)
-    if lay.far is not None:  # a bridge's far ledge turned or moved: a lattice per ledge (core.lattice_pair)
-        from .lattice_pair import run_misaligned
-
-        return run_misaligned(sc, lay, rng, params, on_join, t_run)
+    if lay.far is not None:
+        raise ScenarioError("a bridge with far_yaw or far_offset has a lattice per ledge: core.lattice_pair.run "
+                            "builds it")
     res = LatticeResult(sc, params, for_layout(lay, params.env_rule, sc.spawn.area), lay)
     tests = [crossing_test(res.lattice, lay, s) if lay.sides == 2 else None for s in range(lay.sides)]
     for i in range(sc.robots):

@@ -8,8 +8,8 @@ from: side 0's is the bridge's one lattice of ``core.lattice.for_layout``;
 side 1's is that lattice carried with the far ledge (the same turn about the
 vertical and the same sideways move, ``Layout.far``), so that the far ledge
 stands on its lattice as it does on the unmoved bridge's. With no turn and
-no offset the two are one lattice, as today. ``core.lattice_build.run``
-builds a bridge whose layout has ``Layout.far`` set here (``run_misaligned``).
+no offset the two are one lattice, as today, and ``run`` is
+``core.lattice_build.run`` byte for byte (which refuses a moved far ledge).
 
 The rules between the two lattices (``SideLattice``):
 
@@ -56,10 +56,10 @@ from . import lattice_build, recruitment
 from .config import Scenario
 from .env import Environment, Motion, ledge, moved, rectangles_overlap
 from .lattice import ENV, FACES, TOL, Cell, Lattice, _overlaps, add, for_layout
-from .lattice_build import LatticeParams, LatticeResult, _measure, spawn_cell
+from .lattice_build import LatticeParams, LatticeResult, _measure, check, spawn_cell
 from .lattice_climb import climb, zone_values
 from .lattice_truss import solve as solve_truss
-from .layout import Layout, NoStart
+from .layout import Layout, NoStart, layout
 
 
 class SideLattice(Lattice):
@@ -259,8 +259,17 @@ def _join(res: PairResult, start: Cell, c, side: int, t0: float) -> dict:
 
 def run(sc: Scenario, rng: np.random.Generator | None = None, params: LatticeParams | None = None,
         on_join=None) -> LatticeResult:
-    """``core.lattice_build.run``, which builds a misaligned bridge here (``run_misaligned``)."""
-    return lattice_build.run(sc, rng, params, on_join)
+    """``core.lattice_build.run``, and a misaligned bridge (``Layout.far`` set) by ``run_misaligned``.
+
+    Args and result as ``core.lattice_build.run``'s.
+    """
+    t_run = time.perf_counter()
+    check(sc)
+    lay = layout(sc)
+    if lay.far is None:
+        return lattice_build.run(sc, rng, params, on_join)
+    rng = np.random.default_rng(sc.seed) if rng is None else rng
+    return run_misaligned(sc, lay, rng, LatticeParams() if params is None else params, on_join, t_run)
 
 
 def run_misaligned(sc: Scenario, lay: Layout, rng: np.random.Generator, params: LatticeParams, on_join,

@@ -11,7 +11,7 @@ FireAnt3D's gait, executor and truss parameters.
 """
 from __future__ import annotations
 
-from ..core import lattice_build
+from ..core import lattice_build, lattice_pair
 from ..core.config import Scenario, ScenarioError
 
 
@@ -35,4 +35,4 @@ def build(sc: Scenario, gait=None, exe=None, fem=None, on_robot=None, on_flip=No
         if progress is not None:
             progress(len(res.rows), sc.robots)
 
-    return lattice_build.run(sc, on_join=on_join)
+    return lattice_pair.run(sc, on_join=on_join)   # lattice_build.run's, or a bridge's two lattices
