@@ -102,8 +102,10 @@ MUTANTS = [
     ("core/join.py", "[(b.a, b.b) for b in st.robot_bonds()]", "[]"),
     # -- the bridge's crossing
     ("core/layout.py", "sign * point[0] > 0", "sign * point[0] >= 0"),
-    ("core/layout.py", "point[2] >= -0.5 * lay.radius", "point[2] > -0.5 * lay.radius"),
-    ("core/layout.py", "point[2] >= -0.5 * lay.radius", "point[2] >= -0.5"),
+    ("core/layout.py", "sign * point[0] > 0 and point[2] >= -0.5 * lay.radius",
+     "sign * point[0] > 0 and point[2] > -0.5 * lay.radius"),
+    ("core/layout.py", "sign * point[0] > 0 and point[2] >= -0.5 * lay.radius",
+     "sign * point[0] > 0 and point[2] >= -0.5"),
     ("core/layout.py", "sign = 1.0 if side == 0 else -1.0\n    for _, partner",
      "sign = -1.0 if side == 0 else 1.0\n    for _, partner"),
     ("core/layout.py", 'if partner == "env" and sign', "if sign"),

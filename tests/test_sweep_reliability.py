@@ -111,7 +111,8 @@ def test_corrupt_record_is_rerun(tmp_path, retry):
     assert f"1 record(s) in {out / 'records'} did not parse and are run again: {recs[0].name}" in p.stderr
     assert "1 ran" in p.stdout and "1 already done" in p.stdout, p.stdout
     again = json.loads(recs[0].read_text())
-    assert {k: v for k, v in again.items() if k != "wall_s"} == {k: v for k, v in whole.items() if k != "wall_s"}
+    timings = ("wall_s", "cpu_s")
+    assert {k: v for k, v in again.items() if k not in timings} == {k: v for k, v in whole.items() if k not in timings}
 
 
 def test_two_sweeps_on_one_folder_keep_every_history_entry(tmp_path):
