@@ -111,15 +111,17 @@ def run(scenario: str | Path | Scenario, *, out: str | Path | None = None, video
 
 def sweep(scenario: str, *, seeds: int | Iterable[int] = 10, workers: int = 1, out: str | Path | None = None,
           robots: int | None = None, F=None, B=None, J=None, gap=None, active=None, bond_strength=None,
-          active_load=None, robot=None, model: dict | None = None,
+          active_load=None, robot=None, environment=None, model: dict | None = None,
           progress: Callable | None = None) -> list[dict]:
     """Run a grid of a bundled scenario's runs; one tidy record per run.
 
     Each of ``F``, ``B``, ``J``, ``gap``, ``robots``, ``active``, ``bond_strength`` (weights; None:
     unbreakable), ``active_load`` and ``robot`` (the robot kind: ``"fireant3d"``, ``"cube"``;
     ``core.robots``) is a value, a list of values (an axis) or None (the scenario's); ``model`` maps a
-    reading to a value or a list of values (``{"recruit_rule": ["paper", "linear"]}``). The grid is
-    every combination, each run ``seeds`` times (a count: seeds 0 .. n-1, or the seeds themselves).
+    reading to a value or a list of values (``{"recruit_rule": ["paper", "linear"]}``);
+    ``environment`` is a dict of ``[environment]`` keys (``{"far_yaw": 15.0}``) or a list of such
+    dicts (an axis). The grid is every combination, each run ``seeds`` times (a count: seeds
+    0 .. n-1, or the seeds themselves).
 
     Args:
         scenario: a bundled scenario's name.
@@ -143,7 +145,7 @@ def sweep(scenario: str, *, seeds: int | Iterable[int] = 10, workers: int = 1, o
     for values, n in product(product(*readings.values()), budgets):
         specs += sw.grid(scenario, seeds, robots=n, F=F, B=B, J=J, gap=gap, active=active,
                          bond_strength=bond_strength, active_load=active_load, robot=robot,
-                         model=dict(zip(readings, values)))
+                         environment=environment, model=dict(zip(readings, values)))
     specs = list(dict.fromkeys(specs))      # the same run named twice is run once
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp) if out is None else Path(out)

@@ -96,6 +96,8 @@ def parser() -> Parser:
                                          "comma separated (default: the scenario's)")
     g.add_argument("--robot", help="robot kinds, comma separated (fireant3d, the default, or cube; see "
                                    "docs/robots.md)")
+    g.add_argument("--environment", action="append", metavar="KEY=V1,V2",
+                   help="[environment] keys, each a comma list (repeatable; every combination is a cell)")
     g.add_argument("--model", action="append", metavar="KEY=VALUE",
                    help="a reading of the paper for every run (repeatable; see docs/fidelity.md)")
     ap.add_argument("--out", metavar="DIR", help="sweep folder (records/ is created inside)")
@@ -127,6 +129,8 @@ def specs_from_args(args) -> list[sweep.RunSpec]:
     active = None if args.active is None else _list(pos_int, "active")(args.active)
     robot = None if args.robot is None else _list(_robot, "robot")(args.robot)
     if args.preset:
+        if args.environment:
+            lists["environment"] = args.environment
         if lists:
             raise ScenarioError(f"--preset fixes the parameters; drop --{', --'.join(lists).replace('_', '-')}")
         return sweep.preset(args.preset, seeds, scale=args.scale, robots=args.robots, model=readings, active=active,
@@ -134,7 +138,33 @@ def specs_from_args(args) -> list[sweep.RunSpec]:
     if not args.scenario:
         raise ScenarioError("name a --scenario or a --preset (or --list-presets)")
     return sweep.grid(args.scenario, seeds, robots=args.robots, scale=args.scale, model=readings, active=active,
-                      robot=robot, **lists)
+                      robot=robot, environment=environments(args.environment), **lists)
+
+
+def environments(items) -> list[dict] | None:
+    """``--environment KEY=V1,V2`` items as the grid's environment axis: every combination of the keys' values."""
+    if not items:
+        return None
+    axes = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        key = key.strip()
+        if not sep or not key or not text.strip():
+            raise ScenarioError(f"--environment wants KEY=V1,V2, got {item!r}")
+        if key in axes:
+            raise ScenarioError(f"--environment {key} is given twice: give its values once, comma separated")
+        axes[key] = [_value(v.strip()) for v in text.split(",")]
+    from itertools import product
+
+    return [dict(zip(axes, values)) for values in product(*axes.values())]
+
+
+def _value(text: str):
+    """A number where the text is one (an environment key's value), else the text."""
+    try:
+        return float(text)
+    except ValueError:
+        return text
 
 
 def _git_rev() -> str | None:

@@ -555,3 +555,27 @@ def test_crowd_study_runs_through_the_sweep_and_reruns_a_stored_record(tmp_path)
     assert got["peak_stress"] == pytest.approx(stored["peak_stress"], rel=1e-6)
     skip = ("wall_s", "cpu_s", "version", "peak_stress")
     assert {k: v for k, v in got.items() if k not in skip} == {k: v for k, v in stored.items() if k not in skip}
+
+
+def test_environment_keys_are_an_axis():
+    """[environment] keys as a sweep axis: their own ids (the file's environment keeps its ids), the record's."""
+    from rb_bullet.sweeps import environments
+
+    plain, = sweep.grid("bridge", 1, robots=3, gap=20.0)
+    same, turned = sweep.grid("bridge", 1, robots=3, gap=20.0, environment=[{}, {"far_yaw": 15.0}])
+    assert same == plain and same.environment == () and turned.environment == (("far_yaw", 15.0),)
+    assert turned.run_id != plain.run_id
+    rec = sweep.run_one(turned)
+    assert rec["error"] is None and rec["environment"] == {"far_yaw": 15.0} and rec["joined"] == 3
+    assert "environment" not in sweep.run_one(plain)
+    with pytest.raises(ValueError, match="unknown environment key 'colour'"):
+        sweep.grid("bridge", 1, environment={"colour": 1})
+    with pytest.raises(ValueError, match="gap as gap"):
+        sweep.grid("bridge", 1, environment={"gap": 5.0})
+    with pytest.raises(ValueError, match="far_yaw"):     # a gap bridge's key, not a tower's
+        sweep.grid("tower", 1, environment={"far_yaw": 5.0})
+    # the command's --environment: every combination of the keys' values
+    assert environments(["far_yaw=0,15", "far_offset=1.2"]) == [{"far_yaw": 0.0, "far_offset": 1.2},
+                                                                {"far_yaw": 15.0, "far_offset": 1.2}]
+    with pytest.raises(ValueError, match="KEY=V1,V2"):
+        environments(["far_yaw"])

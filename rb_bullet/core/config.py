@@ -155,6 +155,13 @@ class Scenario:
         params = dataclasses.replace(self.params, **{k: kw.pop(k) for k in ("F", "B", "J", "bond_strength")
                                                     if k in kw})
         env = self.environment
+        if "environment" in kw:  # [environment] keys, as a scenario file's
+            keys = dict(kw.pop("environment"))
+            unknown = sorted(set(keys) - _SECTIONS["environment"])
+            if unknown:
+                raise ScenarioError(f"unknown environment key {cut(unknown[0])!r} "
+                                    f"(allowed: {', '.join(sorted(_SECTIONS['environment']))})")
+            env = dataclasses.replace(env, **keys)
         if "gap" in kw:
             if self.structure != "bridge":
                 raise ScenarioError(f"--gap applies to a bridge only, not a {self.structure}")
