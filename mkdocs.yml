@@ -100,6 +100,7 @@ nav:
       - rb_bullet.core.recruitment: api/recruitment.md
       - rb_bullet.core.bonds: api/bonds.md
       - rb_bullet.core.mesh: api/mesh.md
+      - rb_bullet.experiments.grid: api/grid.md
       - rb_bullet.experiments.sweep: api/sweep.md
       - rb_bullet.experiments.records: api/records.md
       - rb_bullet.experiments.analysis: api/analysis.md

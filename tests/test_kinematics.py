@@ -14,7 +14,7 @@ FLOOR = Environment((Plane(0.0),))
 
 def _pile(n: int, seed: int):
     """Sphere centers (3n, 3) and owners (3n, 2) of a random settled pile of ``n`` robots."""
-    from rb_bullet.experiments.piles import random_pile
+    from rb_bullet.core.piles import random_pile
     pile = random_pile(n, np.random.default_rng(seed))
     sp = np.vstack([p.spheres() for p in pile])
     own = np.array([(i, k) for i in range(len(pile)) for k in range(3)])

@@ -11,7 +11,7 @@ import json
 import numpy as np
 import pytest
 
-from rb_bullet.core import cube, lattice, lattice_build
+from rb_bullet.core import cube, lattice, lattice_build, terrain
 from rb_bullet.core.config import ScenarioError, get, parse
 from rb_bullet.core.lattice_mesh import (
     MeshLattice,
@@ -24,7 +24,6 @@ from rb_bullet.core.lattice_mesh import (
 )
 from rb_bullet.core.layout import layout
 from rb_bullet.core.mesh import TriMesh
-from rb_bullet.experiments import terrain
 
 A = cube.EDGE
 

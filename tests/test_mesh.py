@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from rb_bullet.core import terrain
 from rb_bullet.core.config import GaitParams, ScenarioError, load, parse
 from rb_bullet.core.env import Box, Environment, Plane
 from rb_bullet.core.flips import Obstacles, find_flips_many
@@ -21,7 +22,6 @@ from rb_bullet.core.layout import layout, spawn_pose
 from rb_bullet.core.mesh import MeshError, TriMesh, closest_on_triangles, load_mesh
 from rb_bullet.core.spawn import drop
 from rb_bullet.core.structure import Structure
-from rb_bullet.experiments import terrain
 
 REPO = Path(__file__).resolve().parent.parent
 BOX = Box((1.0, 2.0, -3.0), (6.0, 4.0, 3.0))

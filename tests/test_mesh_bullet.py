@@ -11,12 +11,11 @@ import json
 import numpy as np
 import pytest
 
-from rb_bullet.core import robot
+from rb_bullet.core import robot, terrain
 from rb_bullet.core.config import GaitParams, load
 from rb_bullet.core.env import Environment
 from rb_bullet.core.kinematics import flat_pose
 from rb_bullet.core.mesh import TriMesh
-from rb_bullet.experiments import terrain
 from rb_bullet.sim.build import run
 from rb_bullet.sim.climber import Climber, ExecParams
 from rb_bullet.sim.world import World

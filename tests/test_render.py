@@ -14,9 +14,9 @@ import imageio_ffmpeg
 import numpy as np
 import pytest
 
+from rb_bullet.core import piles
 from rb_bullet.core.env import Environment, Plane
 from rb_bullet.core.kinematics import flat_pose
-from rb_bullet.experiments import piles
 from rb_bullet.media.camera import Camera, CameraSpec, fit_distance, fit_view
 from rb_bullet.media.colors import CLIMBER_COLOR, COLORMAPS, NEUTRAL, color_for
 from rb_bullet.media.frames import Legend, color_climber, load_egl, recolor, render_frame, scene_points, snapshot

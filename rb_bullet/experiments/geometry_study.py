@@ -37,8 +37,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ..core import terrain
 from ..core.config import RECORD_BASE
-from . import archive, terrain
+from . import archive
 
 ROOT = Path(__file__).resolve().parent.parent.parent  # the checkout the package runs from
 

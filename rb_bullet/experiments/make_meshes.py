@@ -1,4 +1,4 @@
-"""Write the bundled scenarios' meshes (``scenarios/meshes/*.obj``) from ``rb_bullet.experiments.terrain``.
+"""Write the bundled scenarios' meshes (``scenarios/meshes/*.obj``) from ``rb_bullet.core.terrain``.
 
     python tools/make_meshes.py            # rewrite them
     python tools/make_meshes.py --check    # exit 1 if a file differs from what this script makes
@@ -15,7 +15,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from . import terrain
+from ..core import terrain
 
 ROOT = Path(__file__).resolve().parent.parent.parent  # the checkout the package runs from
 

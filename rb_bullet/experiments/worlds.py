@@ -16,7 +16,7 @@ from ..core import robot
 from ..core.config import GaitParams
 from ..core.env import Box, Cylinder, Environment, Plane
 from ..core.kinematics import Pose, flat_pose, rot_axis
-from .piles import random_pile
+from ..core.piles import random_pile
 
 if TYPE_CHECKING:  # the simulator is imported only when a walk runs
     from ..sim.climber import ExecParams

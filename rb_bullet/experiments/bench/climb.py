@@ -22,9 +22,9 @@ def bench_gait(args: argparse.Namespace) -> dict:
     figure is the median of those runs' medians (the spread is printed: the
     walks are the same each time, so it is the host's).
     """
+    from ...core import piles
     from ...core.env import Environment, Plane
     from ...core.kinematics import flat_pose
-    from ...experiments import piles
     from ...sim.climber import Climber
     from ...sim.world import World
 
@@ -134,9 +134,9 @@ def bench_mesh(args: argparse.Namespace) -> dict:
     the figure is the median over runs of each run's median per flip, wall and CPU time (the CPU
     time is what a loaded host distorts least). Target: a mesh flip at most 2 x a plane flip.
     """
+    from ...core import terrain
     from ...core.env import Environment, Plane
     from ...core.mesh import TriMesh
-    from ...experiments import terrain
     from ...sim.climber import Climber
     from ...sim.world import World
 

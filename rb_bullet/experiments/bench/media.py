@@ -22,8 +22,8 @@ def bench_render(args: argparse.Namespace) -> dict:
     ``frame+shadow`` adds TinyRenderer's shadow pass; ``encode`` is the
     VideoWriter's wall time per frame (x264 runs in its own process).
     """
+    from ...core import piles
     from ...core.env import Environment, Plane
-    from ...experiments import piles
     from ...media.camera import Camera, CameraSpec
     from ...media.frames import color_climber, recolor, render_frame, scene_points
     from ...media.video import VideoWriter

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..core import robot
-from ..core.kinematics import Pose, quat_to_matrix, rot_axis
+from . import robot
+from .kinematics import Pose, quat_to_matrix, rot_axis
 
 
 def random_rotation(rng: np.random.Generator) -> np.ndarray:
