@@ -190,5 +190,5 @@ def test_stored_cube_records_rerun_to_the_same_record():
     chain = next(s for s in rs.specs("chain", "cube", [2]) if s.F == 2.5)
     for spec in (bridge, chain):
         got, want = sweep.run_one(spec), stored[spec.run_id]
-        skip = ("wall_s", "cpu_s")
+        skip = ("wall_s", "cpu_s", "version")   # the version that made them aside
         assert {k: v for k, v in got.items() if k not in skip} == {k: v for k, v in want.items() if k not in skip}

@@ -273,7 +273,7 @@ def _measure(sc: Scenario, lay: Layout, centers: np.ndarray, sides) -> float:
 
 def join(res: LatticeResult, start: Cell, c, side: int, t0: float) -> dict:
     """Join the module that climbed (``c``, a ``lattice_climb.Climb``): bonds, truss, recruitment, the row."""
-    sc, lat = res.scenario, res.lattice
+    lat = res.lattice
     mid = len(res.cells)
     touching = lat.contacts(c.cell)
     lat.place(c.cell, mid)
@@ -283,7 +283,13 @@ def join(res: LatticeResult, start: Cell, c, side: int, t0: float) -> dict:
     res.pivots.append(list(c.pivots))
     res.robot_info.append({"start": start, "stop_reason": c.reason, "side": side, "flips": len(c.pivots),
                            "crossed": c.reason == "crossed"})
-    res.fem = solve_truss(res.cells, res.bonds, res.params.truss)
+    return solve_and_record(res, res.cells, c, t0)
+
+
+def solve_and_record(res: LatticeResult, cells, c, t0: float) -> dict:
+    """The end of a join: the truss over ``cells``, Algorithm 2 over the faces, the growth row (appended)."""
+    sc = res.scenario
+    res.fem = solve_truss(cells, res.bonds, res.params.truss)
     p = sc.params
     rv = recruitment.recruit_values(sc.model.recruit_rule, res.fem.sensed_force / sc.model.weight_unit,
                                     p.F, p.B, p.J)
@@ -325,16 +331,27 @@ def run(sc: Scenario, rng: np.random.Generator | None = None, params: LatticePar
                             "builds it")
     res = LatticeResult(sc, params, for_layout(lay, params.env_rule, sc.spawn.area), lay)
     tests = [crossing_test(res.lattice, lay, s) if lay.sides == 2 else None for s in range(lay.sides)]
+    return add_modules(res, [res.lattice] * lay.sides, lay.goals, tests, join, rng, on_join, t_run)
+
+
+def add_modules(res: LatticeResult, lattices, goals, tests, join_fn, rng, on_join, t_run: float) -> LatticeResult:
+    """The loop: modules added one at a time, side after side, each spawned, climbing and joined.
+
+    ``lattices``, ``goals`` and ``tests`` are each side's lattice, goal (in that lattice's frame) and
+    crossing test; ``join_fn(res, start, climb, side, t0)`` joins a module and returns its row. The
+    run ends with the budget, when no module can start (``no_start``) or when one crosses.
+    """
+    sc, lay, params = res.scenario, res.layout, res.params
     for i in range(sc.robots):
         side = i % lay.sides
         t0 = time.perf_counter()
         try:
-            start = spawn_cell(sc, lay, res.lattice, side, rng)
+            start = spawn_cell(sc, lay, lattices[side], side, rng)
         except NoStart:
             res.end = "no_start"
             break
-        c = climb(res.lattice, start, lay.goals[side], res.zones, params.climb, rng, tests[side])
-        row = join(res, start, c, side, t0)
+        c = climb(lattices[side], start, goals[side], res.zones, params.climb, rng, tests[side])
+        row = join_fn(res, start, c, side, t0)
         if on_join is not None:
             on_join(res, row)
         if c.reason == "crossed":

@@ -52,14 +52,12 @@ import time
 
 import numpy as np
 
-from . import lattice_build, recruitment
+from . import lattice_build
 from .config import Scenario
 from .env import Environment, Motion, ledge, moved, rectangles_overlap
 from .lattice import ENV, FACES, TOL, Cell, Lattice, _overlaps, add, for_layout
-from .lattice_build import LatticeParams, LatticeResult, _measure, check, spawn_cell
-from .lattice_climb import climb, zone_values
-from .lattice_truss import solve as solve_truss
-from .layout import Layout, NoStart, layout
+from .lattice_build import LatticeParams, LatticeResult, add_modules, check, solve_and_record
+from .layout import Layout, layout
 
 
 class SideLattice(Lattice):
@@ -230,7 +228,7 @@ class PairResult(LatticeResult):
 
 def _join(res: PairResult, start: Cell, c, side: int, t0: float) -> dict:
     """Join the module that climbed on its side's lattice: bonds, truss, recruitment, the row."""
-    sc, lat = res.scenario, res.lattices[side]
+    lat = res.lattices[side]
     mid = len(res.cells)
     touching = lat.contacts(c.cell)
     lat.place(c.cell, mid)
@@ -242,19 +240,7 @@ def _join(res: PairResult, start: Cell, c, side: int, t0: float) -> dict:
             np.asarray(p.edge_axis)))) for p in c.pivots])
     res.robot_info.append({"start": start, "stop_reason": c.reason, "side": side, "flips": len(c.pivots),
                            "crossed": c.reason == "crossed"})
-    res.fem = solve_truss(res.truss_cells(), res.bonds, res.params.truss)
-    p = sc.params
-    rv = recruitment.recruit_values(sc.model.recruit_rule, res.fem.sensed_force / sc.model.weight_unit,
-                                    p.F, p.B, p.J)
-    res.zones = zone_values(rv, res.bonds, len(res.cells))
-    sides = [r["side"] for r in res.robot_info]
-    row = {"n": len(res.rows) + 1, sc.metric: round(_measure(sc, res.layout, res.centers, sides), 6),
-           "peak_stress": round(float(res.fem.peak_stress), 6),
-           "max_sensed_force": round(float(res.fem.sensed_force.max()), 6),
-           "max_recruit": int(res.zones.max()), "stop_reason": c.reason, "flips": len(c.pivots),
-           "sim_steps": 0, "wall_s": round(time.perf_counter() - t0, 4)}
-    res.rows.append(row)
-    return row
+    return solve_and_record(res, res.truss_cells(), c, t0)
 
 
 def run(sc: Scenario, rng: np.random.Generator | None = None, params: LatticeParams | None = None,
@@ -283,20 +269,4 @@ def run_misaligned(sc: Scenario, lay: Layout, rng: np.random.Generator, params: 
     res = PairResult(sc, params, lats[0], lay, lattices=lats)
     tests = [crossing_test(lats[s], lay, s) for s in (0, 1)]
     goals = [lay.goals[0], lats[1].to_world.inverse().points(np.asarray(lay.goals[1], dtype=float))]
-    for i in range(sc.robots):
-        side = i % 2
-        t0 = time.perf_counter()
-        try:
-            start = spawn_cell(sc, lay, lats[side], side, rng)
-        except NoStart:
-            res.end = "no_start"
-            break
-        c = climb(lats[side], start, goals[side], res.zones, params.climb, rng, tests[side])
-        row = _join(res, start, c, side, t0)
-        if on_join is not None:
-            on_join(res, row)
-        if c.reason == "crossed":
-            res.crossed, res.robots_to_cross, res.end = True, len(res.cells), "crossed"
-            break
-    res.wall_s = time.perf_counter() - t_run
-    return res
+    return add_modules(res, lats, goals, tests, _join, rng, on_join, t_run)

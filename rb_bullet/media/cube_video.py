@@ -17,11 +17,11 @@ from pathlib import Path
 from ..sim import cube_replay
 from .camera import Camera, CameraSpec
 from .frames import render_frame, write_image
-from .recording import _finish, _why
+from .recording import FrameRecorder, _why
 from .video import VideoWriter
 
 
-class CubeRecorder:
+class CubeRecorder(FrameRecorder):
     """An MP4 and/or a PNG per frame of a lattice replay.
 
     Args:
@@ -63,21 +63,6 @@ class CubeRecorder:
             self.error = f"{'--snapshots' if self.snap_dir is not None else '--video'}: {_why(e)}"
             self.abort()
 
-    def finish(self) -> list[str]:
-        """Close the video; the errors (one-line messages) of the whole recording."""
-        errors = [self.error] if self.error else []
-        try:
-            _finish(self.writer)
-        except Exception as e:  # noqa: BLE001
-            errors.append(f"--video {self.video_path}: {_why(e)}")
-        self.writer = None
-        return errors
-
-    def abort(self) -> None:
-        """Drop the partial video (the stills written stay)."""
-        if self.writer is not None:
-            self.writer.abort()
-            self.writer = None
 
 
 def record_replay(env, modules, video=None, snap_dir=None, size=(640, 480), fps: float = 24,

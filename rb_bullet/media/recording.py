@@ -218,7 +218,35 @@ def _finish(writer) -> bool:
     return False
 
 
-class GaitRecorder:
+class FrameRecorder:
+    """What a recorder of a video and stills shares: finishing and dropping its video.
+
+    Its ``writer`` is a ``VideoWriter`` or None, ``video_path`` the MP4's path, and ``error`` its
+    first media failure (one line) or None.
+    """
+
+    writer = None
+    video_path = None
+    error: str | None = None
+
+    def finish(self) -> list[str]:
+        """Close the video; the errors (one-line messages) of the whole recording."""
+        errors = [self.error] if self.error else []
+        try:
+            _finish(self.writer)
+        except Exception as e:  # noqa: BLE001
+            errors.append(f"--video {self.video_path}: {_why(e)}")
+        self.writer = None
+        return errors
+
+    def abort(self) -> None:
+        """Drop the partial video (an interrupted recording); the stills written stay."""
+        if self.writer is not None:
+            self.writer.abort()
+            self.writer = None
+
+
+class GaitRecorder(FrameRecorder):
     """A PNG per flip and/or an MP4 (one frame per flip) of a single-robot walk.
 
     Like ``BuildRecorder``, ``frame`` never raises on a media failure: the
@@ -258,22 +286,6 @@ class GaitRecorder:
             write_image(self.snap_dir / f"flip_{self.count + 1:03d}.png", img)
         if self.writer is not None:
             self.writer.write(img)
-
-    def finish(self) -> list[str]:
-        """Close the video; the errors (one-line messages) of the whole walk."""
-        errors = [self.error] if self.error else []
-        try:
-            _finish(self.writer)
-        except Exception as e:  # noqa: BLE001
-            errors.append(f"--video {self.video_path}: {_why(e)}")
-        self.writer = None
-        return errors
-
-    def abort(self) -> None:
-        """Drop the partial video (an interrupted walk); the stills written stay."""
-        if self.writer is not None:
-            self.writer.abort()
-            self.writer = None
 
     def close(self, climber=None) -> None:
         """Finish the video; a media failure raises (``finish`` reports it instead)."""
