@@ -41,7 +41,7 @@ from ..core import terrain
 from ..core.config import RECORD_BASE
 from . import archive
 
-ROOT = Path(__file__).resolve().parent.parent.parent  # the checkout the package runs from
+ROOT = Path(".")  # the checkout: its commands run from its root (an installed package is elsewhere)
 
 RECORDS = ROOT / "docs" / "records" / "geometry.jsonl.gz"
 FIGURES = ROOT / "docs" / "figures"

@@ -17,7 +17,7 @@ from pathlib import Path
 
 from ..core import terrain
 
-ROOT = Path(__file__).resolve().parent.parent.parent  # the checkout the package runs from
+ROOT = Path(".")  # the checkout: its commands run from its root (an installed package is elsewhere)
 
 MESHES = {
     "stairs.obj": lambda: terrain.stairs(steps=4, rise=2.0, run=6.0, width=30.0, start=6.0, back=20.0),

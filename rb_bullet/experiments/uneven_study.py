@@ -64,7 +64,7 @@ from ..core.envspec import EnvSpec
 from ..core.lattice_mesh import ground_under, underside
 from . import archive
 
-ROOT = Path(__file__).resolve().parent.parent.parent  # the checkout the package runs from
+ROOT = Path(".")  # the checkout: its commands run from its root (an installed package is elsewhere)
 
 RECORDS = ROOT / "docs" / "records" / "robots-uneven.jsonl.gz"
 FIGURES = ROOT / "docs" / "figures"
@@ -92,9 +92,10 @@ CONTACT = 0.2
 def case_scenario(case: str, robot: str, seed: int, robots: int = BUDGET):
     """One case's ``Scenario`` for one robot and seed: the bundled scenario file, its budget ``robots``."""
     from ..core.config import load
+    from ..core.robot import scenarios_dir
 
     name, flat = CASES[case]
-    sc = load(ROOT / "scenarios" / name)
+    sc = load(scenarios_dir() / name)   # the bundled file, from a checkout or an install
     sc = dataclasses.replace(sc, robots=robots, seed=seed, robot=VARIANTS[robot][0])
     return dataclasses.replace(sc, environment=EnvSpec(), name="plane") if flat else sc
 
