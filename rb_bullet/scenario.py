@@ -111,7 +111,8 @@ def parser() -> Parser:
                     help="a reading of the paper (repeatable): " + "; ".join(
                         f"{k} = {' | '.join(v)} (default {DEFAULTS[k]})" for k, v in READINGS.items())
                     + " (docs/fidelity.md)")
-    ap.add_argument("--joints", default=JOINTS[0], choices=JOINTS, help=f"pivot joints (default {JOINTS[0]})")
+    ap.add_argument("--joints", choices=JOINTS,
+                    help=f"pivot joints (default: the scenario's model.joints, {JOINTS[0]}); as --model joints=...")
     ap.add_argument("--active", type=pos_int, metavar="K",
                     help=f"robots climbing at once, 1..{MAX_ACTIVE} (default: one at a time, the paper's loop; "
                     "given, the outputs gain active, sim_time, waits and t)")
@@ -154,6 +155,11 @@ def _main(argv=None) -> int:
                 raise ScenarioError(f"--policy {args.policy} and --model policy={readings['policy']} disagree: "
                                     "give one")
             readings["policy"] = args.policy
+        if args.joints is not None:
+            if readings.get("joints", args.joints) != args.joints:
+                raise ScenarioError(f"--joints {args.joints} and --model joints={readings['joints']} disagree: "
+                                    "give one")
+            readings["joints"] = args.joints
         for key in sorted(set(readings) & set(BRIDGE_ONLY)):
             if sc.structure != "bridge":
                 raise ScenarioError(f"--model {key} applies to a bridge only, not a {sc.structure}")
@@ -170,7 +176,7 @@ def _main(argv=None) -> int:
         layout(sc)  # validates the geometry (a goal inside the environment) before anything is written
         # every check before anything is created: bad input leaves no folder behind
         _check_media(args, f"runs/{sc.name}-s{sc.seed}" if args.out is None else args.out)
-        gait = sc.model.gait(joints=args.joints)
+        gait = sc.model.gait()
         # what the run needs, imported while Ctrl-C still ends the command at once (nothing is created yet)
         for name in (".core.output", ".sim.build") + ((".media.recording",) if args.video or args.snapshot else ()):
             importlib.import_module(name, __package__)

@@ -288,3 +288,21 @@ def test_unknown_reading_in_overrides_and_disagreeing_policy(tmp_path):
     p = subprocess.run([sys.executable, "-m", "rb_bullet.scenario", "tower", "--policy", "greedy", "--model",
                         "policy=naive", "--out", str(tmp_path / "r")], capture_output=True, text=True, timeout=120)
     assert p.returncode == 2 and "disagree" in p.stderr and not (tmp_path / "r").exists()
+
+
+def test_hang_and_joints_are_readings(tmp_path):
+    """Two choices the climb makes, named readings: hang flips (allowed or not) and the pivot joints."""
+    import subprocess
+    import sys
+
+    g = Model(hang="forbidden", joints="hinge").gait()
+    assert (g.hang, g.joints) == (False, "hinge")
+    assert (Model().gait().hang, Model().gait().joints) == (True, "2dof")   # the defaults, as before
+    assert config.RECORD_BASE["hang"] == "allowed" and config.RECORD_BASE["joints"] == "2dof"
+    assert Model(hang="forbidden").recorded()["hang"] == "forbidden" and "hang" not in Model().recorded()
+    with pytest.raises(ScenarioError, match=r"model\.hang must be one of allowed, forbidden"):
+        Model(hang="maybe")
+    p = subprocess.run([sys.executable, "-m", "rb_bullet.scenario", "tower", "--joints", "hinge", "--model",
+                        "joints=2dof", "--out", str(tmp_path / "x")], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 2 and "--joints hinge and --model joints=2dof disagree" in p.stderr
+    assert not (tmp_path / "x").exists()

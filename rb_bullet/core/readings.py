@@ -39,6 +39,8 @@ READINGS = {
     "measure": ("sphere", "center"),
     "gap_measure": ("faces", "axes"),
     "recruit_rule": RECRUITMENT_RULES,
+    "hang": ("allowed", "forbidden"),
+    "joints": JOINTS,
 }
 #: What every stored record's ``model`` is relative to: a record (and its run id) names the readings off
 #: these (the model's readings when records began), so a record keeps its meaning when a default changes.
@@ -101,6 +103,11 @@ class Model:
             (the gap a robot must span; the default before 0.2).
         recruit_rule: the recruit value from the sensed force: ``paper`` (Algorithm 2) or a rule
             registered in ``core.registry.RECRUITMENT_RULES`` (the flip choice: ``POLICIES``).
+        hang: whether a flip whose path touches nothing may end with the robot hanging from its
+            pivot sphere (``allowed``), or every flip must end when another sphere touches
+            something (``forbidden``: the paper's "until another sphere touches", read literally).
+        joints: the pivot joints a robot uses: both per sphere (``2dof``, roll and hinge) or the
+            hinge alone (``hinge``, roll locked: the firmware's one-joint robot).
     """
 
     force_unit: str = DEFAULTS["force_unit"]
@@ -115,6 +122,8 @@ class Model:
     measure: str = DEFAULTS["measure"]
     gap_measure: str = DEFAULTS["gap_measure"]
     recruit_rule: str = DEFAULTS["recruit_rule"]
+    hang: str = DEFAULTS["hang"]
+    joints: str = DEFAULTS["joints"]
 
     def __post_init__(self):
         for name, allowed in READINGS.items():
@@ -140,8 +149,9 @@ class Model:
                 if getattr(self, k) != RECORD_BASE[k] and (bridge or k not in BRIDGE_ONLY)}
 
     def gait(self, **kw) -> "GaitParams":
-        """``GaitParams`` with this model's policy, measure and reversal rule (``kw`` sets the rest)."""
-        return GaitParams(**{"policy": self.policy, "measure": self.measure, "reversal": self.reversal, **kw})
+        """``GaitParams`` with this model's policy, measure, reversal rule, hang and joints (``kw`` sets the rest)."""
+        return GaitParams(**{"policy": self.policy, "measure": self.measure, "reversal": self.reversal,
+                             "hang": self.hang == "allowed", "joints": self.joints, **kw})
 
 
 def parse_readings(items) -> dict[str, str]:
@@ -180,7 +190,7 @@ class GaitParams:
     """
 
     policy: str = DEFAULTS["policy"]
-    joints: str = "2dof"
+    joints: str = DEFAULTS["joints"]
     directions: int = 16
     max_angle: float = 1.2 * np.pi
     sample_angle: float = np.radians(6.0)
@@ -188,7 +198,7 @@ class GaitParams:
     contact_tol: float = 1e-3
     beam: int = 4
     search_nodes: int = 40
-    hang: bool = True
+    hang: bool = DEFAULTS["hang"] == "allowed"
     lazy: bool = True
     measure: str = DEFAULTS["measure"]
     max_flips: int = 200
