@@ -74,10 +74,11 @@ def cmd_run(args) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         store = sw.RecordStore(Path(args.work) if args.work else Path(tmp))
         executor = sw.SerialExecutor() if args.workers == 1 else sw.local_executor(args.workers)
+        wanted = {s.run_id for s in specs}
 
         def finished(_report) -> None:  # after every run: an interrupted sweep keeps what it did
             for rec in store.collect():
-                if rec.get("error") is None and rec["run_id"] in {s.run_id for s in specs}:
+                if rec.get("error") is None and rec["run_id"] in wanted:
                     row = study_record(rec)
                     if row["run_id"] not in have:
                         have[row["run_id"]] = row
