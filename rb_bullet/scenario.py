@@ -46,6 +46,7 @@ from .core.config import (  # noqa: E402
     BRIDGE_ONLY,
     DEFAULTS,
     JOINTS,
+    PARAMETERS,
     POLICIES,
     READINGS,
     Scenario,
@@ -110,6 +111,7 @@ def parser() -> Parser:
     ap.add_argument("--model", action="append", metavar="KEY=VALUE",
                     help="a reading of the paper (repeatable): " + "; ".join(
                         f"{k} = {' | '.join(v)} (default {DEFAULTS[k]})" for k, v in READINGS.items())
+                    + "; or a number: " + ", ".join(f"{k} (default {v[0]})" for k, v in PARAMETERS.items())
                     + " (docs/fidelity.md)")
     ap.add_argument("--joints", choices=JOINTS,
                     help=f"pivot joints (default: the scenario's model.joints, {JOINTS[0]}); as --model joints=...")

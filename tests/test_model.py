@@ -31,8 +31,12 @@ from rb_bullet.experiments import sweep
 def test_defaults_are_the_adopted_model():
     m = Model()
     assert m.changed() == {}
-    assert {k: getattr(m, k) for k in READINGS} == config.DEFAULTS
-    assert set(config.RECORD_BASE) == set(READINGS) and all(config.RECORD_BASE[k] == v[0] for k, v in READINGS.items())
+    assert {k: getattr(m, k) for k in config.KEYS} == config.DEFAULTS
+    assert set(config.RECORD_BASE) == set(config.KEYS)
+    assert all(config.RECORD_BASE[k] == v[0] for k, v in READINGS.items())
+    assert all(config.RECORD_BASE[k] == v[0] for k, v in config.PARAMETERS.items())
+    # the parameters' defaults are the values the model always had (gait budget and margin, tetrahedra, band)
+    assert (m.flip_budget, m.margin, m.tet_radius, m.lateral) == (200, 0.05, 0.25, 2.0)
     assert m.recorded() == {k: v for k, v in config.DEFAULTS.items() if v != config.RECORD_BASE[k]}
     # moments in diameters and the literal reversal, from 0.3 (the README's "How the model maps to the paper")
     assert (m.moment_unit, m.reversal, m.gap_measure, m.force_unit) == ("diameter", "undo", "axes", "sphere")
@@ -306,3 +310,77 @@ def test_hang_and_joints_are_readings(tmp_path):
                         "joints=2dof", "--out", str(tmp_path / "x")], capture_output=True, text=True, timeout=120)
     assert p.returncode == 2 and "--joints hinge and --model joints=2dof disagree" in p.stderr
     assert not (tmp_path / "x").exists()
+
+
+def test_parameters_are_numbers_that_reach_the_gait_truss_and_spawn():
+    got = parse_readings(["flip_budget=400", "margin=0.1", "tet_radius=0.3", "lateral=4"])
+    assert got == {"flip_budget": 400, "margin": 0.1, "tet_radius": 0.3, "lateral": 4.0}
+    assert isinstance(got["flip_budget"], int)
+    m = Model(**got)
+    assert (m.gait().max_flips, m.gait().margin) == (400, 0.1)
+    assert truss_params(m).tet_radius == 0.3
+    assert m.recorded(bridge=False) == {"moment_unit": "diameter", "reversal": "undo", **got}
+    for bad, why in (("flip_budget=0", r"model\.flip_budget must be an integer in \[1, 100000\]"),
+                     ("flip_budget=2.5", r"model\.flip_budget must be an integer"),
+                     ("margin=-1", r"model\.margin must be >= 0"), ("tet_radius=0.5", r"model\.tet_radius must be"),
+                     ("lateral=wide", r"model\.lateral must be a number")):
+        with pytest.raises(ScenarioError, match=why):
+            parse_readings([bad])
+    sc = parse({"scenario": {"structure": "tower"}, "model": {"flip_budget": 50, "lateral": 0}})
+    assert sc.model.changed() == {"flip_budget": 50, "lateral": 0.0}
+    with pytest.raises(ScenarioError, match=r"model\.flip_budget must be an integer"):
+        parse({"scenario": {"structure": "tower"}, "model": {"flip_budget": "many"}})
+    # a run id names a parameter only when it differs from its default
+    plain = sweep.grid("tower", seeds=1, robots=4, F=10.0)[0].run_id
+    assert sweep.grid("tower", seeds=1, robots=4, F=10.0, model={"flip_budget": 200})[0].run_id == plain
+    more = sweep.grid("tower", seeds=1, robots=4, F=10.0, model={"flip_budget": 400})[0]
+    assert more.run_id != plain and ("flip_budget", 400) in more.model
+
+
+def test_lateral_sets_the_ledge_spawn_band():
+    from rb_bullet.core.layout import spawn_pose
+
+    ys = {}
+    for band in (0.0, 2.0, 8.0):
+        sc = config.get("chain").with_overrides(model={"lateral": band})
+        lay = layout(sc)
+        obs = Obstacles(lay.env)
+        ys[band] = [spawn_pose(sc, lay, 0, Structure(), obs, np.random.default_rng(s)).p[1] for s in range(40)]
+    assert np.all(np.array(ys[0.0]) == 0.0)
+    assert np.abs(ys[2.0]).max() <= 2.0 and np.abs(ys[8.0]).max() > 2.0 and np.abs(ys[8.0]).max() <= 8.0
+
+
+def test_nearest_stop_rule_is_algorithm_1_word_for_word():
+    from rb_bullet.core.flips import Flip
+    from rb_bullet.core.policy import same_nearest
+
+    pose = flat_pose((0.0, 0.0), 0.0)
+    c = pose.spheres()
+    goal = c[0] + 50.0 * (c[0] - pose.p)             # far beyond sphere 0: sphere 0 is nearest
+    params = config.GaitParams(reversal="nearest")
+    same = Flip(1, np.zeros(2), 0.5, 2, flat_pose((0.3, 0.0), 0.0), 0.0)
+    turned = Flip(1, np.zeros(2), 0.5, 2, flat_pose((0.0, 0.0), np.pi), 0.0)   # a half turn: another sphere leads
+    assert int(np.argmin(np.linalg.norm(turned.pose.spheres() - goal, axis=1))) != 0
+    assert same_nearest(same, 0.0, params, set(), pose=pose, goal=goal)
+    assert not same_nearest(turned, 0.0, params, set(), pose=pose, goal=goal)
+    assert same_nearest(turned, 0.0, params, {pose_key(turned.pose)}, pose=pose, goal=goal)   # a return stops too
+    assert Model(reversal="nearest").gait().reversal == "nearest"
+
+
+def test_astride_is_two_spheres_on_one_peer_sphere_and_nothing_else():
+    from rb_bullet.core.flips import Flip
+    from rb_bullet.core.policy import astride
+
+    env = Environment((Plane(0.0),))
+    pose = flat_pose((0.0, 0.0), 0.0, z=10.0)        # high above the floor
+    c = pose.spheres()
+    mid, half = 0.5 * (c[0] + c[1]), 0.5 * np.linalg.norm(c[1] - c[0])
+    peer = mid + np.array([0.0, 0.0, np.sqrt(4.0 - half * half)])   # 2 radii from spheres 0 and 1
+    f = Flip(0, np.zeros(2), 0.5, 1, pose, 0.0)
+    assert astride(f, Obstacles(env, peer[None], np.array([[7, 1]])), 1e-3)
+    # a second peer sphere under sphere 1: two things touched, not astride
+    two = np.stack([peer, c[1] - [0.0, 0.0, 2.0]])
+    assert not astride(f, Obstacles(env, two, np.array([[7, 1], [8, 0]])), 1e-3)
+    # one sphere touching alone is a hang, not a perch
+    assert not astride(Flip(0, np.zeros(2), 0.5, -1, pose, 0.0), Obstacles(env, peer[None], np.array([[7, 1]])), 1e-3)
+    assert Model(perch="forbidden").gait().perch is False and Model().gait().perch is True

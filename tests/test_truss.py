@@ -395,3 +395,39 @@ def test_cg_that_does_not_converge_falls_back_to_the_direct_solve(monkeypatch):
         raise np.linalg.LinAlgError("not positive definite")
     monkeypatch.setattr(truss_solver, "_TwoLevel", broken)
     assert_same_result(solve(s), expected)
+
+
+def test_env_nodes_inside_mirror_the_sphere_center_through_the_contact():
+    from rb_bullet.core.truss import _connections
+
+    s = column(3)   # robot 0's sphere 0 at (0, 0, 1) rests on the ground at the origin
+    env_point = {r: _connections(s, "center", r)[0][-1] for r in ("surface", "inside")}
+    np.testing.assert_allclose(env_point["surface"], [0.0, 0.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(env_point["inside"], [0.0, 0.0, -1.0], atol=1e-12)
+    with pytest.raises(ValueError, match="env_nodes"):
+        TrussParams(env_nodes="below")
+
+
+def test_upright_tetrahedron_is_regular_with_a_vertex_up():
+    p = TrussParams(tet_radius=0.3, tet_orient="upright")
+    x = p.nodes
+    np.testing.assert_allclose(np.linalg.norm(x, axis=1), 0.3, rtol=1e-12)       # circumradius
+    edges = [np.linalg.norm(x[i] - x[j]) for i in range(4) for j in range(i + 1, 4)]
+    np.testing.assert_allclose(edges, 0.3 * np.sqrt(8.0 / 3.0), rtol=1e-12)      # regular: a = R sqrt(8/3)
+    np.testing.assert_allclose(x[0], [0.0, 0.0, 0.3], atol=1e-15)
+    np.testing.assert_allclose(x[2, 2], x[3, 2]) and np.testing.assert_allclose(x[2, 1], x[3, 1])  # an edge along x
+
+
+@pytest.mark.parametrize("change", [{"env_nodes": "inside"}, {"tet_orient": "upright"}, {"tet_radius": 0.1}])
+def test_mesh_readings_keep_the_statics(change):
+    # statically determinate figures cannot depend on where the nodes sit
+    np.testing.assert_allclose(solve(column(4), TrussParams(**change)).bond_axial, [-12, -9, -6, -3], rtol=RTOL)
+    s = cantilever(4)
+    r, q = solve(s), solve(s, TrussParams(**change))
+    root = [i for i, b in enumerate(s.bonds) if b.b is None][0]
+    assert q.bond_bending[root] == pytest.approx(r.bond_bending[root], rel=RTOL)
+    # an indeterminate pile: the whole weight still reaches the ground, but the bonds share it otherwise
+    pile = random_pile(np.random.default_rng(3))
+    a, b = solve(pile), solve(pile, TrussParams(**change))
+    np.testing.assert_allclose(b.env_reaction, a.env_reaction, rtol=0, atol=1e-8 * a.env_reaction[2])
+    assert np.abs(b.bond_axial - a.bond_axial).max() > 1e-6

@@ -34,8 +34,10 @@ from .readings import (  # noqa: F401
     BRIDGE_ONLY,
     DEFAULTS,
     JOINTS,
+    KEYS,
     LENGTH_UNITS,
     MEASURES,
+    PARAMETERS,
     READINGS,
     RECORD_BASE,
     WEIGHT_UNITS,
@@ -148,9 +150,9 @@ class Scenario:
         """
         kw = {k: v for k, v in kw.items() if v is not None}
         if "model" in kw:
-            unknown = sorted(set(kw["model"]) - set(READINGS))
+            unknown = sorted(set(kw["model"]) - set(KEYS))
             if unknown:
-                raise ScenarioError(f"unknown model reading {unknown[0]!r}; choose from {', '.join(READINGS)}")
+                raise ScenarioError(f"unknown model reading {unknown[0]!r}; choose from {', '.join(KEYS)}")
             kw["model"] = dataclasses.replace(self.model, **kw["model"])
         params = dataclasses.replace(self.params, **{k: kw.pop(k) for k in ("F", "B", "J", "bond_strength")
                                                     if k in kw})
@@ -178,7 +180,7 @@ _SECTIONS = {
     "environment": {"kind", "cylinder_radius", "gap", "path", "scale", "offset", "far_yaw", "far_offset"},
     "goal": {"point"},
     "spawn": {"min_distance", "spread", "area"},
-    "model": set(READINGS),
+    "model": set(KEYS),
 }
 
 

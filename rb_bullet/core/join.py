@@ -140,9 +140,10 @@ class BuildResult:
 
 
 def truss_params(model: Model, **kw) -> truss.TrussParams:
-    """The paper's ``TrussParams`` read as ``model`` says: moment unit, reference point, axial sign, what is sensed."""
+    """The paper's ``TrussParams`` read as ``model`` says (its truss readings and ``tet_radius``)."""
     return truss.TrussParams(**{"moment_unit": model.length_unit, "moment_about": model.moment_about,
-                                "axial": model.axial, "sensed_at": model.sensed_at, **kw})
+                                "axial": model.axial, "sensed_at": model.sensed_at, "tet_radius": model.tet_radius,
+                                "tet_orient": model.tet_orient, "env_nodes": model.env_nodes, **kw})
 
 
 def join(res: BuildResult, lay: Layout, robot: StoppedRobot, fem: truss.TrussParams | None = None,

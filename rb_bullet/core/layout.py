@@ -229,7 +229,7 @@ def spawn_pose(sc: Scenario, lay: Layout, side: int, st: Structure, obs: Obstacl
                       and sign * (c[0] - edge) < 0] if st.n_robots else []
             back = min([sign * (c[0] - edge) for c in on_top], default=-robot.ARM)
             x = edge + sign * (min(back, -robot.ARM) - robot.ARM - extra)
-            xy = np.array([x, rng.uniform(-2.0, 2.0)])
+            xy = np.array([x, rng.uniform(-sc.model.lateral, sc.model.lateral)])   # the band: Model.lateral
             if turned:
                 xy, yaw = lay.far.points(np.array([xy[0], xy[1], 0.0]))[:2], yaw + lay.far.yaw
         pose = flat_pose(xy, yaw)

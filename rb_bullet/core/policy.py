@@ -22,6 +22,9 @@ Policies:
 """
 from __future__ import annotations
 
+import inspect
+from functools import lru_cache
+
 import numpy as np
 
 from .config import GaitParams
@@ -55,6 +58,8 @@ def candidates(pose: Pose, bonded, obs: Obstacles, goal: np.ndarray, params: Gai
     no single flip makes progress over ``best_so_far``.
     """
     flips = find_flips_many([(pose, k) for k in bonded], obs, params)
+    if not params.perch:
+        flips = [f for f in flips if not astride(f, obs, params.contact_tol)]
     if flips:
         scores = distance(np.stack([f.pose.spheres() for f in flips]), goal, params.measure)
         for f, d in zip(flips, scores.tolist()):
@@ -68,6 +73,20 @@ def candidates(pose: Pose, bonded, obs: Obstacles, goal: np.ndarray, params: Gai
         for i, d in zip(owner, best_distances(pairs, obs, goal, params)):
             flips[i].value = min(flips[i].value, float(d))
     return flips
+
+
+def astride(f: Flip, obs: Obstacles, tol: float) -> bool:
+    """Whether flip ``f`` ends with the robot astride one sphere of the structure.
+
+    Astride: two or more of its spheres touch, and all they touch is one and
+    the same joined sphere (the reading ``perch``; a robot balanced upright on
+    a peer's sphere, bonded to it on both sides).
+    """
+    spheres = f.pose.spheres()
+    touching = [obs.partners(spheres[j], tol) for j in _bonded_after(f)]
+    if sum(1 for t in touching if t) < 2:
+        return False
+    return len({what for t in touching for what, _ in t}) == 1 and touching[0][0][0] != "env"
 
 
 def progresses(d_new: float, d_best: float, margin: float) -> bool:
@@ -107,14 +126,24 @@ def choose(pose: Pose, bonded, obs: Obstacles, goal: np.ndarray, params: GaitPar
     return policy(pose, bonded, obs, np.asarray(goal, dtype=float), params, best_so_far, last_pivot, visited)
 
 
-def stop_or_go(best: Flip, best_so_far: float, params: GaitParams, visited=None):
-    """Algorithm 1's stop rule for a chosen ``best`` flip: ``(best, None)``, or ``(None, "reversal")``.
+def stop_or_go(best: Flip, best_so_far: float, params: GaitParams, visited=None, pose: Pose | None = None,
+               goal: np.ndarray | None = None):
+    """Algorithm 1's stop rule for a chosen ``best`` flip from ``pose``: ``(best, None)``, or ``(None, "reversal")``.
 
     Asks the stop rule registered as ``params.reversal`` (``core.registry.STOP_RULES``).
     """
-    if STOP_RULES.get(params.reversal)(best, best_so_far, params, visited):
+    rule = STOP_RULES.get(params.reversal)
+    where = {"pose": pose, "goal": goal} if _sees_pose(rule) else {}   # a rule of four arguments still works
+    if rule(best, best_so_far, params, visited, **where):
         return None, "reversal"
     return best, None
+
+
+@lru_cache(maxsize=None)
+def _sees_pose(rule) -> bool:
+    """Whether a stop rule takes the robot's ``pose`` and ``goal`` (the keywords, or ``**kw``)."""
+    ps = inspect.signature(rule).parameters.values()
+    return any(p.kind is p.VAR_KEYWORD for p in ps) or {"pose", "goal"} <= {p.name for p in ps}
 
 
 def _returns(best: Flip, visited) -> bool:
@@ -122,15 +151,34 @@ def _returns(best: Flip, visited) -> bool:
 
 
 @STOP_RULES.register("progress")
-def no_progress(best: Flip, best_so_far: float, params: GaitParams, visited=None) -> bool:
+def no_progress(best: Flip, best_so_far: float, params: GaitParams, visited=None, pose=None, goal=None) -> bool:
     """The best step gets no closer than the best so far (by ``params.margin``), or returns to a visited pose."""
     return not progresses(best.value, best_so_far, params.margin) or _returns(best, visited)
 
 
 @STOP_RULES.register("undo")
-def undoes(best: Flip, best_so_far: float, params: GaitParams, visited=None) -> bool:
+def undoes(best: Flip, best_so_far: float, params: GaitParams, visited=None, pose=None, goal=None) -> bool:
     """The literal reversal of Algorithm 1: the best step, closer or not, returns to a pose the robot has been in."""
     return _returns(best, visited)
+
+
+@STOP_RULES.register("nearest")
+def same_nearest(best: Flip, best_so_far: float, params: GaitParams, visited=None, pose=None, goal=None) -> bool:
+    """Algorithm 1's test word for word: the sphere nearest the goal after the best step is the one nearest now.
+
+    The robot senses the goal's direction at its spheres; the step's direction
+    is "the sphere nearest the goal". When the best next step would leave that
+    the same sphere (``next_move_direction == last_move_direction``), the robot
+    stops. A return to a visited pose stops it too. Needs ``pose`` (the robot's
+    pose now) and ``goal``; without them only the return is asked.
+    """
+    if _returns(best, visited):
+        return True
+    if pose is None or goal is None:
+        return False
+    g = np.asarray(goal, dtype=float)
+    now = int(np.argmin(np.linalg.norm(pose.spheres() - g, axis=1)))
+    return now == int(np.argmin(np.linalg.norm(best.pose.spheres() - g, axis=1)))
 
 
 def _scored(pose: Pose, bonded, obs: Obstacles, goal: np.ndarray, params: GaitParams, best_so_far: float,
@@ -138,7 +186,7 @@ def _scored(pose: Pose, bonded, obs: Obstacles, goal: np.ndarray, params: GaitPa
     flips = candidates(pose, bonded, obs, goal, params, best_so_far, ahead=ahead)
     if not flips:
         return None, "stuck"
-    return stop_or_go(min(flips, key=lambda f: (f.value, f.score)), best_so_far, params, visited)
+    return stop_or_go(min(flips, key=lambda f: (f.value, f.score)), best_so_far, params, visited, pose, goal)
 
 
 @POLICIES.register("lookahead")
@@ -180,7 +228,7 @@ def search_policy(pose: Pose, bonded, obs: Obstacles, goal: np.ndarray, params: 
         return None, "reversal" if find_flips_many([(pose, k) for k in bonded], obs, params) else "stuck"
     best = path[0]
     best.value = d
-    return stop_or_go(best, best_so_far, params, visited)
+    return stop_or_go(best, best_so_far, params, visited, pose, goal)
 
 
 def search(pose: Pose, bonded, obs: Obstacles, goal: np.ndarray, params: GaitParams) -> tuple[list[Flip], float]:

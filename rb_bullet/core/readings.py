@@ -41,10 +41,24 @@ READINGS = {
     "recruit_rule": RECRUITMENT_RULES,
     "hang": ("allowed", "forbidden"),
     "joints": JOINTS,
+    "perch": ("allowed", "forbidden"),
+    "env_nodes": ("surface", "inside"),
+    "tet_orient": ("cube", "upright"),
 }
+#: Where the paper is silent on a number, the model's numeric parameters: each name's
+#: ``(default, low, high, integral)``, the bounds inclusive (``Model``; docs/fidelity.md). A record names
+#: one only when it differs from its default.
+PARAMETERS = {
+    "flip_budget": (200, 1, 100_000, True),
+    "margin": (0.05, 0.0, 10.0, False),
+    "tet_radius": (0.25, 0.01, 0.49, False),
+    "lateral": (2.0, 0.0, 50.0, False),
+}
+#: Every key of ``[model]``: the readings, then the parameters.
+KEYS = (*READINGS, *PARAMETERS)
 #: What every stored record's ``model`` is relative to: a record (and its run id) names the readings off
 #: these (the model's readings when records began), so a record keeps its meaning when a default changes.
-RECORD_BASE = {k: v[0] for k, v in READINGS.items()}
+RECORD_BASE = {**{k: v[0] for k, v in READINGS.items()}, **{k: v[0] for k, v in PARAMETERS.items()}}
 #: The adopted readings (``Model``'s defaults; evidence in "How the model maps to the paper"): the bridge's
 #: gap between the edge cylinders' axes (the paper measures "to sphere centers"), moments in weight x sphere
 #: diameter and the literal reversal (a return to a visited pose): at 10 seeds a cell, 10 of the 25 claims
@@ -108,6 +122,24 @@ class Model:
             something (``forbidden``: the paper's "until another sphere touches", read literally).
         joints: the pivot joints a robot uses: both per sphere (``2dof``, roll and hinge) or the
             hinge alone (``hinge``, roll locked: the firmware's one-joint robot).
+        perch: whether a flip may end with the robot astride one sphere of the structure (two or
+            more of its spheres touching that one sphere and nothing else: ``allowed``), or such
+            a flip is not taken (``forbidden``; ``core.policy.candidates``).
+        env_nodes: where an environment contact's node tetrahedron sits: at the contact point on
+            the ``surface``, or ``inside`` the environment, one sphere radius below the surface
+            (the sphere's center mirrored through the contact; the paper: "inside the
+            environment at the location of each environmental contact").
+        tet_orient: the one orientation all node tetrahedra share: on alternate corners of a
+            world-aligned ``cube``, or ``upright`` (one vertex straight up, one edge of the
+            base along x).
+        flip_budget: the flip budget of one robot (``GaitParams.max_flips``); it stops with
+            ``budget`` after that many flips.
+        margin: the progress rule's margin, in sphere radii (``GaitParams.margin``): how much
+            closer a flip must bring the robot to count as progress (the ``progress`` stop
+            rule, and whether the look-ahead looks a second flip ahead).
+        tet_radius: the node tetrahedra's circumradius, in sphere radii (``TrussParams``).
+        lateral: half the width of a ledge's spawn band (a chain's, a cantilever's, a
+            bridge's), in sphere radii: a robot starts at y ~ U(-lateral, lateral).
     """
 
     force_unit: str = DEFAULTS["force_unit"]
@@ -124,10 +156,19 @@ class Model:
     recruit_rule: str = DEFAULTS["recruit_rule"]
     hang: str = DEFAULTS["hang"]
     joints: str = DEFAULTS["joints"]
+    perch: str = DEFAULTS["perch"]
+    env_nodes: str = DEFAULTS["env_nodes"]
+    tet_orient: str = DEFAULTS["tet_orient"]
+    flip_budget: int = DEFAULTS["flip_budget"]
+    margin: float = DEFAULTS["margin"]
+    tet_radius: float = DEFAULTS["tet_radius"]
+    lateral: float = DEFAULTS["lateral"]
 
     def __post_init__(self):
         for name, allowed in READINGS.items():
             choice(getattr(self, name), allowed, f"model.{name}", error=ScenarioError)
+        for name in PARAMETERS:
+            object.__setattr__(self, name, parameter(name, getattr(self, name)))
 
     @property
     def weight_unit(self) -> float:
@@ -141,28 +182,50 @@ class Model:
 
     def changed(self) -> dict[str, str]:
         """The readings that differ from the defaults, by name (empty for the defaults)."""
-        return {k: getattr(self, k) for k in READINGS if getattr(self, k) != DEFAULTS[k]}
+        return {k: getattr(self, k) for k in KEYS if getattr(self, k) != DEFAULTS[k]}
 
     def recorded(self, bridge: bool = True) -> dict[str, str]:
         """The readings a record names: those that differ from ``RECORD_BASE`` (a bridge's only if ``bridge``)."""
-        return {k: getattr(self, k) for k in READINGS
+        return {k: getattr(self, k) for k in KEYS
                 if getattr(self, k) != RECORD_BASE[k] and (bridge or k not in BRIDGE_ONLY)}
 
     def gait(self, **kw) -> "GaitParams":
-        """``GaitParams`` with this model's policy, measure, reversal rule, hang and joints (``kw`` sets the rest)."""
+        """``GaitParams`` with this model's climb readings and parameters (``kw`` sets the rest)."""
         return GaitParams(**{"policy": self.policy, "measure": self.measure, "reversal": self.reversal,
-                             "hang": self.hang == "allowed", "joints": self.joints, **kw})
+                             "hang": self.hang == "allowed", "perch": self.perch == "allowed",
+                             "joints": self.joints, "max_flips": self.flip_budget, "margin": self.margin, **kw})
+
+
+def parameter(name: str, value):
+    """``value`` as model parameter ``name`` (``PARAMETERS``): an int or a float within its bounds.
+
+    Raises:
+        ScenarioError: not a number, or out of bounds (one line, naming the key).
+    """
+    _, lo, hi, integral = PARAMETERS[name]
+    if isinstance(value, str):
+        try:
+            value = float(value)
+        except ValueError:
+            pass
+    if integral:
+        return integer(value, f"model.{name}", lo=lo, hi=hi, error=ScenarioError)
+    return number(value, f"model.{name}", lo=lo, hi=hi, error=ScenarioError)
 
 
 def parse_readings(items) -> dict[str, str]:
-    """``["KEY=VALUE", ...]`` (the command line's ``--model``) as a dict, checked against ``READINGS``."""
+    """``["KEY=VALUE", ...]`` (the command line's ``--model``) as a dict, checked (a parameter's as a number)."""
     out = {}
     for item in items or ():
         key, sep, value = str(item).partition("=")
         key, value = key.strip(), value.strip()
-        if not sep or key not in READINGS:
-            raise ScenarioError(f"--model takes KEY=VALUE with KEY one of {', '.join(READINGS)}, got {item!r}")
-        if out.setdefault(key, choice(value, READINGS[key], f"model.{key}", error=ScenarioError)) != value:
+        if not sep or key not in KEYS:
+            raise ScenarioError(f"--model takes KEY=VALUE with KEY one of {', '.join(KEYS)}, got {item!r}")
+        if key in PARAMETERS:
+            value = parameter(key, value)
+        else:
+            choice(value, READINGS[key], f"model.{key}", error=ScenarioError)
+        if out.setdefault(key, value) != value:
             raise ScenarioError(f"--model {key} is given twice, as {out[key]} and {value}: give one")
     return out
 
@@ -185,6 +248,8 @@ class GaitParams:
         lazy: look a second flip ahead only when no single flip makes progress.
         measure: ``sphere`` (the sphere nearest the goal) or ``center``: the robot's distance.
         max_flips: the flip budget of one robot.
+        perch: whether a flip may end with the robot astride one sphere of the structure
+            (``Model.perch``; ``core.policy.candidates``).
         reversal: when a robot stops by reversal (``Model.reversal``, ``policy.choose``); the
             default is the model's, read once from ``DEFAULTS``.
     """
@@ -194,14 +259,15 @@ class GaitParams:
     directions: int = 16
     max_angle: float = 1.2 * np.pi
     sample_angle: float = np.radians(6.0)
-    margin: float = 0.05
+    margin: float = DEFAULTS["margin"]
     contact_tol: float = 1e-3
     beam: int = 4
     search_nodes: int = 40
     hang: bool = DEFAULTS["hang"] == "allowed"
+    perch: bool = DEFAULTS["perch"] == "allowed"
     lazy: bool = True
     measure: str = DEFAULTS["measure"]
-    max_flips: int = 200
+    max_flips: int = DEFAULTS["flip_budget"]
     reversal: str = DEFAULTS["reversal"]
 
     def __post_init__(self):

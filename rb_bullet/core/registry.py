@@ -116,8 +116,9 @@ RECRUITMENT_RULES: Registry = Registry(
 
 #: Algorithm 1's stop by reversal: whether a robot's best next flip would take it back (``core.policy``).
 STOP_RULES: Registry = Registry(
-    "stop rule", ("progress", "undo"), "rb_bullet.core.policy",
-    "reverses(best: Flip, best_so_far, params, visited) -> bool: True stops the robot (reason 'reversal')")
+    "stop rule", ("progress", "undo", "nearest"), "rb_bullet.core.policy",
+    "reverses(best: Flip, best_so_far, params, visited[, pose=None, goal=None]) -> bool: True stops the robot "
+    "(reason 'reversal'); a rule that names pose and goal gets the robot's pose now and its goal")
 
 #: Which connections a robot's sensed force averages (the paper's section 3; ``core.sensing``).
 SENSED_AT: Registry = Registry(

@@ -51,6 +51,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .checks import choice, number, vector
+from .contact import contact_stress
 from .readings import DEFAULTS, LENGTH_UNITS, READINGS
 from .robot import N_SPHERES
 from .sensing import sensed_force
@@ -61,12 +62,15 @@ from .truss_solver import StructureError, assemble
 #: Shortest element accepted, in sphere radii (shorter means coincident nodes).
 MIN_ELEMENT_LENGTH = 1e-6
 
-# Regular tetrahedron, circumradius 1, on alternate corners of a cube aligned
-# with the world axes. Every tetrahedron uses this same world-fixed
-# orientation (it does not turn with its robot), so the mesh of a structure
-# depends on positions only. Half turns about the world axes map it onto
-# itself (so they are exact symmetries of the mesh); mirrors do not.
+# Regular tetrahedra, circumradius 1, in the orientations of ``tet_orient``: on alternate corners of a cube
+# aligned with the world axes (``cube``), or a vertex straight up and a base edge along x (``upright``).
+# Every tetrahedron uses the same world-fixed orientation (it does not turn with its robot), so the mesh of
+# a structure depends on positions only. Half turns about the world axes map the cube's onto itself (so
+# they are exact symmetries of its mesh); mirrors do not.
 _TET = np.array([[1, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1]], dtype=float) / math.sqrt(3.0)
+_UP = np.radians([90.0, 210.0, 330.0])
+_TETS = {"cube": _TET, "upright": np.vstack([[0.0, 0.0, 1.0], np.stack(
+    [math.sqrt(8.0) / 3.0 * np.cos(_UP), math.sqrt(8.0) / 3.0 * np.sin(_UP), np.full(3, -1.0 / 3.0)], axis=1)])}
 _IN_TET = np.array([(i, j) for i in range(4) for j in range(i + 1, 4)])      # (6, 2)
 _CROSS = np.array([(i, j) for i in range(4) for j in range(4)])              # (16, 2)
 _TETS_PER_ROBOT = 1 + N_SPHERES  # center, then spheres 0..2
@@ -79,7 +83,11 @@ class TrussParams:
     Attributes:
         tet_radius: circumradius of each node tetrahedron, in sphere radii;
             in (0, 0.5) so tetrahedra of touching parts cannot overlap. All
-            tetrahedra share one world-fixed orientation.
+            tetrahedra share one world-fixed orientation, ``tet_orient``'s
+            (``Model.tet_orient``: ``cube`` or ``upright``).
+        env_nodes: where an environment contact's tetrahedron sits: at the
+            contact point (``surface``) or one sphere radius ``inside`` the
+            environment (``Model.env_nodes``).
         k_sphere: EA of the elements inside a tetrahedron (the paper's
             "in-sphere" elements), in weights.
         k_bond: EA of sphere-sphere and sphere-environment elements.
@@ -116,15 +124,16 @@ class TrussParams:
     axial: str = DEFAULTS["axial"]
     sensed_at: str = DEFAULTS["sensed_at"]
     gravity: tuple[float, float, float] = (0.0, 0.0, -1.0)
+    tet_orient: str = DEFAULTS["tet_orient"]
+    env_nodes: str = DEFAULTS["env_nodes"]
 
     def __post_init__(self) -> None:
         for name in ("k_sphere", "k_bond", "k_arm", "node_load", "contact_radius", "moment_unit"):
             if not (name == "moment_unit" and self.moment_unit == math.inf):   # inf: bending left out
                 number(getattr(self, name), f"TrussParams.{name}", lo=0.0, lo_open=True)
         number(self.tet_radius, "TrussParams.tet_radius", lo=0.0, lo_open=True, hi=0.5, hi_open=True)
-        choice(self.moment_about, READINGS["moment_about"], "TrussParams.moment_about")
-        choice(self.axial, READINGS["axial"], "TrussParams.axial")
-        choice(self.sensed_at, READINGS["sensed_at"], "TrussParams.sensed_at")
+        for name in ("moment_about", "axial", "sensed_at", "tet_orient", "env_nodes"):
+            choice(getattr(self, name), READINGS[name], f"TrussParams.{name}")
         try:
             g = vector(self.gravity, (3,), "TrussParams.gravity")
         except ValueError:
@@ -138,6 +147,11 @@ class TrussParams:
         """(3,) load on one sphere node, in weights."""
         g = np.asarray(self.gravity)
         return self.node_load * g / np.linalg.norm(g)
+
+    @property
+    def nodes(self) -> np.ndarray:
+        """(4, 3) a node tetrahedron's nodes about its point: ``tet_radius`` times ``tet_orient``'s unit one."""
+        return self.tet_radius * _TETS[self.tet_orient]
 
 
 @dataclass(frozen=True)
@@ -207,7 +221,7 @@ class TrussResult:
     reuse: object = field(default=None, repr=False, compare=False)
 
 
-def _connections(structure: Structure, moment_about: str = "center"):
+def _connections(structure: Structure, moment_about: str = "center", env_nodes: str = "surface"):
     """Tetrahedron points and the A/B tetrahedra of every connection.
 
     Returns:
@@ -216,14 +230,15 @@ def _connections(structure: Structure, moment_about: str = "center"):
         in [robot, sphere] order, then m bonds): A and B tetrahedron indices
         and the (3,) point the connection's moment is taken about (an arm's:
         its robot's center, or with ``moment_about="sphere"`` its sphere's;
-        a bond's: its contact point).
+        a bond's: its contact point). An environment bond's point is its
+        contact, or with ``env_nodes="inside"`` its sphere's center mirrored through it.
     """
     n = structure.n_robots
     a, b, bpts = structure.bond_table()
     env = b[:, 0] < 0
+    at = bpts[env] if env_nodes == "surface" else 2.0 * bpts[env] - structure.spheres[a[env, 0], a[env, 1]]
     points = np.concatenate([
-        np.concatenate([structure.centers[:, None], structure.spheres], axis=1).reshape(-1, 3),
-        bpts[env]])
+        np.concatenate([structure.centers[:, None], structure.spheres], axis=1).reshape(-1, 3), at])
     robot_tet = _TETS_PER_ROBOT * np.arange(n)
     arm_a = np.repeat(robot_tet, N_SPHERES)
     arm_b = (robot_tet[:, None] + 1 + np.arange(N_SPHERES)).ravel()
@@ -239,7 +254,7 @@ def _connections(structure: Structure, moment_about: str = "center"):
 
 def _tet_block(params: TrussParams) -> np.ndarray:
     """(12, 12) stiffness of one tetrahedron's 6 inner elements (the same for all)."""
-    x = params.tet_radius * _TET
+    x = params.nodes
     i, j = _IN_TET[:, 0], _IN_TET[:, 1]
     d = x[j] - x[i]
     length = np.linalg.norm(d, axis=1)
@@ -304,27 +319,6 @@ def _guess_vector(guess, n: int, free: np.ndarray, bond_a, bond_b, tet_a, tet_b)
     return u[free].ravel()
 
 
-def contact_stress(axial, shear, bending, torsion, radius: float) -> np.ndarray:
-    """Von Mises stress on a circular contact of radius a from its forces and moments.
-
-    sigma = |N| / A + |M_b| a / I and tau = |V| / A + |T| a / J_p, with
-    A = pi a^2, I = pi a^4 / 4, J_p = pi a^4 / 2; stress = sqrt(sigma^2 + 3 tau^2).
-
-    Args:
-        axial, shear: (m,) forces N and V, in weights.
-        bending, torsion: (m,) moments M_b and T, in weight x sphere radius.
-        radius: contact radius a, in sphere radii.
-
-    Returns:
-        (m,) stress, in weight / sphere radius^2.
-    """
-    a = radius
-    area, inertia, polar = math.pi * a * a, math.pi * a ** 4 / 4, math.pi * a ** 4 / 2
-    sigma = np.abs(axial) / area + np.abs(bending) * a / inertia
-    tau = np.abs(shear) / area + np.abs(torsion) * a / polar
-    return np.sqrt(sigma ** 2 + 3 * tau ** 2)
-
-
 def _split(vec, axis):
     """Signed component along ``axis`` and magnitude of the rest: (G,), (G,)."""
     along = np.einsum("ij,ij->i", vec, axis)
@@ -380,8 +374,8 @@ def solve(structure: Structure, params: TrussParams = TrussParams(), strict: boo
     if not grounded.any():
         return _empty_result(n, m, floating)
 
-    points, tet_a, tet_b, ref = _connections(structure, params.moment_about)
-    x = points[:, None, :] + params.tet_radius * _TET[None]          # (T, 4, 3) nodes
+    points, tet_a, tet_b, ref = _connections(structure, params.moment_about, params.env_nodes)
+    x = points[:, None, :] + params.nodes[None]                      # (T, 4, 3) nodes
     n_tet = _TETS_PER_ROBOT * n
     # free tetrahedra: those of grounded robots, numbered in order; the rest fixed
     free_id = np.full(len(points), -1, dtype=np.int64)
@@ -416,7 +410,7 @@ def solve(structure: Structure, params: TrussParams = TrussParams(), strict: boo
     u = np.zeros_like(x)
     n_arms = N_SPHERES * int(grounded.sum())       # arms come first in conn, all between free tets
     x0 = _guess_vector(guess, n, free, bond_a, bond_b, tet_a[3 * n:], tet_b[3 * n:])
-    u_free, iterations, reuse = solve_free(k, dblk, off, rows, cols, n_arms, points[free], params.tet_radius * _TET,
+    u_free, iterations, reuse = solve_free(k, dblk, off, rows, cols, n_arms, points[free], params.nodes,
                                            f.ravel(), method, x0, free, getattr(guess, "reuse", None))
     u[free] = u_free.reshape(-1, 4, 3)
 
