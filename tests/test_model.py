@@ -381,6 +381,9 @@ def test_astride_is_two_spheres_on_one_peer_sphere_and_nothing_else():
     # a second peer sphere under sphere 1: two things touched, not astride
     two = np.stack([peer, c[1] - [0.0, 0.0, 2.0]])
     assert not astride(f, Obstacles(env, two, np.array([[7, 1], [8, 0]])), 1e-3)
+    # the pivot clear, the two that landed on the one peer sphere: astride (the order does not matter)
+    assert astride(Flip(2, np.zeros(2), 0.5, 1, pose, 0.0, also=(0,)), Obstacles(env, peer[None], np.array([[7, 1]])),
+                   1e-3)
     # one sphere touching alone is a hang, not a perch
     assert not astride(Flip(0, np.zeros(2), 0.5, -1, pose, 0.0), Obstacles(env, peer[None], np.array([[7, 1]])), 1e-3)
     assert Model(perch="forbidden").gait().perch is False and Model().gait().perch is True

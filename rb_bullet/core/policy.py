@@ -86,7 +86,8 @@ def astride(f: Flip, obs: Obstacles, tol: float) -> bool:
     touching = [obs.partners(spheres[j], tol) for j in _bonded_after(f)]
     if sum(1 for t in touching if t) < 2:
         return False
-    return len({what for t in touching for what, _ in t}) == 1 and touching[0][0][0] != "env"
+    what = {w for t in touching for w, _ in t}
+    return len(what) == 1 and "env" not in what
 
 
 def progresses(d_new: float, d_best: float, margin: float) -> bool:
