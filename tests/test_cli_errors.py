@@ -72,6 +72,10 @@ SCENARIO_ROWS = [
     (["scenario", "tower", "--active", "1.5"], "--active: not an integer: '1.5'"),
     (["scenario", "tower", "--active", "four"], "--active: not an integer: 'four'"),
     (["scenario", "tower", "--active", "65"], "active must be an integer in [1, 64], got 65"),
+    (["scenario", "tower", "--model", "flip_budget=0"], "model.flip_budget must be an integer in [1, 100000], got 0"),
+    (["scenario", "chain", "--model", "lateral=wide"], "model.lateral must be a number, got 'wide'"),
+    (["scenario", "tower", "--model", "perch=sometimes"], "model.perch must be one of"),
+    (["scenario", "tower", "--model", "tet_radius=0.5"], "model.tet_radius must be <= 0.49, got 0.5"),
     (["scenario", "tower", "--active-load", "half"], "--active-load: invalid choice: 'half'"),
     (["scenario", "--scenario-file", "active_text.toml"], "active must be an integer, got '4'"),
     (["scenario", "--scenario-file", "active_half.toml"], "active must be an integer, got 2.5"),
@@ -153,7 +157,7 @@ SOAK_ROWS = [
     (["tools/soak.py", "--robots-max", "5"], "--robots-max needs --robots"),
 ]
 
-# ---- rows for tools/sweep.py and tools/figures.py (owned by another engineer: add more here) ----
+# ---- rows for tools/sweep.py and tools/figures.py ----
 # A row's first item ending in ".py" runs that script from the checkout.
 SWEEP_ROWS: list = [
     (["tools/sweep.py", "--scenario", "moon", "--out", "sweep"], "unknown scenario 'moon'"),
@@ -166,6 +170,7 @@ SWEEP_ROWS: list = [
     (["tools/sweep.py", "--scenario", "tower", "--seed-start", str(2**63 - 1), "--seeds", "2", "--out", "sweep"],
      "runs past the largest seed"),
     (["tools/sweep.py", "--scenario", "tower", "--out", ""], "--out needs a folder name"),
+    (["tools/sweep.py", "--scenario", "tower", "--model", "margin=-1", "--out", "sweep"], "model.margin must be >= 0"),
     (["tools/sweep.py", "--scenario", "tower", "--workers", "100000", "--out", "sweep"],
      "--workers must be at most 256"),
 ]
