@@ -79,3 +79,22 @@ def test_the_scorecard_command_gives_the_section(tmp_path):
                           "--out", str(tmp_path / "x.md"), "--intervals", "-1"], cwd=REPO, capture_output=True,
                          text=True, timeout=120)
     assert bad.returncode == 2 and "--intervals" in bad.stderr and not (tmp_path / "x.md").exists()
+
+
+def test_one_command_draws_the_figures_and_writes_the_page_that_links_them(tmp_path):
+    figs, out = tmp_path / "figs", tmp_path / "r.md"
+    p = subprocess.run([sys.executable, "tools/results.py", "--records", "docs/records/m100-cantilever-F.jsonl.gz",
+                        "docs/records/m100-chain-F.jsonl.gz", "--out", str(out), "--figures", str(figs), "--draw"],
+                       cwd=REPO, capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr
+    drawn = sorted(x.name for x in figs.glob("*.png"))
+    assert {"growth_chain.png", "growth_cantilever.png", "final_vs_F_chain.png", "chain_profile.png",
+            "shape_vs_k.png"} <= set(drawn) and "growth_tower.png" not in drawn   # no towers in these records
+    text = out.read_text()
+    assert all(name in text for name in drawn)
+    # a --figures that is a file: one line, exit 2, nothing written
+    (tmp_path / "a_file").write_text("x")
+    bad = subprocess.run([sys.executable, "tools/results.py", "--records", "docs/records/m100-chain-F.jsonl.gz",
+                          "--out", str(tmp_path / "x.md"), "--figures", str(tmp_path / "a_file"), "--draw"],
+                         cwd=REPO, capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and "--figures" in bad.stderr and not (tmp_path / "x.md").exists()

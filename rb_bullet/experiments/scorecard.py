@@ -251,6 +251,19 @@ def check_records(records: list[dict], flag: str = "--records") -> None:
             raise ValueError(f"{flag}: record {r['run_id']}: growth's series differ in length")
 
 
+def draw(records: list[dict], folder: Path) -> list[Path]:
+    """Every figure the records allow, into ``folder`` (created): ``figures.make_figures``'s and the shape against k."""
+    from . import figures, shapes
+
+    folder.mkdir(exist_ok=True)
+    written = figures.make_figures(records, folder)
+    tab = shapes.table(an.ok(records), 40, 0)     # the shapes command's default draws and seed
+    if tab:
+        shapes.figure(tab, folder / "shape_vs_k.png")
+        written.append(folder / "shape_vs_k.png")
+    return written
+
+
 def main(argv=None) -> int:
     """The results command; its exit status."""
     ap = Parser(prog="tools/results.py", description="Regenerate docs/results.md from sweep records.")
@@ -258,6 +271,9 @@ def main(argv=None) -> int:
                     help="sweep folders or packed records (.jsonl.gz)")
     ap.add_argument("--out", default="docs/results.md", help="the Markdown file to write (default docs/results.md)")
     ap.add_argument("--figures", default="docs/figures", help="folder of the figures to link (default docs/figures)")
+    ap.add_argument("--draw", action="store_true",
+                    help="first draw the records' figures into --figures (growth, final values, profiles, the "
+                         "shape against the number of structures summed), so one command makes the page and them")
     ap.add_argument("--scale", type=pos_float, default=1.0, help="also score at F = S x the paper's F")
     ap.add_argument("--intervals", type=int, default=0, metavar="N",
                     help="also give each claim's fitted figures a 95%% bootstrap interval over N resamples "
@@ -280,6 +296,11 @@ def main(argv=None) -> int:
     out = Path(args.out)
     if not out.resolve().parent.is_dir():
         die(f"--out {out}: parent folder does not exist")
+    if args.draw and not args.figures:
+        die("--draw needs a --figures folder to draw into")
+    if args.draw and (Path(args.figures).exists() and not Path(args.figures).is_dir()
+                      or not Path(args.figures).resolve().parent.is_dir()):
+        die(f"--figures {args.figures}: not a folder, or its parent folder does not exist")
     try:
         records = load_checked(args.records, one_reading=True)
         second = load_checked(args.second, one_reading=True) if args.second else None
@@ -300,6 +321,8 @@ def main(argv=None) -> int:
     command = "python tools/results.py " + " ".join(
         a if " " not in a else repr(a) for a in (sys.argv[1:] if argv is None else argv))
     fig = Path(args.figures) if args.figures else None
+    if args.draw:
+        draw(records, fig)
     atomic_write(out, render(records, args.scale, fig if fig and fig.is_dir() else None, out,
                              "\n\n".join(note) or None, args.records, command, second, args.intervals) + "\n")
     print(f"wrote {out}")
