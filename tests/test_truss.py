@@ -415,7 +415,7 @@ def test_upright_tetrahedron_is_regular_with_a_vertex_up():
     edges = [np.linalg.norm(x[i] - x[j]) for i in range(4) for j in range(i + 1, 4)]
     np.testing.assert_allclose(edges, 0.3 * np.sqrt(8.0 / 3.0), rtol=1e-12)      # regular: a = R sqrt(8/3)
     np.testing.assert_allclose(x[0], [0.0, 0.0, 0.3], atol=1e-15)
-    np.testing.assert_allclose(x[2, 2], x[3, 2]) and np.testing.assert_allclose(x[2, 1], x[3, 1])  # an edge along x
+    np.testing.assert_allclose(x[2, 1:], x[3, 1:], atol=1e-15)       # vertices 2 and 3: an edge along x
 
 
 @pytest.mark.parametrize("change", [{"env_nodes": "inside"}, {"tet_orient": "upright"}, {"tet_radius": 0.1}])
