@@ -152,16 +152,12 @@ def _main(argv=None) -> int:
         else:
             raise ScenarioError("name a scenario (tower, chain, cantilever, bridge) or use --scenario-file or --list")
         readings = parse_readings(args.model)
-        if args.policy is not None:
-            if readings.get("policy", args.policy) != args.policy:
-                raise ScenarioError(f"--policy {args.policy} and --model policy={readings['policy']} disagree: "
-                                    "give one")
-            readings["policy"] = args.policy
-        if args.joints is not None:
-            if readings.get("joints", args.joints) != args.joints:
-                raise ScenarioError(f"--joints {args.joints} and --model joints={readings['joints']} disagree: "
-                                    "give one")
-            readings["joints"] = args.joints
+        for key in ("policy", "joints"):   # the flags that set a reading, as --model KEY=... does
+            flag = getattr(args, key)
+            if flag is not None:
+                if readings.get(key, flag) != flag:
+                    raise ScenarioError(f"--{key} {flag} and --model {key}={readings[key]} disagree: give one")
+                readings[key] = flag
         for key in sorted(set(readings) & set(BRIDGE_ONLY)):
             if sc.structure != "bridge":
                 raise ScenarioError(f"--model {key} applies to a bridge only, not a {sc.structure}")

@@ -257,7 +257,7 @@ def draw(records: list[dict], folder: Path) -> list[Path]:
 
     folder.mkdir(exist_ok=True)
     written = figures.make_figures(records, folder)
-    tab = shapes.table(an.ok(records), 40, 0)     # the shapes command's default draws and seed
+    tab = shapes.table(an.ok(records), shapes.DRAWS, shapes.SEED)
     if tab:
         shapes.figure(tab, folder / "shape_vs_k.png")
         written.append(folder / "shape_vs_k.png")

@@ -28,6 +28,8 @@ from . import analysis as an
 from .sweep import PAPER_F
 
 KS = (1, 3, 5, 10, 20, 30, 50, 100)
+#: Random draws of k structures per k, and their seed: the command's defaults (and ``rb-bullet results --draw``'s).
+DRAWS, SEED = 40, 0
 
 
 def exponent(rs: list[dict], structure: str, align: str) -> float:
@@ -156,8 +158,8 @@ def main(argv=None) -> int:
                     help="sweep folders or packed records (.jsonl.gz) of one reading")
     ap.add_argument("--out", default="docs/shapes.md", help="the Markdown file to write")
     ap.add_argument("--figure", metavar="PNG", help="also draw the exponents against k here")
-    ap.add_argument("--draws", type=int, default=40, help="random draws per k (default 40)")
-    ap.add_argument("--seed", type=int, default=0, help="the draws' seed (default 0)")
+    ap.add_argument("--draws", type=int, default=DRAWS, help=f"random draws per k (default {DRAWS})")
+    ap.add_argument("--seed", type=int, default=SEED, help=f"the draws' seed (default {SEED})")
     args = ap.parse_args(argv)
     from ..core.atomic import atomic_write
     from .archive import load_checked
