@@ -98,9 +98,18 @@ def test_unpack_writes_a_sweep_folder_that_resumes(tmp_path):
     cmd = [sys.executable, "-m", "rb_bullet.experiments.archive", "--unpack"]
     ok = subprocess.run(cmd + [str(packed), str(tmp_path / "other")], capture_output=True, text=True, env=env)
     assert ok.returncode == 0 and "wrote 3 records" in ok.stdout
-    for bad in ([str(tmp_path / "missing.jsonl.gz"), str(tmp_path / "x")], [str(packed)]):
+    second = tmp_path / "q.jsonl.gz"
+    archive.pack([dict(recs[0], run_id="e" * 12)], second)
+    two = subprocess.run(cmd + [str(packed), str(second), str(tmp_path / "both")], capture_output=True, text=True,
+                         env=env)
+    assert two.returncode == 0 and "wrote 4 records" in two.stdout
+    truncated = tmp_path / "t.jsonl.gz"
+    truncated.write_bytes(packed.read_bytes()[:-12])
+    for bad in ([str(tmp_path / "missing.jsonl.gz"), str(tmp_path / "x")], [str(packed)],
+                [str(packed), str(truncated), str(tmp_path / "half")]):
         p = subprocess.run(cmd + bad, capture_output=True, text=True, env=env)
         assert p.returncode == 2 and len(p.stderr.splitlines()) == 1 and "Traceback" not in p.stderr, p.stderr
+    assert not (tmp_path / "half" / "records").exists() or not any((tmp_path / "half" / "records").iterdir())
 
 
 def test_a_truncated_pack_and_mixed_readings_are_one_line(tmp_path):

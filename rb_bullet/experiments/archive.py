@@ -16,6 +16,8 @@ resumes on another machine: it writes each record into a sweep folder's
 kept), and the sweep, run again with that ``--out``, skips them.
 
     python -m rb_bullet.experiments.archive --unpack docs/records/tower-F.jsonl.gz runs/sweeps/tower-F
+
+Several packed files unpack into one folder in one command (``--unpack A B FOLDER``).
 """
 from __future__ import annotations
 
@@ -52,9 +54,13 @@ def pack(records: list[dict], dest: str | Path) -> int:
     return len(by_id)
 
 
-def unpack(src: str | Path, folder: str | Path) -> int:
-    """Write the records of the packed file ``src`` into the sweep folder ``folder``; returns how many were new."""
-    records = read(src)  # every line checked before anything is written
+def unpack(src, folder: str | Path) -> int:
+    """Write the records of the packed file ``src`` (or list of files) into the sweep folder ``folder``.
+
+    Returns how many were new. Every line of every file is checked before anything is written.
+    """
+    srcs = [src] if isinstance(src, (str, Path)) else list(src)
+    records = [r for s in srcs for r in read(s)]
     store = RecordStore(folder)
     return sum(store.write(r) for r in records)
 
@@ -181,20 +187,21 @@ def load_checked(paths, one_reading: bool = False) -> list[dict]:
 def main(argv=None) -> int:
     """``SOURCE... DEST``: pack the records of the sweep folders (or packed files) SOURCE into DEST.
 
-    ``--unpack PACKED FOLDER``: write a packed file's records into a sweep folder (to resume the sweep).
+    ``--unpack PACKED... FOLDER``: write packed files' records into a sweep folder (to resume the sweep).
     """
     args = sys.argv[1:] if argv is None else argv
     if args[:1] == ["--unpack"]:
-        if len(args) != 3 or not args[1].endswith(SUFFIX):
-            print(f"usage: python -m rb_bullet.experiments.archive --unpack PACKED{SUFFIX} FOLDER", file=sys.stderr)
+        packed, folder = args[1:-1], args[-1:]
+        if not packed or not folder or not all(p.endswith(SUFFIX) for p in packed):
+            print(f"usage: python -m rb_bullet.experiments.archive --unpack PACKED{SUFFIX}... FOLDER", file=sys.stderr)
             return 2
         try:
-            n = unpack(args[1], args[2])
+            n = unpack(packed, folder[0])
         except _FAILS as e:   # SweepFolderError is a ValueError
             print(f"error: cannot unpack the records: {' '.join(str(e).split()) or type(e).__name__}",
                   file=sys.stderr)
             return 2
-        print(f"wrote {n} records into {Path(args[2]) / 'records'}")
+        print(f"wrote {n} records into {Path(folder[0]) / 'records'}")
         return 0
     if len(args) < 2 or not args[-1].endswith(SUFFIX):
         print(f"usage: python -m rb_bullet.experiments.archive SOURCE... DEST{SUFFIX}", file=sys.stderr)
