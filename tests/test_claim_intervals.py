@@ -149,3 +149,28 @@ def test_every_trend_is_a_claim_of_the_scorecard():
     ours = {(t[0], t[-1]) for t in ci.TRENDS} | {("bridge", n) for n in ci.BRIDGE_TRENDS} | \
         {(s, n) for s, n in ci.SHAPE_CLAIMS.items()} | {("cantilever", ci.STALL_CLAIM), ("cantilever", ci.KEEPS_CLAIM)}
     assert ours <= names, ours - names
+
+
+def test_the_j_stress_claims_read_the_stress_not_the_height():
+    """The paper: towers taller *and* more stressed as J falls; chains too. Each is its own claim, on its field."""
+    from rb_bullet.experiments import claims
+
+    def rec(structure, F, J, value, stress, seed):
+        n = list(range(1, 41))
+        return {"scenario": structure, "structure": structure, "F": F, "B": 3.0, "J": J, "seed": seed,
+                "robots": 40, "value": value, "peak_stress": stress, "error": None,
+                "spheres": tower(2, F, seed)["spheres"],
+                "growth": {"n": n, "value": [value * k / 40 for k in n], "peak_stress": [stress] * 40}}
+
+    Js = (1000, 5, 2, 1)
+    recs = [rec(s, F, J, 10.0 + i, 50.0 - 10 * i, seed) for s in ("tower", "chain") for F in (2.5, 5.0)
+            for i, J in enumerate(Js) for seed in (0, 1)]
+    cards = {(c["section"], c["claim"]): c for c in claims.scorecard(recs, 1.0, t1.read_paper())[0]}
+    assert cards[("tower", "smaller J taller (J=5 close to J=1000)")]["verdict"] == "reproduces"
+    stress = cards[("tower", "smaller J more stressed (J=5 close to J=1000)")]
+    assert stress["verdict"] == "does not" and "0/6 steps" in stress["ours"]
+    assert cards[("chain", "smaller J more stressed (as the tower, J=5 close to J=1000)")]["verdict"] == "does not"
+    flipped = [dict(r, peak_stress=100.0 - r["peak_stress"]) for r in recs]
+    cards = {(c["section"], c["claim"]): c for c in claims.scorecard(flipped, 1.0, t1.read_paper())[0]}
+    assert cards[("tower", "smaller J more stressed (J=5 close to J=1000)")]["verdict"] == "reproduces"
+    assert cards[("chain", "smaller J more stressed (as the tower, J=5 close to J=1000)")]["verdict"] == "reproduces"

@@ -83,6 +83,8 @@ def test_the_scorecard_command_gives_the_section(tmp_path):
 
 def test_one_command_draws_the_figures_and_writes_the_page_that_links_them(tmp_path):
     figs, out = tmp_path / "figs", tmp_path / "r.md"
+    figs.mkdir()
+    (figs / "crowd.png").write_bytes(b"")      # another study's figure in the same folder: not the page's
     p = subprocess.run([sys.executable, "tools/results.py", "--records", "docs/records/m100-cantilever-F.jsonl.gz",
                         "docs/records/m100-chain-F.jsonl.gz", "--out", str(out), "--figures", str(figs), "--draw"],
                        cwd=REPO, capture_output=True, text=True, timeout=600)
@@ -91,7 +93,7 @@ def test_one_command_draws_the_figures_and_writes_the_page_that_links_them(tmp_p
     assert {"growth_chain.png", "growth_cantilever.png", "final_vs_F_chain.png", "chain_profile.png",
             "shape_vs_k.png"} <= set(drawn) and "growth_tower.png" not in drawn   # no towers in these records
     text = out.read_text()
-    assert all(name in text for name in drawn)
+    assert all(name in text for name in drawn if name != "crowd.png") and "crowd" not in text
     # a --figures that is a file: one line, exit 2, nothing written
     (tmp_path / "a_file").write_text("x")
     bad = subprocess.run([sys.executable, "tools/results.py", "--records", "docs/records/m100-chain-F.jsonl.gz",

@@ -59,7 +59,11 @@ PAPER_CLAIMS = [
     ("height grows as F^0.67", "| tower | final height ~ sqrt(F) |", ["F^0.67 (R^2"]),
     ("peak stress as F^0.92", "| tower | final peak stress ~ F |", ["F^0.92 (R^2", "**reproduces**"]),
     ("J=5 close to J=1000 (as in the paper)", "| tower | smaller J taller", ["**reproduces**"]),
-    ("10 claims reproduce, 12 partly and 3 do not", "Verdicts: ", ["reproduces 10, partly 12, does not 3, not run 0"]),
+    ("11 claims reproduce, 13 partly and 3 do not", "Verdicts: ", ["reproduces 11, partly 13, does not 3, not run 0"]),
+    ("and more stressed ones (6 of 6 steps, as in the paper)", "| tower | smaller J more stressed",
+     ["(6/6 steps", "**reproduces**"]),
+    ("the stress grows as J falls in 5 of 6 steps (at F = 2.5, J = 1 below J = 2)", "| chain | smaller J more stressed",
+     ["J=2: 201.0, J=1: 172.5", "(5/6 steps", "**partly**"]),
     ("grows as d^1.96 from the top (median over F: d^2.21 at F = 1 to d^1.40 at F = 25", "| tower | spheres near",
      ["F=1: d^2.21 ", "F=25: d^1.40 ", "median p 1.96, mean R^2 0.873", "**partly**"]),
     ("each tower from its own top is a spire (d^0.80-1.21 for F = 2.5 to 25)", "| tower | spheres near",
@@ -96,8 +100,8 @@ PAPER_CLAIMS = [
     ("(gaps 20 / 25 / 30: medians 6.0 / 7.4 / 8.5 robots", "| 25 | 3 | 5 |", ["| 6.0 / ", "| 7.4 / ", "| 8.5 / "]),
     ("the gap of 25 at F = 10 is crossed in 7 of 10", "| 10 | 3 | 5 |", ["70% (7 of 10 crossed, cap 100)"]),
     ("d^1.01-1.07 there", "| chain | shape ~", ["F=1: d^1.07 ", "F=2.5: d^1.01 "]),
-    ("the scorecard gives 8 / 15 / 2, the same verdict for 20 of 25 claims, and 6 Table 1 cells", "Second set: ",
-     ["reproduces 8, partly 15, does not 2, not run 0; the same verdict for 20 of 25 claims; "
+    ("the scorecard gives 8 / 17 / 2, the same verdict for 21 of 27 claims, and 6 Table 1 cells", "Second set: ",
+     ["reproduces 8, partly 17, does not 2, not run 0; the same verdict for 21 of 27 claims; "
       "Table 1 cells reproducing: 6 (first set 9)"]),
 ]
 
@@ -171,8 +175,8 @@ def test_headline_results_are_the_scorecards_and_the_speed_pages(where):
     text = (ROOT / where).read_text()
     results = (ROOT / "docs" / "results.md").read_text()
     speed = _page("speed-summary")
-    assert "10 reproduce, 12 partly, 3 do not" in _row(text, "the paper's 25 claims (section 4)")
-    assert "Verdicts: reproduces 10, partly 12, does not 3, not run 0" in results
+    assert "11 reproduce, 13 partly, 3 do not" in _row(text, "the paper's 27 claims (section 4)")
+    assert "Verdicts: reproduces 11, partly 13, does not 3, not run 0" in results
     assert "9 of 21 reproduce" in _row(text, "Table 1 cells")
     assert any(ln.startswith("| bridge | Table 1 cells") and "| 9 of 21 cells run reproduce" in ln
                for ln in results.splitlines())

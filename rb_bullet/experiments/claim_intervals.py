@@ -41,11 +41,15 @@ TRENDS = tuple(
     [("tower", "B", (1.5, 3.0, 6.0, 10.0), (2.5, 5.0), f, -1, -1.0, None, f"{w} falls with B (~1/B)")
      for f, w in (("peak_stress", "stress"), ("value", "height"))]
     + [("tower", "J", (1000, 5, 2, 1), (2.5, 5.0), "value", +1, None, (1000, 5),
-        "smaller J taller (J=5 close to J=1000)")]
+        "smaller J taller (J=5 close to J=1000)"),
+       ("tower", "J", (1000, 5, 2, 1), (2.5, 5.0), "peak_stress", +1, None, (1000, 5),
+        "smaller J more stressed (J=5 close to J=1000)")]
     + [("chain", "B", (1.5, 3.0, 6.0, 10.0), (2.5, 5.0), f, -1, -1.0, None, f"{w} falls with B (as the tower, ~1/B)")
        for f, w in (("peak_stress", "stress"), ("value", "length"))]
     + [("chain", "J", (1000, 5, 2, 1), (2.5, 5.0), "value", +1, None, (1000, 5),
         "smaller J longer (as the tower, J=5 close to J=1000)"),
+       ("chain", "J", (1000, 5, 2, 1), (2.5, 5.0), "peak_stress", +1, None, (1000, 5),
+        "smaller J more stressed (as the tower, J=5 close to J=1000)"),
        ("cantilever", "B", (1.5, 3.0, 6.0, 10.0), (2.5, 5.0), "value", -1, -1.0, None,
         "reach falls with B (as the tower, ~1/B)"),
        ("cantilever", "J", (1000, 5, 2, 1), (2.5, 5.0), "value", +1, None, (1000, 5),

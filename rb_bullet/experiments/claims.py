@@ -376,6 +376,10 @@ def scorecard(recs, scale, paper_rows):
                              f"{name} falls with B (~1/B)", "~1/B (R^2 0.993, 0.976)", scale, exponent=-1.0))
     c.append(trend_claim(recs, "tower", "J", (1000, 5, 2, 1), (2.5, 5.0), "value", +1,
                          "smaller J taller (J=5 close to J=1000)", "taller as J falls", scale, close=(1000, 5)))
+    # "towers became taller and experienced higher stresses as J decreased"
+    c.append(trend_claim(recs, "tower", "J", (1000, 5, 2, 1), (2.5, 5.0), "peak_stress", +1,
+                         "smaller J more stressed (J=5 close to J=1000)", "more stressed as J falls", scale,
+                         close=(1000, 5)))
     c.append(final_law(recs, "chain", "peak_stress", 1.0, "0.998", "final stress ~ F", scale))
     c.append(final_law(recs, "chain", "value", 0.75, "0.999", "length ~ F^0.75", scale))
     c.append(profile_claim(recs, "chain", 1.75, "0.992", "shape ~ (distance from tip)^1.75", scale))
@@ -390,6 +394,10 @@ def scorecard(recs, scale, paper_rows):
         c.append(trend_claim(recs, structure, "J", (1000, 5, 2, 1), (2.5, 5.0), "value", +1,
                              f"smaller J {'longer' if structure == 'chain' else 'reaches further'} (as the tower, "
                              "J=5 close to J=1000)", "as the tower", scale, close=(1000, 5)))
+        if structure == "chain":  # "smaller values of J correspond to higher stresses and longer chains"
+            c.append(trend_claim(recs, structure, "J", (1000, 5, 2, 1), (2.5, 5.0), "peak_stress", +1,
+                                 "smaller J more stressed (as the tower, J=5 close to J=1000)", "as the tower",
+                                 scale, close=(1000, 5)))
     c += cantilever_claims(recs, scale)
     b, rows = bridge_claims(recs, scale, paper_rows)
     return c + b, rows

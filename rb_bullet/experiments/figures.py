@@ -17,12 +17,17 @@ Bad input: one line on stderr, exit status 2.
 from __future__ import annotations
 
 import os
+import re
 from pathlib import Path
 
 from ..cli import Parser, die
 from . import analysis as an
 
 os.environ.setdefault("MPLBACKEND", "Agg")  # before matplotlib is imported (in the figure functions)
+
+#: The names (without ``.png``) of the figures drawn from a scorecard's records: ``make_figures``'s and the shape
+#: against k (``experiments.shapes``). The scorecard links these only, not a folder's other figures.
+RECORD_FIGURES = re.compile(r"(growth|final_vs_F|bj)_(tower|chain|cantilever)|(tower|chain)_profile|shape_vs_k")
 
 LABEL = {"height": "height (sphere radii)", "depth": "depth below the edge (sphere radii)",
          "reach": "reach beyond the edge (sphere radii)"}

@@ -202,7 +202,8 @@ def render(records, scale, figures: Path | None, out: Path, note: str | None, ro
           "the F we ran).", "",
           f"Measured: {'%.2f' % s_meas if s_meas else 'not determined'} ({s_txt}).", ""]
     if figures is not None:
-        pngs = sorted(figures.glob("*.png"))
+        from .figures import RECORD_FIGURES
+        pngs = sorted(p for p in figures.glob("*.png") if RECORD_FIGURES.fullmatch(p.stem))
         if pngs:
             L += ["## Figures", ""]
             for p in pngs:
