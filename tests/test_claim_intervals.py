@@ -147,7 +147,8 @@ def test_every_trend_is_a_claim_of_the_scorecard():
     recs = [r for r in load_checked(["docs/records/results-matrix.jsonl.gz"]) if not r.get("error")]
     names = {(c["section"], c["claim"]) for c in claims.scorecard(recs, 1.0, t1.read_paper())[0]}
     ours = {(t[0], t[-1]) for t in ci.TRENDS} | {("bridge", n) for n in ci.BRIDGE_TRENDS} | \
-        {(s, n) for s, n in ci.SHAPE_CLAIMS.items()} | {("cantilever", ci.STALL_CLAIM), ("cantilever", ci.KEEPS_CLAIM)}
+        {(s, n) for s, n in ci.SHAPE_CLAIMS.items()} | {("tower", ci.SKINNIER_CLAIM)} | \
+        {("cantilever", ci.STALL_CLAIM), ("cantilever", ci.KEEPS_CLAIM)}
     assert ours <= names, ours - names
 
 
@@ -174,3 +175,25 @@ def test_the_j_stress_claims_read_the_stress_not_the_height():
     cards = {(c["section"], c["claim"]): c for c in claims.scorecard(flipped, 1.0, t1.read_paper())[0]}
     assert cards[("tower", "smaller J more stressed (J=5 close to J=1000)")]["verdict"] == "reproduces"
     assert cards[("chain", "smaller J more stressed (as the tower, J=5 close to J=1000)")]["verdict"] == "reproduces"
+
+
+def test_skinnier_reads_the_spheres_spread_about_the_axis():
+    """Width = rms horizontal distance from the centroid axis; "skinnier as F rises" steps and their interval."""
+    from rb_bullet.experiments import analysis as an
+    from rb_bullet.experiments import claims
+
+    def ring(r):
+        angles = np.linspace(0, 2 * math.pi, 12, endpoint=False)
+        return [[5.0 + r * math.cos(a), -2.0 + r * math.sin(a), 1.0] for a in angles]
+
+    assert an.width({"spheres": ring(3.0)}) == pytest.approx(3.0)
+    Fs = (1.0, 2.5, 5.0, 10.0, 25.0)
+    widths = {1.0: 9.0, 2.5: 7.0, 5.0: 5.0, 10.0: 5.2, 25.0: 3.0}          # one step (5 -> 10) the wrong way
+    recs = [dict(tower(2, F, seed), spheres=ring(widths[F] + 0.01 * seed)) for F in Fs for seed in range(4)]
+    c = claims.skinnier_claim(recs, 1.0)
+    assert c["verdict"] == "partly" and "3/4 steps" in c["ours"] and "F=10: 5.2" in c["ours"]
+    rows = ci.skinnier_intervals(recs, draws=50)
+    assert rows[0]["what"].startswith("share of steps") and rows[0]["figure"] == pytest.approx(0.75)
+    assert [r["figure"] for r in rows[1:]] == pytest.approx([widths[F] + 0.015 for F in Fs])   # seeds' mean
+    recs = [r for r in recs if r["F"] != 10.0]
+    assert claims.skinnier_claim(recs, 1.0)["verdict"] == "reproduces"

@@ -59,7 +59,9 @@ PAPER_CLAIMS = [
     ("height grows as F^0.67", "| tower | final height ~ sqrt(F) |", ["F^0.67 (R^2"]),
     ("peak stress as F^0.92", "| tower | final peak stress ~ F |", ["F^0.92 (R^2", "**reproduces**"]),
     ("J=5 close to J=1000 (as in the paper)", "| tower | smaller J taller", ["**reproduces**"]),
-    ("11 claims reproduce, 13 partly and 3 do not", "Verdicts: ", ["reproduces 11, partly 13, does not 3, not run 0"]),
+    ("12 claims reproduce, 13 partly and 3 do not", "Verdicts: ", ["reproduces 12, partly 13, does not 3, not run 0"]),
+    ("falls from 16.1 at F = 1 to 5.6 at F = 25", "| tower | skinnier as F rises",
+     ["F=1: 16.1, ", "F=25: 5.6 (4/4 steps", "**reproduces**"]),
     ("and more stressed ones (6 of 6 steps, as in the paper)", "| tower | smaller J more stressed",
      ["(6/6 steps", "**reproduces**"]),
     ("the stress grows as J falls in 5 of 6 steps (at F = 2.5, J = 1 below J = 2)", "| chain | smaller J more stressed",
@@ -100,8 +102,8 @@ PAPER_CLAIMS = [
     ("(gaps 20 / 25 / 30: medians 6.0 / 7.4 / 8.5 robots", "| 25 | 3 | 5 |", ["| 6.0 / ", "| 7.4 / ", "| 8.5 / "]),
     ("the gap of 25 at F = 10 is crossed in 7 of 10", "| 10 | 3 | 5 |", ["70% (7 of 10 crossed, cap 100)"]),
     ("d^1.01-1.07 there", "| chain | shape ~", ["F=1: d^1.07 ", "F=2.5: d^1.01 "]),
-    ("the scorecard gives 8 / 17 / 2, the same verdict for 21 of 27 claims, and 6 Table 1 cells", "Second set: ",
-     ["reproduces 8, partly 17, does not 2, not run 0; the same verdict for 21 of 27 claims; "
+    ("the scorecard gives 9 / 17 / 2, the same verdict for 22 of 28 claims, and 6 Table 1 cells", "Second set: ",
+     ["reproduces 9, partly 17, does not 2, not run 0; the same verdict for 22 of 28 claims; "
       "Table 1 cells reproducing: 6 (first set 9)"]),
 ]
 
@@ -175,8 +177,8 @@ def test_headline_results_are_the_scorecards_and_the_speed_pages(where):
     text = (ROOT / where).read_text()
     results = (ROOT / "docs" / "results.md").read_text()
     speed = _page("speed-summary")
-    assert "11 reproduce, 13 partly, 3 do not" in _row(text, "the paper's 27 claims (section 4)")
-    assert "Verdicts: reproduces 11, partly 13, does not 3, not run 0" in results
+    assert "12 reproduce, 13 partly, 3 do not" in _row(text, "the paper's 28 claims (section 4)")
+    assert "Verdicts: reproduces 12, partly 13, does not 3, not run 0" in results
     assert "9 of 21 reproduce" in _row(text, "Table 1 cells")
     assert any(ln.startswith("| bridge | Table 1 cells") and "| 9 of 21 cells run reproduce" in ln
                for ln in results.splitlines())

@@ -61,8 +61,8 @@ KEYS = (*READINGS, *PARAMETERS)
 RECORD_BASE = {**{k: v[0] for k, v in READINGS.items()}, **{k: v[0] for k, v in PARAMETERS.items()}}
 #: The adopted readings (``Model``'s defaults; evidence in "How the model maps to the paper"): the bridge's
 #: gap between the edge cylinders' axes (the paper measures "to sphere centers"), moments in weight x sphere
-#: diameter and the literal reversal (a return to a visited pose): at 10 seeds a cell, 11 of the 27 claims
-#: and 9 of Table 1's 21 cells reproduce, against 8 and 3 before (docs/fidelity.md).
+#: diameter and the literal reversal (a return to a visited pose): at 10 seeds a cell, 12 of the 28 claims
+#: and 9 of Table 1's 21 cells reproduce, against 9 and 3 before (docs/fidelity.md).
 DEFAULTS = {**RECORD_BASE, "gap_measure": "axes", "moment_unit": "diameter", "reversal": "undo"}
 #: Readings only a bridge uses (left out of the records of other structures).
 BRIDGE_ONLY = ("gap_measure",)

@@ -234,3 +234,13 @@ def support_height(rec: dict, ledge_top: float = 0.0) -> float:
     if len(behind) == 0:
         return 0.0
     return float(max(0.0, behind[:, 2].max() - ledge_top - 1.0))
+
+
+def width(rec: dict) -> float:
+    """A structure's horizontal spread: the rms distance of its spheres from their vertical centroid axis.
+
+    The paper's towers "become taller, skinnier" as F rises; with the number of
+    robots fixed this is how far, on average, the spheres sit from the tower's axis.
+    """
+    xy = np.asarray(rec["spheres"], float)[:, :2]
+    return float(np.sqrt(((xy - xy.mean(axis=0)) ** 2).sum(axis=1).mean()))

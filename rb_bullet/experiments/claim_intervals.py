@@ -54,6 +54,7 @@ TRENDS = tuple(
         "reach falls with B (as the tower, ~1/B)"),
        ("cantilever", "J", (1000, 5, 2, 1), (2.5, 5.0), "value", +1, None, (1000, 5),
         "smaller J reaches further (as the tower, J=5 close to J=1000)")])
+SKINNIER_CLAIM = "skinnier as F rises"
 STALL_PAPER = {1.0: 5, 2.5: 17, 5.0: 20}
 STALL_CLAIM = "lengthening stops after about N = 5, 17, 20 for F = 1, 2.5, 5"
 KEEPS_CLAIM = "F = 10 and 25 keep lengthening to the end of the run"
@@ -156,6 +157,27 @@ def trend_intervals(recs: list[dict], draws: int = 1000, seed: int = 0) -> list[
             for i, F in enumerate(Fs):
                 out.append(_row(structure, text, f"exponent in {key} at F={F:g}", fig[1 + i], lo[1 + i], hi[1 + i],
                                 exponent, sum(len(cells[(F, v)]) for v in values)))
+    return out
+
+
+def skinnier_intervals(recs: list[dict], draws: int = 1000, seed: int = 0) -> list[dict]:
+    """The tower's "skinnier as F rises": the share of steps in F whose mean width falls, and each F's width."""
+    f = {F: rs for F, rs in fam(recs, "tower").items() if all(r.get("spheres") for r in rs)}
+    if len(f) < 2:
+        return []
+    cells = {F: np.array([an.width(r) for r in rs]) for F, rs in f.items()}
+    Fs = list(cells)
+
+    def stat(c):
+        means = [float(np.mean(c[F])) for F in Fs]
+        h, n = steps_holding(Fs, means, -1)
+        return np.array([h / n] + means)
+
+    fig, lo, hi = bootstrap(cells, stat, draws, seed)
+    runs = sum(len(v) for v in cells.values())
+    out = [_row("tower", SKINNIER_CLAIM, "share of steps in F the paper's way", fig[0], lo[0], hi[0], 1.0, runs)]
+    out += [_row("tower", SKINNIER_CLAIM, f"mean rms width at F={F:g}", fig[1 + i], lo[1 + i], hi[1 + i], None,
+                 len(cells[F])) for i, F in enumerate(Fs)]
     return out
 
 
@@ -297,6 +319,6 @@ def bridge_trend_intervals(recs: list[dict], draws: int = 1000, seed: int = 0) -
 
 def claim_intervals(recs: list[dict], draws: int = 1000, seed: int = 0) -> list[dict]:
     """Every claim's interval that ``intervals.law_intervals`` does not give, by structure."""
-    return (shape_intervals(recs, draws, seed) + trend_intervals(recs, draws, seed)
-            + stall_intervals(recs, draws, seed) + table1_intervals(recs, draws, seed)
-            + bridge_trend_intervals(recs, draws, seed))
+    return (shape_intervals(recs, draws, seed) + skinnier_intervals(recs, draws, seed)
+            + trend_intervals(recs, draws, seed) + stall_intervals(recs, draws, seed)
+            + table1_intervals(recs, draws, seed) + bridge_trend_intervals(recs, draws, seed))

@@ -251,6 +251,19 @@ def trend_claim(recs, structure, key, values, F_values, field, sign, text, paper
                  f"{nruns} runs", verdict, why)
 
 
+def skinnier_claim(recs, scale):
+    """The tower "taller, skinnier" as F rises: the mean width (``analysis.width``) falls at every step in F."""
+    f = {F: rs for F, rs in fam(recs, "tower", scale).items() if all(r.get("spheres") for r in rs)}
+    text, paper = "skinnier as F rises", "skinnier as F rises (Fig. 5)"
+    if len(f) < 2:
+        return claim("tower", text, paper, "-", _runs(f), "not run")
+    means = [float(np.mean([an.width(r) for r in rs])) for rs in f.values()]
+    holds, pairs = steps_holding(list(f), means, -1)
+    verdict = "reproduces" if holds == pairs else "partly" if holds >= pairs / 2 else "does not"
+    ours = "rms width " + ", ".join(f"F={F:g}: {m:.1f}" for F, m in zip(f, means))
+    return claim("tower", text, paper, f"{ours} ({holds}/{pairs} steps in the paper's direction)", _runs(f), verdict)
+
+
 def cantilever_claims(recs, scale):
     """The cantilever's claims: where lengthening stops for F = 1, 2.5, 5, and F = 10, 25 keep lengthening."""
     out = []
@@ -371,6 +384,7 @@ def scorecard(recs, scale, paper_rows):
     c.append(late_growth(recs, "tower", "peak_stress", 1.0, "linear", "0.870", "after N=25, stress ~ N", scale))
     c.append(late_growth(recs, "tower", "value", 0.5, "power", "0.983", "after N=25, height ~ sqrt(N)", scale))
     c.append(profile_claim(recs, "tower", 2.0, "0.992", "spheres near a height ~ (distance from top)^2", scale))
+    c.append(skinnier_claim(recs, scale))
     for field, name in (("peak_stress", "stress"), ("value", "height")):
         c.append(trend_claim(recs, "tower", "B", (1.5, 3.0, 6.0, 10.0), (2.5, 5.0), field, -1,
                              f"{name} falls with B (~1/B)", "~1/B (R^2 0.993, 0.976)", scale, exponent=-1.0))
