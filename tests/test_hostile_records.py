@@ -46,6 +46,9 @@ def _short_growth(r):
     (_set("crossed", "yes"), "'crossed' is str"),
     (_set("growth", {"n": [1], "value": ["a"], "peak_stress": [1.0]}), "growth 'value' is not a list of numbers"),
     (_short_growth, "growth's series differ in length"),
+    (_set("spheres", [[1.0, 2.0]]), "'spheres' is not a list of [x, y, z] numbers"),
+    (_set("spheres", [["a", "b", "c"]]), "'spheres' is not a list of [x, y, z] numbers"),
+    (_set("spheres", [[1.0, 2.0, None]]), "'spheres' is not a list of [x, y, z] numbers"),
 ])
 def test_a_record_of_another_version_is_named(tmp_path, change, says):
     """Case 13: a missing field or a field of another type: one line naming the record, exit 2, no file."""

@@ -240,11 +240,14 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     from ..core.atomic import atomic_write
     from .archive import load_checked
+    from .scorecard import check_records
 
     out = Path(args.out)
     try:
         records = load_checked(args.records)
         before = load_checked(args.before) if args.before else None
+        check_records(records)
+        check_records(before or [], "--before")
         if not out.resolve().parent.is_dir():
             raise ValueError(f"--out {out}: parent folder does not exist")
         note = Path(args.note_file).read_text().strip() if args.note_file else None

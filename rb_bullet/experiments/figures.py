@@ -235,6 +235,7 @@ def main(argv=None) -> int:
     ap.add_argument("--out", required=True, metavar="DIR", help="folder for the PNGs (created if its parent exists)")
     args = ap.parse_args(argv)
     from .archive import load_checked
+    from .scorecard import check_records
 
     out = Path(args.out)
     if out.exists() and not out.is_dir():
@@ -243,6 +244,7 @@ def main(argv=None) -> int:
         die(f"--out {out}: parent folder {out.resolve().parent} does not exist")
     try:
         records = load_checked(args.records, one_reading=True)
+        check_records(records)
     except ValueError as e:
         die(str(e))
     if not an.ok(records):

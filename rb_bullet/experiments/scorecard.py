@@ -16,6 +16,7 @@ simulation. Bad input: one line, exit status 2. The claims themselves are
 from __future__ import annotations
 
 import json
+import math
 import sys
 import time
 from pathlib import Path
@@ -250,6 +251,9 @@ def check_records(records: list[dict], flag: str = "--records") -> None:
                 raise ValueError(f"{flag}: record {r['run_id']}: growth {k!r} is not a list of numbers")
         if len({len(g[k]) for k in GROWTH}) != 1:
             raise ValueError(f"{flag}: record {r['run_id']}: growth's series differ in length")
+        if not all(isinstance(p, list) and len(p) == 3 and all(_type_ok(x, _NUM) and math.isfinite(x) for x in p)
+                   for p in r["spheres"]):
+            raise ValueError(f"{flag}: record {r['run_id']}: 'spheres' is not a list of [x, y, z] numbers")
 
 
 def draw(records: list[dict], folder: Path) -> list[Path]:

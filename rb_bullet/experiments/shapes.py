@@ -163,6 +163,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     from ..core.atomic import atomic_write
     from .archive import load_checked
+    from .scorecard import check_records
 
     out = Path(args.out)
     fig = Path(args.figure) if args.figure else None
@@ -172,7 +173,9 @@ def main(argv=None) -> int:
         for p in (out, fig):
             if p is not None and not p.resolve().parent.is_dir():
                 raise ValueError(f"{p}: parent folder does not exist")
-        records = an.ok(load_checked(args.records, one_reading=True))
+        records = load_checked(args.records, one_reading=True)
+        check_records(records)
+        records = an.ok(records)
     except (OSError, ValueError) as e:
         die(" ".join(str(e).split()))
     tab = table(records, args.draws, args.seed)
