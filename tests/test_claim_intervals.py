@@ -197,3 +197,35 @@ def test_skinnier_reads_the_spheres_spread_about_the_axis():
     assert [r["figure"] for r in rows[1:]] == pytest.approx([widths[F] + 0.015 for F in Fs])   # seeds' mean
     recs = [r for r in recs if r["F"] != 10.0]
     assert claims.skinnier_claim(recs, 1.0)["verdict"] == "reproduces"
+
+
+def test_table1_count_and_the_support_structure_have_intervals():
+    """The two claims whose figures had none: how many Table 1 cells reproduce, and the support's height."""
+    recs = [bridge(20.0, 6, s) for s in range(5)] + [bridge(30.0, None, s) for s in range(5)] + \
+        [bridge(25.0, 10 if s < 5 else None, s) for s in range(10)]
+    (row,) = ci.table1_count_intervals(recs, draws=300)
+    # gap 20 reproduces in every resample; gap 30 (none cross: the paper's SR 0.67) and gap 25 (SR 0.5) never
+    assert (row["claim"], row["figure"], row["lo"], row["hi"], row["paper"]) == (ci.TABLE1_CLAIM, 1, 1, 1, 3)
+    assert row["what"] == "cells reproducing (of 3 run)" and row["inside"] is False
+
+    def cantilever(F, top, seed):
+        return {"scenario": "cantilever", "structure": "cantilever", "F": F, "B": 3.0, "J": 5, "seed": seed,
+                "robots": 60, "spheres": [[-2.0, 0.0, top], [3.0, 0.0, 9.0]]}
+
+    recs = [cantilever(F, top + s, s) for F, top in ((1.0, 1.5), (5.0, 6.0)) for s in range(3)]
+    rows = ci.support_intervals(recs, draws=200)
+    assert [r["what"] for r in rows] == ["median height stacked behind the edge at F=1",
+                                         "median height stacked behind the edge at F=5"]
+    # heights top - 1: F=1 0.5, 1.5, 2.5 (median 1.5); F=5 5, 6, 7 (median 6); the rule's 2 or more
+    assert [r["figure"] for r in rows] == [1.5, 6.0] and rows[0]["paper"] == (2.0, math.inf)
+    assert rows[0]["lo"] == 0.5 and rows[0]["hi"] == 2.5 and rows[0]["inside"] is True
+    assert rows[1]["lo"] >= 5.0 and rows[1]["inside"] is True
+    assert ci.SUPPORT_CLAIM in {c["claim"] for c in claims_of_cantilevers(recs)}
+
+
+def claims_of_cantilevers(recs):
+    from rb_bullet.experiments import claims
+
+    return [dict(c, section="cantilever") for c in claims.cantilever_claims(
+        [dict(r, value=1.0, peak_stress=1.0, growth={"n": [1, 2], "value": [1.0, 1.0], "peak_stress": [1, 1]})
+         for r in recs], 1.0)]

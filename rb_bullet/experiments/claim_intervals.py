@@ -55,6 +55,8 @@ TRENDS = tuple(
        ("cantilever", "J", (1000, 5, 2, 1), (2.5, 5.0), "value", +1, None, (1000, 5),
         "smaller J reaches further (as the tower, J=5 close to J=1000)")])
 SKINNIER_CLAIM = "skinnier as F rises"
+SUPPORT_CLAIM = "a support structure grows behind the edge"
+TABLE1_CLAIM = "Table 1 cells (median, variance, SR)"
 STALL_PAPER = {1.0: 5, 2.5: 17, 5.0: 20}
 STALL_CLAIM = "lengthening stops after about N = 5, 17, 20 for F = 1, 2.5, 5"
 KEEPS_CLAIM = "F = 10 and 25 keep lengthening to the end of the run"
@@ -282,6 +284,39 @@ def table1_intervals(recs: list[dict], draws: int = 1000, seed: int = 0, paper_r
     return out
 
 
+def table1_count_intervals(recs: list[dict], draws: int = 1000, seed: int = 0, paper_rows=None) -> list[dict]:
+    """How many Table 1 cells reproduce (``claims.cell_reproduces``), with its interval over resampled bridges."""
+    cells, rows = _table1_cells(recs, paper_rows)
+    if not cells:
+        return []
+    papers = [row["paper"] for row in rows.values()]
+
+    def count(c):
+        v = table1_statistic(c)
+        return np.array([sum(claims.cell_reproduces({"paper": p, "ours": {
+            "median": None if np.isinf(v[2 * i]) else v[2 * i], "success_rate": v[2 * i + 1]}})
+            for i, p in enumerate(papers))], float)
+
+    fig, lo, hi = bootstrap(cells, count, draws, seed)
+    runs = sum(len(a) for a in cells.values())
+    return [_row("bridge", TABLE1_CLAIM, f"cells reproducing (of {len(cells)} run)", fig[0], lo[0], hi[0],
+                 float(len(cells)), runs, fmt="{:g}")]
+
+
+def support_intervals(recs: list[dict], draws: int = 1000, seed: int = 0) -> list[dict]:
+    """The cantilever's support structure: the median height stacked behind the edge at each F, with intervals.
+
+    The paper says only that it grows; the scorecard's rule counts it grown from a median of 2 sphere radii.
+    """
+    f = fam(recs, "cantilever")
+    if not f:
+        return []
+    cells = {F: np.array([an.support_height(r) for r in rs], float) for F, rs in f.items()}
+    fig, lo, hi = bootstrap(cells, lambda c: np.array([np.median(v) for v in c.values()]), draws, seed)
+    return [_row("cantilever", SUPPORT_CLAIM, f"median height stacked behind the edge at F={F:g}", fig[i], lo[i],
+                 hi[i], (claims.SUPPORT_GROWN, math.inf), len(cells[F]), fmt="{:.1f}") for i, F in enumerate(cells)]
+
+
 def _sr(a: np.ndarray) -> float:
     """A Table 1 cell's success rate (rows as ``table1_statistic`` takes them)."""
     return float(np.mean((a[:, 0] > 0) & (a[:, 1] < t1.SUCCESS_BELOW)))
@@ -321,4 +356,5 @@ def claim_intervals(recs: list[dict], draws: int = 1000, seed: int = 0) -> list[
     """Every claim's interval that ``intervals.law_intervals`` does not give, by structure."""
     return (shape_intervals(recs, draws, seed) + skinnier_intervals(recs, draws, seed)
             + trend_intervals(recs, draws, seed) + stall_intervals(recs, draws, seed)
+            + support_intervals(recs, draws, seed) + table1_count_intervals(recs, draws, seed)
             + table1_intervals(recs, draws, seed) + bridge_trend_intervals(recs, draws, seed))

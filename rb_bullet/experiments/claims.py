@@ -39,6 +39,8 @@ is "still lengthening" has its stall N in the last 20% of its robots. Table 1 ce
 
 
 VERDICTS = ("reproduces", "partly", "does not", "not run")
+#: A cantilever's support structure has grown: a median of this many sphere radii stacked behind the edge.
+SUPPORT_GROWN = 2.0
 
 
 def tally(cards) -> dict[str, int]:
@@ -290,7 +292,7 @@ def cantilever_claims(recs, scale):
                      _runs({F: f[F] for F in late}),
                      "not run" if not late else "reproduces" if all(keeps) else "partly" if any(keeps) else "does not"))
     sup = {F: float(np.median([an.support_height(r) for r in rs])) for F, rs in f.items()}
-    grows = [F for F, h in sup.items() if h >= 2.0]
+    grows = [F for F, h in sup.items() if h >= SUPPORT_GROWN]
     out.append(claim("cantilever", "a support structure grows behind the edge",
                      "yes (becomes the main area of construction)",
                      "median height of robots stacked behind the edge: " +

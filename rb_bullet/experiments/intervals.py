@@ -193,7 +193,8 @@ def markdown(rows: list[dict], draws: int, verdicts: dict | None = None) -> list
          "|---|---|---|---|---|---|---|---|"]
     for r in rows:
         p = r["paper"]
-        paper = (f"{p[0]:g} to {p[1]:g}" if isinstance(p, tuple) else "-" if p is None
+        paper = (f"at least {p[0]:g}" if isinstance(p, tuple) and np.isinf(p[1]) else
+                 f"{p[0]:g} to {p[1]:g}" if isinstance(p, tuple) else "-" if p is None
                  else "no fit" if np.isinf(p) else f"{p:g}")
         ins = "-" if r["inside"] is None else ("yes" if r["inside"] else "no")
         verdict = r.get("verdict") or verdicts.get((r["structure"], r["claim"]), "-")
