@@ -11,12 +11,15 @@ of the resampled figure), on the figures the scorecard's rules judge
 - the trends in B and J: the exponent in B at each F (the paper's ~1/B:
   -1), and the share of steps between neighbouring cells that go the
   paper's way (the paper's words: every step, 1);
+- the tower "skinnier as F rises": the share of steps in F whose mean
+  width falls (``analysis.width``), and each F's mean width;
 - the cantilever's stall N: the median over runs at each F (the paper's 5,
   17, 20 at F = 1, 2.5, 5; "still lengthening", the last 20% of the run, at
-  F = 10 and 25);
+  F = 10 and 25); its support structure: the median height stacked behind
+  the edge at each F (the rule's "grown": at least ``claims.SUPPORT_GROWN``);
 - Table 1: each cell's Weibull median (right-censored at the run's cap) and
-  success rate; the bridge's trends, the share of steps between cells whose
-  success rates go the paper's way.
+  success rate, and how many cells reproduce; the bridge's trends, the share
+  of steps between cells whose success rates go the paper's way.
 
 Reads records only.
 """

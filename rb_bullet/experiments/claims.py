@@ -31,7 +31,7 @@ exponent with each structure measured from its own extreme, fitted over 1 <= d <
 structure's length, is given beside it (`own`). Summed at common heights, the exponent grows
 with the number of structures summed (the taller ones' tops thin the profile's top).
 A trend (taller with smaller J, ...) reproduces when it holds for every pair of neighbouring
-cells (J=1000 to J=5, which the paper calls close, also holds when within 10%), partly when for most; a trend with a law (~1/B) reproduces only if its exponent does at each F. "Stalls at N": per run, the first n after which the reach grows by
+cells (J=1000 to J=5, which the paper calls close, also holds when within 10%), partly when for most; a trend with a law (~1/B) reproduces only if its exponent does at each F. "Skinnier as F rises": the mean over a cell's towers of the spheres' rms horizontal distance from their centroid axis (`analysis.width`), a trend over the F cells. A support structure has grown where the median height stacked behind the edge is at least 2 sphere radii (at every F: reproduces; at some: partly). "Stalls at N": per run, the first n after which the reach grows by
 less than 2 sphere radii (one sphere diameter) over the rest of the run (`analysis.stall_n`);
 the cell's median over runs; a stall N within max(5, 50%) of the paper's reproduces. A run that
 is "still lengthening" has its stall N in the last 20% of its robots. Table 1 cells: SR within
