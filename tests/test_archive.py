@@ -106,7 +106,7 @@ def test_unpack_writes_a_sweep_folder_that_resumes(tmp_path):
     truncated = tmp_path / "t.jsonl.gz"
     truncated.write_bytes(packed.read_bytes()[:-12])
     for bad in ([str(tmp_path / "missing.jsonl.gz"), str(tmp_path / "x")], [str(packed)],
-                [str(packed), str(truncated), str(tmp_path / "half")]):
+                [str(packed), str(truncated), str(tmp_path / "half")], [str(packed), str(second)]):
         p = subprocess.run(cmd + bad, capture_output=True, text=True, env=env)
         assert p.returncode == 2 and len(p.stderr.splitlines()) == 1 and "Traceback" not in p.stderr, p.stderr
     assert not (tmp_path / "half" / "records").exists() or not any((tmp_path / "half" / "records").iterdir())

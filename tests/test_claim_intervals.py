@@ -205,8 +205,14 @@ def test_table1_count_and_the_support_structure_have_intervals():
         [bridge(25.0, 10 if s < 5 else None, s) for s in range(10)]
     (row,) = ci.table1_count_intervals(recs, draws=300)
     # gap 20 reproduces in every resample; gap 30 (none cross: the paper's SR 0.67) and gap 25 (SR 0.5) never
-    assert (row["claim"], row["figure"], row["lo"], row["hi"], row["paper"]) == (ci.TABLE1_CLAIM, 1, 1, 1, 3)
-    assert row["what"] == "cells reproducing (of 3 run)" and row["inside"] is False
+    assert (row["claim"], row["figure"], row["lo"], row["hi"], row["paper"]) == (ci.TABLE1_CLAIM, 1, 1, 1, None)
+    assert row["what"] == "cells reproducing (of 3 run)" and row["inside"] is None
+    # gap 25 with 18 of 20 across at 16-19 robots (SR 0.9, the paper's 1.0 and 17.8): it reproduces unless a
+    # resample draws 4 or more of the 2 failures (SR <= 0.8), so the count is 2 and its interval 1 to 2
+    recs = [bridge(20.0, 6, s) for s in range(5)] + [bridge(25.0, 16 + s % 4 if s < 18 else None, s)
+                                                    for s in range(20)]
+    (row,) = ci.table1_count_intervals(recs, draws=400)
+    assert (row["figure"], row["lo"], row["hi"]) == (2, 1, 2)
 
     def cantilever(F, top, seed):
         return {"scenario": "cantilever", "structure": "cantilever", "F": F, "B": 3.0, "J": 5, "seed": seed,
@@ -229,3 +235,14 @@ def claims_of_cantilevers(recs):
     return [dict(c, section="cantilever") for c in claims.cantilever_claims(
         [dict(r, value=1.0, peak_stress=1.0, growth={"n": [1, 2], "value": [1.0, 1.0], "peak_stress": [1, 1]})
          for r in recs], 1.0)]
+
+
+def test_the_table1_count_is_the_scorecards():
+    """On the stored 10-seed matrix, the count the interval is about is the scorecard's own (9 of 21)."""
+    from rb_bullet.experiments import claims
+    from rb_bullet.experiments.archive import load_checked
+
+    recs = [r for r in load_checked(["docs/records/results-matrix.jsonl.gz"]) if not r.get("error")]
+    (row,) = ci.table1_count_intervals(recs, draws=20)
+    card = next(c for c in claims.scorecard(recs, 1.0, t1.read_paper())[0] if c["claim"] == ci.TABLE1_CLAIM)
+    assert card["ours"].startswith(f"{row['figure']:g} of 21 cells run reproduce") and row["lo"] <= row["hi"]

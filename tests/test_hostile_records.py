@@ -49,6 +49,7 @@ def _short_growth(r):
     (_set("spheres", [[1.0, 2.0]]), "'spheres' is not a list of [x, y, z] numbers"),
     (_set("spheres", [["a", "b", "c"]]), "'spheres' is not a list of [x, y, z] numbers"),
     (_set("spheres", [[1.0, 2.0, None]]), "'spheres' is not a list of [x, y, z] numbers"),
+    (_set("spheres", [[10 ** 400, 2.0, 3.0]]), "'spheres' is not a list of [x, y, z] numbers"),
 ])
 def test_a_record_of_another_version_is_named(tmp_path, change, says):
     """Case 13: a missing field or a field of another type: one line naming the record, exit 2, no file."""
@@ -59,3 +60,19 @@ def test_a_record_of_another_version_is_named(tmp_path, change, says):
     line = one_line(p)
     assert f"record {rid}" in line and says in line, line
     assert not (tmp_path / "r.md").exists()
+
+
+@pytest.mark.parametrize("tool, out", [("tools/figures.py", "figs"), ("tools/shapes.py", "s.md"),
+                                       ("tools/fidelity.py", "f.md")])
+def test_the_other_record_commands_name_a_bad_sphere(tmp_path, tool, out):
+    """The figures, shapes and fidelity commands read spheres too: one line naming the record, exit 2, nothing."""
+    towers = [r for r in archive.read(STORED) if not r.get("error") and r["scenario"] == "tower"][:20]
+    towers[3]["spheres"] = [[1.0, 2.0]]
+    packed = tmp_path / "towers.jsonl.gz"
+    archive.pack(towers, packed)
+    p = subprocess.run(command([tool, "--records", str(packed), "--out", str(tmp_path / out)]),
+                       cwd=REPO, env=env(), capture_output=True, text=True, timeout=180)
+    assert p.returncode == 2
+    line = one_line(p)
+    assert f"record {towers[3]['run_id']}" in line and "'spheres' is not a list of [x, y, z] numbers" in line, line
+    assert not (tmp_path / out).exists()

@@ -192,7 +192,7 @@ def main(argv=None) -> int:
     args = sys.argv[1:] if argv is None else argv
     if args[:1] == ["--unpack"]:
         packed, folder = args[1:-1], args[-1:]
-        if not packed or not folder or not all(p.endswith(SUFFIX) for p in packed):
+        if not packed or not folder or folder[0].endswith(SUFFIX) or not all(p.endswith(SUFFIX) for p in packed):
             print(f"usage: python -m rb_bullet.experiments.archive --unpack PACKED{SUFFIX}... FOLDER", file=sys.stderr)
             return 2
         try:

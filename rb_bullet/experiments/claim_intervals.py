@@ -167,7 +167,8 @@ def trend_intervals(recs: list[dict], draws: int = 1000, seed: int = 0) -> list[
 
 def skinnier_intervals(recs: list[dict], draws: int = 1000, seed: int = 0) -> list[dict]:
     """The tower's "skinnier as F rises": the share of steps in F whose mean width falls, and each F's width."""
-    f = {F: rs for F, rs in fam(recs, "tower").items() if all(r.get("spheres") for r in rs)}
+    f = {F: [r for r in rs if r.get("spheres")] for F, rs in fam(recs, "tower").items()}
+    f = {F: rs for F, rs in f.items() if rs}   # as claims.skinnier_claim
     if len(f) < 2:
         return []
     cells = {F: np.array([an.width(r) for r in rs]) for F, rs in f.items()}
@@ -303,7 +304,7 @@ def table1_count_intervals(recs: list[dict], draws: int = 1000, seed: int = 0, p
     fig, lo, hi = bootstrap(cells, count, draws, seed)
     runs = sum(len(a) for a in cells.values())
     return [_row("bridge", TABLE1_CLAIM, f"cells reproducing (of {len(cells)} run)", fig[0], lo[0], hi[0],
-                 float(len(cells)), runs, fmt="{:g}")]
+                 None, runs, fmt="{:g}")]
 
 
 def support_intervals(recs: list[dict], draws: int = 1000, seed: int = 0) -> list[dict]:

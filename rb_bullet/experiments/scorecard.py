@@ -229,6 +229,14 @@ def _type_ok(v, types) -> bool:
     return isinstance(v, types) and not (isinstance(v, bool) and bool not in types)
 
 
+def _finite(x) -> bool:
+    """A number that is a finite float (an integer too large for a float is not)."""
+    try:
+        return _type_ok(x, _NUM) and math.isfinite(x)
+    except OverflowError:
+        return False
+
+
 def check_records(records: list[dict], flag: str = "--records") -> None:
     """Raise ValueError naming the first record and field this scorecard cannot read (missing, or of another type).
 
@@ -251,8 +259,7 @@ def check_records(records: list[dict], flag: str = "--records") -> None:
                 raise ValueError(f"{flag}: record {r['run_id']}: growth {k!r} is not a list of numbers")
         if len({len(g[k]) for k in GROWTH}) != 1:
             raise ValueError(f"{flag}: record {r['run_id']}: growth's series differ in length")
-        if not all(isinstance(p, list) and len(p) == 3 and all(_type_ok(x, _NUM) and math.isfinite(x) for x in p)
-                   for p in r["spheres"]):
+        if not all(isinstance(p, list) and len(p) == 3 and all(_finite(x) for x in p) for p in r["spheres"]):
             raise ValueError(f"{flag}: record {r['run_id']}: 'spheres' is not a list of [x, y, z] numbers")
 
 
