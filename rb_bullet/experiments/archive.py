@@ -24,6 +24,7 @@ from __future__ import annotations
 import gzip
 import io
 import json
+import math
 import re
 import sys
 import zlib
@@ -182,6 +183,53 @@ def load_checked(paths, one_reading: bool = False) -> list[dict]:
         raise ValueError(f"--records hold runs of {len(readings)} readings of the paper ({'; '.join(readings)}): "
                          "give one reading's records (tools/fidelity.py compares readings)")
     return records
+
+
+_NUM = (int, float)
+#: The fields the scorecard and the figures, shapes and fidelity commands read from a record that holds no
+#: error, and their types (None: may be null).
+FIELDS = {"scenario": (str,), "structure": (str,), "F": _NUM, "B": _NUM, "J": (int,), "seed": (int,),
+          "robots": (int,), "value": _NUM, "peak_stress": _NUM, "growth": (dict,), "spheres": (list,)}
+BRIDGE_FIELDS = {"gap": _NUM, "crossed": (bool,), "robots_to_cross": (int, type(None))}
+GROWTH = ("n", "value", "peak_stress")
+
+
+def _type_ok(v, types) -> bool:
+    return isinstance(v, types) and not (isinstance(v, bool) and bool not in types)
+
+
+def _finite(x) -> bool:
+    """A number that is a finite float (an integer too large for a float is not)."""
+    try:
+        return _type_ok(x, _NUM) and math.isfinite(x)
+    except OverflowError:
+        return False
+
+
+def check_records(records: list[dict], flag: str = "--records") -> None:
+    """Raise ValueError naming the first record and field the scorecard cannot read (missing, or of another type).
+
+    Records of another version of the sweep may lack a field (``growth``) or hold another type in it.
+    """
+    for r in records:
+        if r.get("error"):
+            continue
+        want = {**FIELDS, **(BRIDGE_FIELDS if r.get("scenario") == "bridge" else {})}
+        for k, types in want.items():
+            if k not in r:
+                raise ValueError(f"{flag}: record {r['run_id']} has no {k!r} (a record of another version?)")
+            if not _type_ok(r[k], types):
+                raise ValueError(f"{flag}: record {r['run_id']}: {k!r} is {type(r[k]).__name__} "
+                                 f"{str(r[k])[:40]!r}, not {' or '.join(t.__name__ for t in types)}")
+        g = r["growth"]
+        for k in GROWTH:
+            series = g.get(k)
+            if not isinstance(series, list) or not all(x is None or _type_ok(x, _NUM) for x in series):
+                raise ValueError(f"{flag}: record {r['run_id']}: growth {k!r} is not a list of numbers")
+        if len({len(g[k]) for k in GROWTH}) != 1:
+            raise ValueError(f"{flag}: record {r['run_id']}: growth's series differ in length")
+        if not all(isinstance(p, list) and len(p) == 3 and all(_finite(x) for x in p) for p in r["spheres"]):
+            raise ValueError(f"{flag}: record {r['run_id']}: 'spheres' is not a list of [x, y, z] numbers")
 
 
 def main(argv=None) -> int:

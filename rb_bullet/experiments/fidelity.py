@@ -239,8 +239,7 @@ def main(argv=None) -> int:
     ap.add_argument("--note-file", metavar="PATH", help="Markdown to include before the tables")
     args = ap.parse_args(argv)
     from ..core.atomic import atomic_write
-    from .archive import load_checked
-    from .scorecard import check_records
+    from .archive import check_records, load_checked
 
     out = Path(args.out)
     try:

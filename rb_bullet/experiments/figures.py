@@ -234,8 +234,7 @@ def main(argv=None) -> int:
                     help="sweep folders (searched for records/) or packed records (.jsonl.gz)")
     ap.add_argument("--out", required=True, metavar="DIR", help="folder for the PNGs (created if its parent exists)")
     args = ap.parse_args(argv)
-    from .archive import load_checked
-    from .scorecard import check_records
+    from .archive import check_records, load_checked
 
     out = Path(args.out)
     if out.exists() and not out.is_dir():

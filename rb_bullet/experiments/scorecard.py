@@ -16,7 +16,6 @@ simulation. Bad input: one line, exit status 2. The claims themselves are
 from __future__ import annotations
 
 import json
-import math
 import sys
 import time
 from pathlib import Path
@@ -27,6 +26,7 @@ from ..cli import Parser, die, pos_float
 from . import analysis as an
 from . import claims
 from . import table1 as t1
+from .archive import check_records
 from .claims import RULES, cell_reproduces, measure_scale, scorecard, set_profile_align, tally
 from .sweep import PAPER_F
 
@@ -215,52 +215,6 @@ def render(records, scale, figures: Path | None, out: Path, note: str | None, ro
                 L.append(f"![{p.stem}]({rel.as_posix()})")
             L.append("")
     return "\n".join(L)
-
-
-_NUM = (int, float)
-#: The fields this scorecard reads from a record that holds no error, and their types (None: may be null).
-FIELDS = {"scenario": (str,), "structure": (str,), "F": _NUM, "B": _NUM, "J": (int,), "seed": (int,),
-          "robots": (int,), "value": _NUM, "peak_stress": _NUM, "growth": (dict,), "spheres": (list,)}
-BRIDGE_FIELDS = {"gap": _NUM, "crossed": (bool,), "robots_to_cross": (int, type(None))}
-GROWTH = ("n", "value", "peak_stress")
-
-
-def _type_ok(v, types) -> bool:
-    return isinstance(v, types) and not (isinstance(v, bool) and bool not in types)
-
-
-def _finite(x) -> bool:
-    """A number that is a finite float (an integer too large for a float is not)."""
-    try:
-        return _type_ok(x, _NUM) and math.isfinite(x)
-    except OverflowError:
-        return False
-
-
-def check_records(records: list[dict], flag: str = "--records") -> None:
-    """Raise ValueError naming the first record and field this scorecard cannot read (missing, or of another type).
-
-    Records of another version of the sweep may lack a field (``growth``) or hold another type in it.
-    """
-    for r in records:
-        if r.get("error"):
-            continue
-        want = {**FIELDS, **(BRIDGE_FIELDS if r.get("scenario") == "bridge" else {})}
-        for k, types in want.items():
-            if k not in r:
-                raise ValueError(f"{flag}: record {r['run_id']} has no {k!r} (a record of another version?)")
-            if not _type_ok(r[k], types):
-                raise ValueError(f"{flag}: record {r['run_id']}: {k!r} is {type(r[k]).__name__} "
-                                 f"{str(r[k])[:40]!r}, not {' or '.join(t.__name__ for t in types)}")
-        g = r["growth"]
-        for k in GROWTH:
-            series = g.get(k)
-            if not isinstance(series, list) or not all(x is None or _type_ok(x, _NUM) for x in series):
-                raise ValueError(f"{flag}: record {r['run_id']}: growth {k!r} is not a list of numbers")
-        if len({len(g[k]) for k in GROWTH}) != 1:
-            raise ValueError(f"{flag}: record {r['run_id']}: growth's series differ in length")
-        if not all(isinstance(p, list) and len(p) == 3 and all(_finite(x) for x in p) for p in r["spheres"]):
-            raise ValueError(f"{flag}: record {r['run_id']}: 'spheres' is not a list of [x, y, z] numbers")
 
 
 def draw(records: list[dict], folder: Path) -> list[Path]:

@@ -162,8 +162,7 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=SEED, help=f"the draws' seed (default {SEED})")
     args = ap.parse_args(argv)
     from ..core.atomic import atomic_write
-    from .archive import load_checked
-    from .scorecard import check_records
+    from .archive import check_records, load_checked
 
     out = Path(args.out)
     fig = Path(args.figure) if args.figure else None
