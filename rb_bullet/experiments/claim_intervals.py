@@ -167,8 +167,7 @@ def trend_intervals(recs: list[dict], draws: int = 1000, seed: int = 0) -> list[
 
 def skinnier_intervals(recs: list[dict], draws: int = 1000, seed: int = 0) -> list[dict]:
     """The tower's "skinnier as F rises": the share of steps in F whose mean width falls, and each F's width."""
-    f = {F: [r for r in rs if r.get("spheres")] for F, rs in fam(recs, "tower").items()}
-    f = {F: rs for F, rs in f.items() if rs}   # as claims.skinnier_claim
+    f = claims.towers_with_spheres(recs)
     if len(f) < 2:
         return []
     cells = {F: np.array([an.width(r) for r in rs]) for F, rs in f.items()}

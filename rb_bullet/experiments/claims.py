@@ -253,10 +253,15 @@ def trend_claim(recs, structure, key, values, F_values, field, sign, text, paper
                  f"{nruns} runs", verdict, why)
 
 
+def towers_with_spheres(recs, scale=1.0) -> dict:
+    """``fam``'s towers that hold spheres, by F: a tower without spheres is left out, not its cell."""
+    f = {F: [r for r in rs if r.get("spheres")] for F, rs in fam(recs, "tower", scale).items()}
+    return {F: rs for F, rs in f.items() if rs}
+
+
 def skinnier_claim(recs, scale):
     """The tower "taller, skinnier" as F rises: the mean width (``analysis.width``) falls at every step in F."""
-    f = {F: [r for r in rs if r.get("spheres")] for F, rs in fam(recs, "tower", scale).items()}
-    f = {F: rs for F, rs in f.items() if rs}   # a tower without spheres is left out, not its cell
+    f = towers_with_spheres(recs, scale)
     text, paper = "skinnier as F rises", "skinnier as F rises (Fig. 5)"
     if len(f) < 2:
         return claim("tower", text, paper, "-", _runs(f), "not run")
