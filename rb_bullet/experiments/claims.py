@@ -207,6 +207,11 @@ def steps_holding(values, means, sign, close=None) -> tuple[int, int]:
     return holds, pairs
 
 
+def steps_verdict(holds: int, pairs: int) -> str:
+    """A direction claim's verdict from its steps: every step the paper's way, at least half, or fewer."""
+    return "reproduces" if holds == pairs else "partly" if holds >= pairs / 2 else "does not"
+
+
 def trend_claim(recs, structure, key, values, F_values, field, sign, text, paper, scale, exponent=None,
                 close=None):
     """``field`` moves with ``key`` in direction ``sign`` (+1 rising, -1 falling) at each F.
@@ -241,7 +246,7 @@ def trend_claim(recs, structure, key, values, F_values, field, sign, text, paper
         holds, pairs = holds + h, pairs + n
     if not pairs:
         return claim(structure, text, paper, "-", f"{nruns} runs", "not run", "the B/J cells were not swept")
-    verdict = "reproduces" if holds == pairs else "partly" if holds >= pairs / 2 else "does not"
+    verdict = steps_verdict(holds, pairs)
     if exponent is not None and verdict == "reproduces":
         # the paper's law, not only its direction: every F's exponent must reproduce too
         if any(exp_verdict(f["p"], f["r2"], exponent) != "reproduces" for f in fits):
@@ -267,7 +272,7 @@ def skinnier_claim(recs, scale):
         return claim("tower", text, paper, "-", _runs(f), "not run")
     means = [float(np.mean([an.width(r) for r in rs])) for rs in f.values()]
     holds, pairs = steps_holding(list(f), means, -1)
-    verdict = "reproduces" if holds == pairs else "partly" if holds >= pairs / 2 else "does not"
+    verdict = steps_verdict(holds, pairs)
     ours = "rms width " + ", ".join(f"F={F:g}: {m:.1f}" for F, m in zip(f, means))
     return claim("tower", text, paper, f"{ours} ({holds}/{pairs} steps in the paper's direction)", _runs(f), verdict)
 
