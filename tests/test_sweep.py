@@ -458,9 +458,15 @@ def test_results_score_a_second_set_of_seeds_beside_the_first(tmp_path):
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
     text = out.read_text()
-    assert "seeds 10-11" in text
+    assert "seeds 10-11, 2 a cell), beside" in text
     row = next(ln for ln in text.splitlines() if ln.startswith("| tower | final height ~ sqrt(F) | **"))
     assert row.count("**reproduces**") == 2
+    # a second set drawn from the first (the larger sample against a smaller one) says so
+    r = subprocess.run([sys.executable, "tools/results.py", "--records", str(tmp_path / "a"), str(tmp_path / "b"),
+                        "--second", str(tmp_path / "a"), "--out", str(out), "--figures", ""], cwd=ROOT,
+                       env=TOOLS_ENV, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert "seeds 0-1, 2 a cell; they are a subset of the runs above" in out.read_text()
     # another reading in --second is refused, in one line
     other = sweep.RecordStore(tmp_path / "c")
     other.write({**_synthetic(10.0, 3), "model": {"force_unit": "robot"}})

@@ -105,15 +105,22 @@ def errors_note(records) -> list[str]:
     return out
 
 
-def second_set(cards, rows, second, paper_rows) -> list[str]:
-    """The scorecard again on a second set of runs (other seeds), claim by claim beside the first."""
+def second_set(cards, rows, second, paper_rows, first=()) -> list[str]:
+    """The scorecard again on a second set of runs (other seeds, or a sub-sample of ``first``), claim by claim beside
+    the first, with the verdicts that differ listed."""
     cards2, rows2 = scorecard(an.ok(second), 1.0, paper_rows)
     annotate(cards2, second, 1.0)
     by = {(c["section"], c["claim"]): c for c in cards2}
     seeds = sorted({r["seed"] for r in an.ok(second)})
+    mine = {(key, r["seed"]) for key, rs in an.cells(an.ok(first)).items() for r in rs}
+    theirs = {(key, r["seed"]) for key, rs in an.cells(an.ok(second)).items() for r in rs}
+    per_cell = int(np.median([len(rs) for rs in an.cells(second).values()]))
+    overlap = ("; they are a subset of the runs above" if theirs <= mine else
+               "; some of them are runs above too" if theirs & mine else "")
     L = ["## A second set of seeds", "",
-         f"The same scorecard on {len(second)} other runs of the same cells (`--second`; seeds "
-         f"{seeds[0]}-{seeds[-1]}), beside the one above: whether the verdicts hold when the seeds change.", "",
+         f"The same scorecard on {len(second)} runs of the same cells (`--second`; seeds "
+         f"{seeds[0]}-{seeds[-1]}, {per_cell} a cell{overlap}), beside the one above: whether the verdicts "
+         "hold when the seeds or the sample change.", "",
          "| structure | claim | verdict | ours | second set: verdict | second set: ours |",
          "|---|---|---|---|---|---|"]
     same = 0
@@ -128,7 +135,14 @@ def second_set(cards, rows, second, paper_rows) -> list[str]:
     good = [sum(cell_reproduces(r) for r in rs if r["ours"]) for rs in (rows, rows2)]
     L += ["", "Second set: " + ", ".join(f"{v} {n}" for v, n in counts.items()) +
           f"; the same verdict for {same} of {len(cards)} claims; Table 1 cells reproducing: {good[1]} "
-          f"(first set {good[0]}).", "", t1.markdown(rows2), ""]
+          f"(first set {good[0]}).", ""]
+    moved = [(c, by[(c["section"], c["claim"])]) for c in cards if (c["section"], c["claim"]) in by
+             and by[(c["section"], c["claim"])]["verdict"] != c["verdict"]]
+    if moved:
+        L += ["Verdicts that differ (above, then the second set):", ""]
+        L += [f"- {c['section']}, {c['claim']}: {c['verdict']}, then {c2['verdict']}" for c, c2 in moved]
+        L.append("")
+    L += [t1.markdown(rows2), ""]
     return L
 
 
@@ -196,7 +210,7 @@ def render(records, scale, figures: Path | None, out: Path, note: str | None, ro
         verdicts = {(c["section"], c["claim"]): c["verdict"] for c in cards}
         L += markdown(by_structure(law_intervals(recs, draws) + claim_intervals(recs, draws)), draws, verdicts)
     if second:
-        L += second_set(cards, rows, second, paper_rows)
+        L += second_set(cards, rows, second, paper_rows, records)
     L += ["## The scale of F", "",
           "Reference (one, for every scenario): Table 1, F=10, B=3, J=5, gap 25, the paper's Weibull median of 17.8 "
           "robots; the scale is our F at which our median is 17.8, divided by 10 (log-log interpolation between "
