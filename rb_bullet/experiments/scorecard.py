@@ -106,8 +106,11 @@ def errors_note(records) -> list[str]:
 
 
 def second_set(cards, rows, second, paper_rows, first=()) -> list[str]:
-    """The scorecard again on a second set of runs (other seeds, or a sub-sample of ``first``), claim by claim beside
-    the first, with the verdicts that differ listed."""
+    """The scorecard again on a second set of runs, claim by claim beside the first, with the verdicts that differ.
+
+    The second set may be other seeds of the same cells, or a smaller sample drawn from ``first`` (the records
+    above), which the page then says.
+    """
     cards2, rows2 = scorecard(an.ok(second), 1.0, paper_rows)
     annotate(cards2, second, 1.0)
     by = {(c["section"], c["claim"]): c for c in cards2}
