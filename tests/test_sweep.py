@@ -467,6 +467,14 @@ def test_results_score_a_second_set_of_seeds_beside_the_first(tmp_path):
                        env=TOOLS_ENV, capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
     assert "seeds 0-1, 2 a cell; they are a subset of the runs above" in out.read_text()
+    # a second set whose every run raised is said so, not a traceback
+    raised = sweep.RecordStore(tmp_path / "d")
+    raised.write({**_synthetic(10.0, 4), "error": "RuntimeError: boom"})
+    r = subprocess.run([sys.executable, "tools/results.py", "--records", str(tmp_path / "a"), "--second",
+                        str(tmp_path / "d"), "--out", str(out), "--figures", ""], cwd=ROOT, env=TOOLS_ENV,
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert "No run of `--second` finished (all 1 raised)" in out.read_text()
     # another reading in --second is refused, in one line
     other = sweep.RecordStore(tmp_path / "c")
     other.write({**_synthetic(10.0, 3), "model": {"force_unit": "robot"}})

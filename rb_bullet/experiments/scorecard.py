@@ -111,6 +111,9 @@ def second_set(cards, rows, second, paper_rows, first=()) -> list[str]:
     The second set may be other seeds of the same cells, or a smaller sample drawn from ``first`` (the records
     above), which the page then says.
     """
+    if not an.ok(second):
+        return ["## A second set of seeds", "", f"No run of `--second` finished (all {len(second)} raised); "
+                "there is nothing to score beside the one above.", ""]
     cards2, rows2 = scorecard(an.ok(second), 1.0, paper_rows)
     annotate(cards2, second, 1.0)
     by = {(c["section"], c["claim"]): c for c in cards2}
