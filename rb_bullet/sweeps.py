@@ -84,7 +84,7 @@ def parser() -> Parser:
     g.add_argument("--B", help="exponent bases, comma separated (> 1)")
     g.add_argument("--J", help="maximum recruit values, comma separated (integers >= 1)")
     g.add_argument("--gap", help="bridge gaps, comma separated (> 0, sphere radii)")
-    g.add_argument("--seeds", type=nonneg_int, default=10, help="seeds 0 .. N-1 per cell (default 10)")
+    g.add_argument("--seeds", type=pos_int, default=10, help="seeds 0 .. N-1 per cell (default 10)")
     g.add_argument("--seed-start", type=nonneg_int, default=0, help="first seed (default 0)")
     g.add_argument("--robots", type=pos_int, help="robot budget per run (default: the scenario file's)")
     g.add_argument("--scale", type=pos_float, default=1.0, help="multiply every F by this (default 1)")

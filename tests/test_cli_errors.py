@@ -182,13 +182,35 @@ FIGURES_ROWS: list = [  # figures read records and take no F: bad record folders
 ]
 # ---- end of sweep and figures rows ----
 
+# The research tools: counts and seeds checked as the commands' are, in one line (some raised a traceback)
+RESEARCH_ROWS: list = [
+    (["tools/bonds.py", "run", "--F", "5", "--S", "100", "--out", "b.jsonl.gz", "--robots", "0"],
+     "--robots: must be a positive integer, got 0"),
+    (["tools/bonds.py", "run", "--F", "5", "--S", "100", "--out", "b.jsonl.gz", "--workers", "0"],
+     "--workers: must be a positive integer, got 0"),
+    (["tools/bonds.py", "run", "--F", "5", "--S", "100", "--out", "b.jsonl.gz", "--seed-start", "-1"],
+     "--seed-start: must be a non-negative integer, got -1"),
+    (["tools/bonds.py", "run"], "the following arguments are required"),
+    (["tools/geometry_study.py", "run", "--seeds", "0"], "--seeds: must be a positive integer, got 0"),
+    (["tools/geometry_study.py", "run", "--robots", "0"], "--robots: must be a positive integer, got 0"),
+    (["tools/uneven_study.py", "run", "--first", "-1"], "--first: must be a non-negative integer, got -1"),
+    (["tools/crowd.py", "run", "--out", "c", "--workers", "0"], "--workers: must be a positive integer, got 0"),
+    (["tools/gait_eval.py", "--first-seed", "-1"], "--first-seed: must be a non-negative integer, got -1"),
+    (["tools/join_cost.py", "--seed", "-1"], "--seed: must be a non-negative integer, got -1"),
+    (["tools/shapes.py", "--records", ".", "--seed", "-1"], "--seed: must be a non-negative integer, got -1"),
+    (["tools/sweep.py", "--preset", "tower-F", "--seeds", "0", "--out", "sweep"],
+     "--seeds: must be a positive integer, got 0"),
+]
+
 # every row runs: a tool missing from the checkout fails its rows (test_every_tool_row_names_a_tool)
-ROWS = SCENARIO_ROWS + GAIT_ROWS + VIEW_ROWS + SOAK_ROWS + SWEEP_ROWS + FIGURES_ROWS
+ROWS = SCENARIO_ROWS + GAIT_ROWS + VIEW_ROWS + SOAK_ROWS + SWEEP_ROWS + FIGURES_ROWS + RESEARCH_ROWS
 
 
 def test_every_tool_row_names_a_tool():
     tools = sorted({r[0][0] for r in ROWS if r[0][0].endswith(".py")})
-    assert tools == ["tools/figures.py", "tools/soak.py", "tools/sweep.py"]
+    assert tools == ["tools/bonds.py", "tools/crowd.py", "tools/figures.py", "tools/gait_eval.py",
+                     "tools/geometry_study.py", "tools/join_cost.py", "tools/shapes.py", "tools/soak.py",
+                     "tools/sweep.py", "tools/uneven_study.py"]
     for t in tools:
         assert (REPO / t).is_file(), f"{t} is missing"
 

@@ -219,7 +219,8 @@ def _mutate(root: Path, file: str, old: str, new: str) -> None:
     path.write_text(text.replace(old, new), encoding="utf-8")
 
 
-#: Runs pytest with the copy's package imported first; exit 3 when it would not be the copy's.
+#: Runs pytest with the copy's package imported first; exit 3 when it would not be the copy's. ``-n 0``: in
+#: this process, not in pytest-xdist's workers (the addopts' ``-n auto``), which would not import the copy.
 _BOOT = """
 import os, sys
 root = sys.argv[1]
@@ -228,7 +229,7 @@ import rb_bullet
 if not os.path.realpath(rb_bullet.__file__).startswith(os.path.realpath(root) + os.sep):
     sys.exit(3)
 import pytest
-sys.exit(pytest.main(["-x", "-q", "-p", "no:cacheprovider", *sys.argv[2:]]))
+sys.exit(pytest.main(["-x", "-q", "-n", "0", "-p", "no:cacheprovider", *sys.argv[2:]]))
 """
 
 

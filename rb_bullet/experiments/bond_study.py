@@ -24,6 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..cli import Parser, nonneg_int, pos_int
+
 
 def _floats(text: str) -> list[float]:
     try:
@@ -167,17 +169,17 @@ def cmd_table(args) -> int:
 
 def main(argv=None) -> int:
     """The command: ``run``, ``figure`` or ``table``."""
-    ap = argparse.ArgumentParser(prog="tools/bonds.py", description=__doc__.split("\n\n")[0])
+    ap = Parser(prog="tools/bonds.py", description=__doc__.split("\n\n")[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
     r = sub.add_parser("run", help="run the grid and pack its records")
     r.add_argument("--scenario", default="tower", choices=("tower", "bridge"))
-    r.add_argument("--robots", type=int, default=60)
+    r.add_argument("--robots", type=pos_int, default=60)
     r.add_argument("--gap", type=float, default=None)
     r.add_argument("--F", type=_floats, required=True)
     r.add_argument("--S", type=_floats, required=True, help="bond strengths; 0: unbreakable")
-    r.add_argument("--seeds", type=int, default=3)
-    r.add_argument("--seed-start", type=int, default=0)
-    r.add_argument("--workers", type=int, default=2)
+    r.add_argument("--seeds", type=pos_int, default=3)
+    r.add_argument("--seed-start", type=nonneg_int, default=0)
+    r.add_argument("--workers", type=pos_int, default=2)
     r.add_argument("--work", help="a sweep folder for the runs' own records (default: a temporary one)")
     r.add_argument("--out", required=True)
     f = sub.add_parser("figure", help="draw the F-S figure from packed records")

@@ -21,12 +21,12 @@ the active-load option, ``tower-noload`` and ``bridge20-noload`` (``active_load
 """
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
 import numpy as np
 
+from ..cli import Parser, pos_int
 from ..core.config import RECORD_BASE
 
 #: The readings its records were made under, kept so that the stored records resume and rerun as they were
@@ -219,14 +219,14 @@ def _report(args) -> int:
 
 def main(argv=None) -> int:
     """The command: ``run``, ``pack`` or ``report``."""
-    ap = argparse.ArgumentParser(prog="python tools/crowd.py", description=__doc__.split("\n")[0])
+    ap = Parser(prog="python tools/crowd.py", description=__doc__.split("\n")[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
     r = sub.add_parser("run")
     r.add_argument("--out", required=True)
-    r.add_argument("--seeds", type=int, default=10)
+    r.add_argument("--seeds", type=pos_int, default=10)
     r.add_argument("--ks", type=lambda s: [int(x) for x in s.split(",")], default=[1, 2, 4, 8])
     r.add_argument("--cells", type=lambda s: s.split(","), default=MAIN_CELLS)
-    r.add_argument("--workers", type=int, default=1)
+    r.add_argument("--workers", type=pos_int, default=1)
     p = sub.add_parser("pack")
     p.add_argument("--out", required=True)
     p.add_argument("--dest", required=True)

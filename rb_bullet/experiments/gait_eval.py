@@ -20,7 +20,6 @@ measured (``null`` in the JSON, ``n/a`` in the printout), never as 0.
 """
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 import time
@@ -28,6 +27,7 @@ from collections import Counter
 from dataclasses import replace
 from pathlib import Path
 
+from ..cli import Parser, nonneg_int
 from ..core.atomic import atomic_write
 from ..core.config import JOINTS, MEASURES, POLICIES, GaitParams
 from ..core.version import __version__
@@ -147,11 +147,11 @@ def rows_of(args) -> list[GaitParams]:
 
 def main(argv=None) -> int:
     """The command: run the rows over the worlds and seeds, print a line each, write the report."""
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = Parser(description=__doc__.splitlines()[0])
     ap.add_argument("--table", action="store_true", help="the climb table's seven rows (ignores the row options)")
     ap.add_argument("--worlds", default=",".join(WORLDS))
     ap.add_argument("--seeds", type=int, default=20, help="walks per world and row (seeds first-seed..)")
-    ap.add_argument("--first-seed", type=int, default=0)
+    ap.add_argument("--first-seed", type=nonneg_int, default=0)
     ap.add_argument("--policies", default="lookahead", help=f"comma list of {', '.join(POLICIES)}")
     ap.add_argument("--joints", default="2dof", help=f"comma list of {', '.join(JOINTS)}")
     ap.add_argument("--lazy", default="on", help="comma list of on, off: look two flips ahead only when "

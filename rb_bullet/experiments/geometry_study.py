@@ -29,7 +29,6 @@ them and runs nothing.
 """
 from __future__ import annotations
 
-import argparse
 import statistics
 import tempfile
 import time
@@ -37,6 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..cli import Parser, pos_int
 from ..core import terrain
 from ..core.config import RECORD_BASE
 from . import archive
@@ -255,13 +255,13 @@ def cmd_pictures(args) -> int:
 
 def main(argv=None) -> int:
     """The command: ``run``, ``figures`` or ``pictures``."""
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = Parser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
     for name in ("run", "figures", "pictures"):
         p = sub.add_parser(name)
         p.add_argument("--cases", nargs="+", default=list(CASES), choices=list(CASES))
-        p.add_argument("--seeds", type=int, default=10)
-        p.add_argument("--robots", type=int, default=20)
+        p.add_argument("--seeds", type=pos_int, default=10)
+        p.add_argument("--robots", type=pos_int, default=20)
         p.add_argument("--fresh", action="store_true", help="(run) start the records anew")
     args = ap.parse_args(argv)
     return {"run": cmd_run, "figures": cmd_figures, "pictures": cmd_pictures}[args.cmd](args)

@@ -21,7 +21,6 @@ simulation.
 """
 from __future__ import annotations
 
-import argparse
 import gzip
 import json
 import os
@@ -30,6 +29,8 @@ import statistics
 import sys
 import time
 from pathlib import Path
+
+from ..cli import Parser, nonneg_int, pos_int
 
 
 def _maxrss_mib() -> float:
@@ -134,9 +135,9 @@ def plot(args) -> int:
 
 def main(argv=None) -> int:
     """The command: ``--record`` a run's joins, or ``--plot`` recorded ones."""
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--robots", type=int, default=1000)
-    p.add_argument("--seed", type=int, default=7)
+    p = Parser(description=__doc__.splitlines()[0])
+    p.add_argument("--robots", type=pos_int, default=1000)
+    p.add_argument("--seed", type=nonneg_int, default=7)
     p.add_argument("--scenario", default="tower")
     p.add_argument("--truss", choices=["auto", "cg"], default="auto",
                    help="cg: conjugate gradients at every size, no factor kept across joins")
@@ -146,7 +147,7 @@ def main(argv=None) -> int:
     p.add_argument("--out", type=Path, default=None)
     p.add_argument("--plot", type=Path, nargs="+", default=None, help="record files to plot (no run)")
     p.add_argument("--png", type=Path, default=Path("docs/join_cost.png"))
-    p.add_argument("--window", type=int, default=50)
+    p.add_argument("--window", type=pos_int, default=50)
     args = p.parse_args(argv)
     if args.robots < 1 or args.window < 1 or (args.factor_from is not None and args.factor_from < 0):
         print("join_cost.py: --robots and --window must be positive, --factor-from >= 0", file=sys.stderr)

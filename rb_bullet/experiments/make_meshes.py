@@ -11,10 +11,10 @@ up +x from x = 6 (the top landing at z = 8, x = 30 to 36), 30 wide.
 """
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
+from ..cli import Parser
 from ..core import terrain
 
 ROOT = Path(".")  # the checkout: its commands run from its root (an installed package is elsewhere)
@@ -27,7 +27,7 @@ MESHES = {
 
 def main(argv=None) -> int:
     """The command: write the bundled meshes, or with ``--check`` compare them."""
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = Parser(description=__doc__.splitlines()[0])
     ap.add_argument("--check", action="store_true", help="compare with the files instead of writing them")
     ap.add_argument("--out", type=Path, default=ROOT / "scenarios" / "meshes", help="the folder")
     args = ap.parse_args(argv)

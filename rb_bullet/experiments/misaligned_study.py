@@ -25,7 +25,6 @@ angle.
 """
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import hashlib
 import json
@@ -33,6 +32,8 @@ import sys
 import time
 from itertools import product
 from pathlib import Path
+
+from ..cli import Parser
 
 #: Table 1's row that crosses most often (F, B, J): 100% at gaps 20 and 25, 99% at 30, the lowest medians.
 FBJ = (25.0, 3.0, 5)
@@ -218,7 +219,7 @@ def _seeds(text: str) -> range:
 
 def main(argv=None) -> int:
     """The command: ``run`` (a grid into an archive), ``pack`` (archives into one), ``figure``."""
-    p = argparse.ArgumentParser(prog="misaligned_study", description=__doc__.split("\n")[0])
+    p = Parser(prog="misaligned_study", description=__doc__.split("\n")[0])
     sub = p.add_subparsers(dest="cmd", required=True)
     r = sub.add_parser("run", help="run the grid's missing runs, packing the archive after each")
     r.add_argument("--robot", choices=ROBOT_KINDS + ("both",), default="both")

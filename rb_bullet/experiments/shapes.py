@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..cli import Parser, die
+from ..cli import Parser, die, nonneg_int
 from . import analysis as an
 from .sweep import PAPER_F
 
@@ -159,7 +159,7 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default="docs/shapes.md", help="the Markdown file to write")
     ap.add_argument("--figure", metavar="PNG", help="also draw the exponents against k here")
     ap.add_argument("--draws", type=int, default=DRAWS, help=f"random draws per k (default {DRAWS})")
-    ap.add_argument("--seed", type=int, default=SEED, help=f"the draws' seed (default {SEED})")
+    ap.add_argument("--seed", type=nonneg_int, default=SEED, help=f"the draws' seed (default {SEED})")
     args = ap.parse_args(argv)
     from ..core.atomic import atomic_write
     from .archive import check_records, load_checked

@@ -50,7 +50,6 @@ run (an interrupted study keeps what it did); ``figures`` reads them.
 """
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import statistics
 import time
@@ -59,6 +58,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..cli import Parser, nonneg_int, pos_int
 from ..core import cube
 from ..core.envspec import EnvSpec
 from ..core.lattice_mesh import ground_under, underside
@@ -371,14 +371,14 @@ def draw_sections(plt, recs: list[dict], out: Path, case: str = "boulders", seed
 
 def main(argv=None) -> int:
     """The command: ``run``, ``measure`` or ``figures``."""
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = Parser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
     for name in ("run", "measure", "figures"):
         p = sub.add_parser(name)
         p.add_argument("--cases", nargs="+", default=list(CASES), choices=list(CASES))
         p.add_argument("--robots", nargs="+", default=list(ROBOT_KINDS), choices=list(ROBOT_KINDS))
-        p.add_argument("--seeds", type=int, default=10, help="(run) seeds first..seeds-1")
-        p.add_argument("--first", type=int, default=0, help="(run) the first seed")
+        p.add_argument("--seeds", type=pos_int, default=10, help="(run) seeds first..seeds-1")
+        p.add_argument("--first", type=nonneg_int, default=0, help="(run) the first seed")
         p.add_argument("--fresh", action="store_true", help="(run) start the records anew")
     args = ap.parse_args(argv)
     return {"run": cmd_run, "measure": cmd_measure, "figures": cmd_figures}[args.cmd](args)

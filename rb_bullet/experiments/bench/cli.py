@@ -13,7 +13,6 @@ figures only between runs on the same machine.
 """
 from __future__ import annotations
 
-import argparse
 import os
 import platform
 import sys
@@ -21,13 +20,14 @@ from pathlib import Path
 
 import numpy as np
 
+from ...cli import Parser
 from . import climb, fem, media, runs  # noqa: F401  (each registers its sections)
 from .common import SECTIONS, write_json
 
 
 def main(argv: list[str] | None = None) -> int:
     """The command: run the named sections (default all), print their figures, write the report."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = Parser(description=__doc__.splitlines()[0])
     parser.add_argument("sections", nargs="*", help=f"sections to run (default all: {', '.join(SECTIONS)})")
     parser.add_argument("--report", type=Path, default=Path("bench_report.json"), help="JSON report path")
     parser.add_argument("--repeats", type=int, default=7, help="timed runs per figure (median)")
