@@ -53,9 +53,11 @@ validation:
   unrecognized_links: warn
   anchors: warn
 
-# results_note.md is the hand-written part tools/results.py puts into results.md (the page shows it there)
+# results_note.md and results100_note.md are the hand-written parts tools/results.py puts into the scorecards
+# (results10.md, results.md); the pages show them there
 exclude_docs: |
   results_note.md
+  results100_note.md
 
 nav:
   - Home: index.md

@@ -169,6 +169,15 @@ def _bj_cells(records: list[dict], structure: str) -> dict:
 def bj_figure(cells: dict, structure: str, path: Path) -> None:
     """Final metric against B and against J, at the F of those cells."""
     import matplotlib.pyplot as plt
+
+    fig = bj_axes(cells, structure)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def bj_axes(cells: dict, structure: str):
+    """The figure of ``bj_figure``, not saved: axes [0, :] the final metric, [1, :] the stress; columns B, J."""
+    import matplotlib.pyplot as plt
     import numpy as np
     from matplotlib.ticker import FuncFormatter, NullFormatter
 
@@ -195,9 +204,12 @@ def bj_figure(cells: dict, structure: str, path: Path) -> None:
             ax.grid(alpha=0.3)
             if ax.has_data():
                 ax.legend(fontsize=8)
+            else:  # the family was not swept: say so rather than leave an empty frame
+                ax.set_yticks([])
+                ax.text(0.5, 0.5, f"no {key} cells in these records", transform=ax.transAxes,
+                        ha="center", va="center", color="0.4")
     fig.suptitle(f"{structure}: final values against B and J, mean +/- 1 sd")
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    return fig
 
 
 def make_figures(records: list[dict], out: Path) -> list[Path]:
