@@ -85,3 +85,6 @@ def test_the_command_line(tmp_path):
         r = _cli(*args, cwd=tmp_path)
         assert r.returncode == 2 and len(r.stderr.splitlines()) == 1 and fragment in r.stderr, (args, r.stderr)
     assert not any(tmp_path.iterdir())
+    (tmp_path / "sw" / "records" / "x.json").mkdir(parents=True)   # a folder where a record should be
+    r = _cli("status", "--records", str(tmp_path / "sw"))
+    assert r.returncode == 2 and len(r.stderr.splitlines()) == 1 and "is not a file" in r.stderr, r.stderr

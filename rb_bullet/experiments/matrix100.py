@@ -144,14 +144,17 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     if a.cmd in ("status", "pack") and not (Path(a.records) / "records").is_dir():
         die(f"--records {a.records}: not a sweep folder (no records/ in it)")
-    if a.cmd == "status":
-        print(markdown(status(a.records)))
-        return 0
-    if a.cmd == "pack":
-        if not Path(a.into).is_dir():
+    if a.cmd in ("status", "pack"):
+        if a.cmd == "pack" and not Path(a.into).is_dir():
             die(f"--into {a.into}: not a folder")
-        for name, n in pack(a.records, a.into).items():
-            print(f"{Path(a.into) / name}{archive.SUFFIX}: {n} records")
+        try:   # a folder with a stray entry (SweepFolderError, a ValueError), a full disk
+            if a.cmd == "status":
+                print(markdown(status(a.records)))
+            else:
+                for name, n in pack(a.records, a.into).items():
+                    print(f"{Path(a.into) / name}{archive.SUFFIX}: {n} records")
+        except (OSError, ValueError) as e:
+            die(f"--records {a.records}: {e}")
         return 0
     parts = [p for p in a.parts.split(",") if p]
     unknown = [p for p in parts if p not in PARTS]
