@@ -50,8 +50,9 @@ def status(folder: str | Path) -> list[dict]:
 
     A part's own runs are those no earlier part has: the shared B = 3, J = 5 cells count once.
     """
-    store = RecordStore(folder)
-    done, failed = store.done(), store.failed()
+    good, _ = RecordStore(folder).scan()   # once: done() and failed() would each read every record
+    done = set(good)
+    failed = {rid for rid, r in good.items() if r.get("error")}
     rows, seen = [], set()
     for part in PARTS:
         ids = [i for i in part_ids(part) if i not in seen]
@@ -142,9 +143,9 @@ def main(argv=None) -> int:
     pk.add_argument("--records", required=True, metavar="FOLDER", help="the matrix's sweep folder")
     pk.add_argument("--into", required=True, metavar="FOLDER", help="where the packed files go (must exist)")
     a = ap.parse_args(argv)
-    if a.cmd in ("status", "pack") and not (Path(a.records) / "records").is_dir():
-        die(f"--records {a.records}: not a sweep folder (no records/ in it)")
     if a.cmd in ("status", "pack"):
+        if not (Path(a.records) / "records").is_dir():
+            die(f"--records {a.records}: not a sweep folder (no records/ in it)")
         if a.cmd == "pack" and not Path(a.into).is_dir():
             die(f"--into {a.into}: not a folder")
         try:   # a folder with a stray entry (SweepFolderError, a ValueError), a full disk

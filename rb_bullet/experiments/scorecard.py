@@ -129,12 +129,15 @@ def second_set(cards, rows, second, paper_rows, first=()) -> list[str]:
          "hold when the seeds or the sample change.", "",
          "| structure | claim | verdict | ours | second set: verdict | second set: ours |",
          "|---|---|---|---|---|---|"]
-    same = 0
+    same, moved = 0, []
     for c in cards:
         c2 = by.get((c["section"], c["claim"]))
         if c2 is None:
             continue
-        same += c2["verdict"] == c["verdict"]
+        if c2["verdict"] == c["verdict"]:
+            same += 1
+        else:
+            moved.append((c, c2))
         L.append(f"| {c['section']} | {c['claim']} | **{c['verdict']}** | {c['ours']} | **{c2['verdict']}** | "
                  f"{c2['ours']} |")
     counts = tally(cards2)
@@ -142,8 +145,6 @@ def second_set(cards, rows, second, paper_rows, first=()) -> list[str]:
     L += ["", "Second set: " + ", ".join(f"{v} {n}" for v, n in counts.items()) +
           f"; the same verdict for {same} of {len(cards)} claims; Table 1 cells reproducing: {good[1]} "
           f"(first set {good[0]}).", ""]
-    moved = [(c, by[(c["section"], c["claim"])]) for c in cards if (c["section"], c["claim"]) in by
-             and by[(c["section"], c["claim"])]["verdict"] != c["verdict"]]
     if moved:
         L += ["Verdicts that differ (above, then the second set):", ""]
         L += [f"- {c['section']}, {c['claim']}: {c['verdict']}, then {c2['verdict']}" for c, c2 in moved]
