@@ -54,10 +54,12 @@ validation:
   anchors: warn
 
 # results_note.md and results100_note.md are the hand-written parts tools/results.py puts into the scorecards
-# (results10.md, results.md); the pages show them there
+# (results10.md, results.md); the pages show them there. results-summary100_draft.md is the results page's
+# "Against the paper" at 100 a cell, drafted until the matrix is complete
 exclude_docs: |
   results_note.md
   results100_note.md
+  results-summary100_draft.md
 
 nav:
   - Home: index.md
