@@ -37,7 +37,8 @@ def usage() -> str:
     """The command's own help: its subcommands."""
     lines = ["usage: rb-bullet [run] SCENARIO [options] | rb-bullet SUBCOMMAND [options]", "",
              "subcommands (each takes -h):"]
-    lines += [f"  {name:6s} {what}" for name, (_, what) in COMMANDS.items()]
+    width = max(map(len, COMMANDS))
+    lines += [f"  {name:{width}s}  {what}" for name, (_, what) in COMMANDS.items()]
     return "\n".join(lines)
 
 

@@ -87,7 +87,7 @@ def parser() -> Parser:
     """The command's argument parser."""
     ap = Parser(prog="python -m rb_bullet.scenario",
                                  description="Run a ReactiveBuild scenario in PyBullet (FireAnt3D robots, or --robot).")
-    ap.add_argument("name", nargs="?", help="bundled scenario: tower, chain, cantilever, bridge")
+    ap.add_argument("name", nargs="?", help=f"bundled scenario: {', '.join(registry())} (--list)")
     ap.add_argument("--scenario-file", metavar="PATH", help="run your own scenario file (TOML)")
     ap.add_argument("--list", action="store_true", help="list the bundled scenarios and exit")
     ap.add_argument("--robots", type=pos_int, help="robots to add (bridge: the most)")

@@ -3,10 +3,10 @@ r"""Run a sweep: a grid of scenario runs (or a preset of the paper's matrix), re
 ``rb-bullet sweep ...``, ``python -m rb_bullet.sweeps ...`` and ``python tools/sweep.py ...`` are this command:
 
     python tools/sweep.py --scenario tower --F 1,2.5,5,10,25 --B 3 --J 5 --seeds 10 --robots 100 \
-        --out runs/sweeps/tower-F [--workers 2 | --scheduler tcp://host:8786] [--quiet]
-    python tools/sweep.py --preset table1 --seeds 10 --out runs/sweeps/table1
-    python tools/sweep.py --preset tower-F --scale 2.5 --seeds 10 --out runs/sweeps/tower-F-x2.5
-    python tools/sweep.py --preset tower-F --robot cube --seeds 10 --robots 100 --out runs/sweeps/cube-tower-F
+        --out runs/tower-F [--workers 2 | --scheduler tcp://host:8786] [--quiet]
+    python tools/sweep.py --preset table1 --seeds 10 --out runs/table1
+    python tools/sweep.py --preset tower-F --scale 2.5 --seeds 10 --out runs/tower-F-x2.5
+    python tools/sweep.py --preset tower-F --robot cube --seeds 10 --robots 100 --out runs/cube-tower-F
     python tools/sweep.py --list-presets
 
 Each finished run is one file ``OUT/records/<run_id>.json``; a rerun of the
@@ -37,7 +37,7 @@ from pathlib import Path  # noqa: E402
 
 from .cli import FolderLock, Parser, check_out_dir, die, nonneg_int, pos_float, pos_int  # noqa: E402
 from .core.checks import number  # noqa: E402
-from .core.config import ACTIVE_LOADS, MAX_SEED, ScenarioError, parse_readings  # noqa: E402
+from .core.config import ACTIVE_LOADS, MAX_SEED, ScenarioError, parse_readings, registry  # noqa: E402
 from .experiments import sweep  # noqa: E402
 from .experiments.executors import MAX_WORKERS  # noqa: E402
 from .startup import interruptible, run_main  # noqa: E402
@@ -78,7 +78,7 @@ def parser() -> Parser:
     """The command's arguments."""
     ap = Parser(prog="rb-bullet sweep", description="Run a resumable grid of ReactiveBuild scenarios.")
     g = ap.add_argument_group("the grid")
-    g.add_argument("--scenario", help="bundled scenario: tower, chain, cantilever, bridge")
+    g.add_argument("--scenario", help=f"bundled scenario: {', '.join(registry())}")
     g.add_argument("--preset", help="a cell family of the paper's matrix (see --list-presets)")
     g.add_argument("--F", help="threshold forces, comma separated (> 0)")
     g.add_argument("--B", help="exponent bases, comma separated (> 1)")

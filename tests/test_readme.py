@@ -53,6 +53,28 @@ def test_scenarios_page_names_every_bundled_scenario():
         assert f"| {name} |" in text
 
 
+def test_library_page_names_every_bundled_rule():
+    """docs/library.md's table of registries: each row names every rule the package bundles in it."""
+    from rb_bullet.core import registry
+    text = (ROOT / "docs" / "library.md").read_text()
+    for name in ("POLICIES", "STOP_RULES", "SENSED_AT", "RECRUITMENT_RULES", "STRUCTURE_KINDS", "ROBOTS"):
+        rows = [ln for ln in text.splitlines() if f"| `core.registry.{name}` |" in ln]
+        assert len(rows) == 1, f"docs/library.md has no row for core.registry.{name}"
+        missing = [n for n in getattr(registry, name).bundled if f"`{n}`" not in rows[0].split(" | ")[2]]
+        assert not missing, f"docs/library.md's row for {name} does not name {missing}"
+
+
+def test_scenarios_page_names_every_key_a_file_accepts():
+    """The page's table of a scenario file's sections names every section and key the loader accepts."""
+    from rb_bullet.core.config import _SECTIONS
+    text = _page("scenarios").split("## The file's sections", 1)[1].split("\n## ", 1)[0]
+    for section, keys in _SECTIONS.items():
+        rows = [ln for ln in text.splitlines() if ln.startswith(f"| `[{section}]` |")]
+        assert len(rows) == 1, f"docs/scenarios.md has no row for [{section}]"
+        missing = sorted(k for k in keys if f"`{k}`" not in rows[0])
+        assert not missing, f"docs/scenarios.md's [{section}] row does not name {missing}"
+
+
 # The results page's summary of docs/results.md (docs/results-summary.md, "Against the paper"): each figure it
 # quotes, and the scorecard row that holds it. (its phrase, the start of a docs/results.md line, what that line says)
 PAPER_CLAIMS = [
@@ -183,11 +205,13 @@ def test_headline_results_are_the_scorecards_and_the_speed_pages(where):
     assert any(ln.startswith("| bridge | Table 1 cells") and "| 9 of 21 cells run reproduce" in ln
                for ln in results.splitlines())
     bridge = _row(text, "the default bridge (`bridge --gap 25`, F = 10)")
-    assert "crossed in 6 of 10 runs" in bridge and "100%, median 17.8 robots" in bridge
+    assert "crossed in 6 of 10 runs, within 100 robots" in bridge and "100%, median 17.8 robots" in bridge
     assert any(ln.startswith("| 10 | 3 | 5 |") and "60% (6 of 10 crossed, cap 100) | 17.8 / 14.1 / 100% |" in ln
                for ln in results.splitlines())
-    assert "8.7-10.1 s (median 9.6)" in _row(text, "a 100-robot tower") and "8.7-10.1 s (median 9.6)" in speed
+    tower100 = _row(text, "a 100-robot tower, wall time (`tools/bench.py tower`)")
+    assert "8.7-10.1 s (median 9.6)" in tower100 and "8.7-10.1 s (median 9.6)" in speed
     tower = _row(text, "a 1000-robot tower (seed 7)")
-    assert "116.4 s wall, 128 ms a join at n ~ 1000 (CG: 260.0 s)" in tower
+    assert ("116.4 s wall, 128 ms a join at n ~ 1000 (the truss by conjugate gradients instead, the same sitting: "
+            "260.0 s)") in tower
     assert "| the 1000-robot tower, wall | 116.4 s | 260.0 s |" in speed
     assert "| per join at n ~ 1000 | 128 ms | 233 ms |" in speed

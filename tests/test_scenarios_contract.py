@@ -119,7 +119,8 @@ def test_loads(name):
 
 
 def _bullets(text: str, name: str) -> str:
-    m = re.search(rf"^- `{re.escape(name)}`:(.*?)(?=^- `|^All files|\Z)", text, flags=re.M | re.S)
+    # a bullet runs to the next bullet or to a blank line
+    m = re.search(rf"^- `{re.escape(name)}`:(.*?)(?=^- `|^$|\Z)", text, flags=re.M | re.S)
     assert m, f"docs/outputs.md's outputs section no longer lists {name}"
     return m.group(1)
 

@@ -1,6 +1,6 @@
 """Run a sweep: ``rb-bullet sweep`` (``rb_bullet/sweeps.py``), kept under this name for the commands in the docs.
 
-Usage: ``python tools/sweep.py --preset tower-F --seeds 10 --workers 2 --out runs/sweeps/tower-F``.
+Usage: ``python tools/sweep.py --preset tower-F --seeds 10 --workers 2 --out runs/tower-F``.
 """
 if __name__ == "__main__":  # Ctrl-C during the imports below: one line, no traceback
     from rb_bullet.startup import one_blas_thread, quiet_start_up

@@ -8,14 +8,14 @@ by run id and byte-for-byte reproducible (no timestamp in the gzip header);
 records (``tools/results.py``, ``tools/figures.py``, ``tools/fidelity.py``)
 take either. It runs no simulation.
 
-    python -m rb_bullet.experiments.archive runs/sweeps/tower-F docs/records/tower-F.jsonl.gz
+    python -m rb_bullet.experiments.archive runs/tower-F docs/records/tower-F.jsonl.gz
 
 ``unpack`` does the reverse, so that a sweep whose records were packed
 resumes on another machine: it writes each record into a sweep folder's
 ``records/`` (as ``tools/sweep.py`` writes them; a record already there is
 kept), and the sweep, run again with that ``--out``, skips them.
 
-    python -m rb_bullet.experiments.archive --unpack docs/records/tower-F.jsonl.gz runs/sweeps/tower-F
+    python -m rb_bullet.experiments.archive --unpack docs/records/tower-F.jsonl.gz runs/tower-F
 
 Several packed files unpack into one folder in one command (``--unpack A B FOLDER``).
 """

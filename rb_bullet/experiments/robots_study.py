@@ -3,9 +3,9 @@
 The cube's records are made by the sweep, one folder, then packed::
 
     for p in tower-F chain-F cantilever-F table1; do
-        python tools/sweep.py --preset $p --robot cube --seeds 10 --robots 100 --out runs/sweeps/robots-cube
+        python tools/sweep.py --preset $p --robot cube --seeds 10 --robots 100 --out runs/robots-cube
     done
-    python -m rb_bullet.experiments.archive runs/sweeps/robots-cube docs/records/robots-cube.jsonl.gz
+    python -m rb_bullet.experiments.archive runs/robots-cube docs/records/robots-cube.jsonl.gz
     python tools/robots_study.py --records docs/records --figures docs/figures
 
 FireAnt3D's side is read from stored records of today's defaults (``SOURCES``): the towers and
