@@ -10,6 +10,7 @@ dependencies too), so a lazy import cannot hide a cycle.
 from __future__ import annotations
 
 import ast
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -137,3 +138,13 @@ def test_the_sweep_module_imports_neither_engine_nor_numpy():
     code = "import sys, rb_bullet.experiments.sweep; print('pybullet' in sys.modules, 'numpy' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], cwd=PACKAGE.parent, capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["False", "False"]
+
+
+def test_the_architecture_page_names_every_module():
+    """docs/architecture.md's layout names each module of the package (its ``*_study.py`` as a pattern)."""
+    text = (PACKAGE.parent / "docs" / "architecture.md").read_text().split("## Layout", 1)[1].split("```")[1]
+    names = set(re.findall(r"[\w*]+\.py", text))
+    missing = sorted(str(p.relative_to(PACKAGE)) for p in PACKAGE.rglob("*.py")
+                     if p.parent.name not in ("bench", "__pycache__") and p.name not in ("__init__.py", "__main__.py")
+                     and p.name not in names and not (p.name.endswith("_study.py") and "*_study.py" in names))
+    assert not missing, f"docs/architecture.md's layout does not name {missing}"

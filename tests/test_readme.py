@@ -215,3 +215,13 @@ def test_headline_results_are_the_scorecards_and_the_speed_pages(where):
             "260.0 s)") in tower
     assert "| the 1000-robot tower, wall | 116.4 s | 260.0 s |" in speed
     assert "| per join at n ~ 1000 | 128 ms | 233 ms |" in speed
+
+
+def test_meshes_page_scenario_file_loads(tmp_path):
+    """docs/meshes.md's scenario file, saved as the page says beside a mesh, loads (a mesh of the bundled stairs)."""
+    from rb_bullet.core.config import load
+    block = re.search(r"```toml\n(.*?)```", _page("meshes"), flags=re.S).group(1)
+    (tmp_path / "my_site.toml").write_text(block)
+    (tmp_path / "site.obj").write_bytes((ROOT / "scenarios" / "meshes" / "stairs.obj").read_bytes())
+    sc = load(str(tmp_path / "my_site.toml"))
+    assert sc.environment.kind == "mesh" and sc.spawn.area is not None
