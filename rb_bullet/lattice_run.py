@@ -14,6 +14,17 @@ import sys
 from pathlib import Path
 
 
+def check_media(sc, media: tuple[str, ...]) -> None:
+    """Raise ``ScenarioError`` for media the replay cannot make of ``sc`` (the robot's ``media_check``)."""
+    from .core.config import ScenarioError
+
+    e = sc.environment
+    if e.far_yaw != 0.0 or e.far_offset != 0.0:
+        # the replay puts every module on one lattice; a misaligned bridge has two (core.lattice_pair)
+        raise ScenarioError(f"--{media[0]}: the replay puts every module on one lattice; a bridge with "
+                            "far_yaw or far_offset is not replayed yet (run it without them)")
+
+
 def run(sc, gait, out: Path, args, exiting: bool = False) -> int:
     """Build ``sc`` with cube modules, write its files into ``out``, then its media; the exit status."""
     from .cli import die
@@ -21,11 +32,6 @@ def run(sc, gait, out: Path, args, exiting: bool = False) -> int:
     from .scenario import _progress_bar
     from .sim import build
 
-    e = sc.environment
-    if (args.video or args.snapshot) and (e.far_yaw != 0.0 or e.far_offset != 0.0):
-        # the replay puts every module on one lattice; a misaligned bridge has two (core.lattice_pair)
-        die("--video and --snapshot replay one lattice: a bridge with far_yaw or far_offset is not replayed yet "
-            "(run it without them)", code=2)
     bar = _progress_bar(args.quiet, sc.robots)
     progress = None if bar is None else (lambda done, total: bar.update(done - bar.n))
     try:
@@ -34,7 +40,7 @@ def run(sc, gait, out: Path, args, exiting: bool = False) -> int:
         if bar is not None:
             bar.close()
     output.write(res, out)
-    errors = _media(res, args) if (args.video or args.snapshot) else []
+    errors = _media_interruptible(res, args, out) if (args.video or args.snapshot) else []
     if errors:
         die(f"{errors[0]}; the run's files were written to {out}/", code=1)
     if not args.quiet:
@@ -47,6 +53,32 @@ def run(sc, gait, out: Path, args, exiting: bool = False) -> int:
         media = "".join(f" and {p}" for p in (args.video, args.snapshot) if p)
         print(f"{line}; stops: {reasons}; {s['wall_s']:.1f} s; wrote {out}/{media}")
     return 0
+
+
+def _media_interruptible(res, args, out: Path) -> list[str]:
+    """``_media`` with SIGINT and SIGTERM ending it cleanly: the partial video removed, one line, 130 or 143.
+
+    The data are written by then, so an interrupt says so instead of the command's "nothing written".
+    """
+    import signal
+
+    def stop(signum, frame):
+        raise KeyboardInterrupt(signum)
+
+    old = {s: signal.signal(s, stop) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        return _media(res, args)
+    except KeyboardInterrupt as e:
+        signum = e.args[0] if e.args else signal.SIGINT
+        for s in old:
+            signal.signal(s, signal.SIG_IGN)
+        print(f"interrupted: the run's files were written to {out}/; the media were not", file=sys.stderr)
+        sys.stdout.flush()
+        raise SystemExit(128 + int(signum)) from None
+    finally:
+        for s, h in old.items():
+            if signal.getsignal(s) is stop:
+                signal.signal(s, h)
 
 
 def _media(res, args) -> list[str]:

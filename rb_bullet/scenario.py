@@ -170,6 +170,7 @@ def _main(argv=None) -> int:
             if getattr(args, flag) and flag not in kind.media:
                 raise ScenarioError(f"--{flag} is not made for the {sc.robot} robot (it makes "
                                     f"{', '.join('--' + m for m in kind.media) or 'no media'})")
+        kind.validate_media(sc, tuple(f for f in ("video", "snapshot", "view") if getattr(args, f)))
         from .core.layout import layout
         layout(sc)  # validates the geometry (a goal inside the environment) before anything is written
         # every check before anything is created: bad input leaves no folder behind

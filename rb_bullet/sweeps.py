@@ -254,6 +254,8 @@ def main(argv=None) -> int:
 
 def _main(argv=None) -> int:
     args = parser().parse_args(argv)
+    if args.scheduler is not None and not args.scheduler.strip():
+        die("--scheduler needs an address (tcp://host:port), got an empty one")
     if args.scheduler:
         import dask.distributed  # noqa: F401  (imported while Ctrl-C still ends the command at once)
     interruptible()

@@ -173,6 +173,8 @@ SWEEP_ROWS: list = [
     (["tools/sweep.py", "--scenario", "tower", "--model", "margin=-1", "--out", "sweep"], "model.margin must be >= 0"),
     (["tools/sweep.py", "--scenario", "tower", "--workers", "100000", "--out", "sweep"],
      "--workers must be at most 256"),
+    (["tools/sweep.py", "--scenario", "tower", "--scheduler", "", "--out", "sweep"],
+     "--scheduler needs an address"),
 ]
 FIGURES_ROWS: list = [  # figures read records and take no F: bad record folders and output paths instead
     (["tools/figures.py", "--records", "no_such_dir", "--out", "figs"], "--records no_such_dir: not a folder"),
@@ -202,15 +204,39 @@ RESEARCH_ROWS: list = [
      "--seeds: must be a positive integer, got 0"),
 ]
 
+# Output paths and counts of the reports, the benchmarks and the archive (some raised a traceback, or packed
+# nothing and exited 0)
+OUTPUT_ROWS: list = [
+    (["tools/results.py", "--records", ".", "--out", "empty_run"], "--out empty_run is a folder, not a file"),
+    (["tools/fidelity.py", "--records", ".", "--out", "empty_run"], "--out empty_run is a folder, not a file"),
+    (["tools/shapes.py", "--records", ".", "--out", "s.md", "--figure", "f.txt"],
+     "--figure must name a .png, .pdf or .svg file"),
+    (["tools/fidelity.py", "--records", ".", "--note-file", "no_such_note.md", "--out", "f.md"],
+     "--note-file no_such_note.md: cannot read it: No such file or directory"),
+    (["tools/bench.py", "crowd", "--crowd-seeds", "0"], "--crowd-seeds 0: give a positive count"),
+    (["tools/bench.py", "tower", "--tower-max", "-1"], "--tower-max -1: give a positive count"),
+    (["tools/bench.py", "fem", "--report", "empty_run"], "--report empty_run is a folder, not a file"),
+    (["tools/bench.py", "fem", "--report", "no_such_dir/r.json"], "parent folder no_such_dir does not exist"),
+    (["experiments.archive", "no_such_dir", "o.jsonl.gz"], "no such sweep folder or packed file: no_such_dir"),
+    (["experiments.archive", "empty_run", "o.jsonl.gz"], "no records under empty_run"),
+    (["tools/crowd.py", "report", "--records", "no_such_dir"], "--records no_such_dir: no such sweep folder"),
+    (["tools/crowd.py", "pack", "--out", "no_such_dir", "--dest", "c.jsonl.gz"],
+     "--out no_such_dir: not a sweep folder"),
+    (["tools/crowd.py", "run", "--out", "a_file"], "--out a_file: not a folder"),
+    (["tools/join_cost.py", "--plot", "a_file"], "a_file: not a join-cost record file"),
+    (["tools/join_cost.py", "--robots", "1", "--out", "no_such_dir/o"], "--out no_such_dir/o: not a folder"),
+    (["tools/gait_eval.py", "--out", "empty_run", "--seeds", "1"], "--out empty_run is a folder, not a file"),
+]
+
 # every row runs: a tool missing from the checkout fails its rows (test_every_tool_row_names_a_tool)
-ROWS = SCENARIO_ROWS + GAIT_ROWS + VIEW_ROWS + SOAK_ROWS + SWEEP_ROWS + FIGURES_ROWS + RESEARCH_ROWS
+ROWS = SCENARIO_ROWS + GAIT_ROWS + VIEW_ROWS + SOAK_ROWS + SWEEP_ROWS + FIGURES_ROWS + RESEARCH_ROWS + OUTPUT_ROWS
 
 
 def test_every_tool_row_names_a_tool():
     tools = sorted({r[0][0] for r in ROWS if r[0][0].endswith(".py")})
-    assert tools == ["tools/bonds.py", "tools/crowd.py", "tools/figures.py", "tools/gait_eval.py",
-                     "tools/geometry_study.py", "tools/join_cost.py", "tools/shapes.py", "tools/soak.py",
-                     "tools/sweep.py", "tools/uneven_study.py"]
+    assert tools == ["tools/bench.py", "tools/bonds.py", "tools/crowd.py", "tools/fidelity.py", "tools/figures.py",
+                     "tools/gait_eval.py", "tools/geometry_study.py", "tools/join_cost.py", "tools/results.py",
+                     "tools/shapes.py", "tools/soak.py", "tools/sweep.py", "tools/uneven_study.py"]
     for t in tools:
         assert (REPO / t).is_file(), f"{t} is missing"
 

@@ -243,3 +243,30 @@ def test_replay_of_a_planned_tower_lands_every_pivot():
     assert rp.cells == [tuple(c) for c in res.cells]
     assert len(rp.results) == sum(len(p) for p in res.pivots) > 0
     assert rp.sim_steps == cr.planned_steps(mods)
+
+
+@pytest.mark.parametrize("signum", ["SIGTERM", "SIGINT"])
+def test_an_interrupted_cube_video_keeps_the_data_and_leaves_no_partial_video(tmp_path, signum):
+    """A signal while the replay is filmed: the run's files stay, the partial MP4 goes, one line, 128 + signal."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    cmd = [sys.executable, "-m", "rb_bullet.scenario", "tower", "--robot", "cube", "--robots", "20",
+           "--video", str(tmp_path / "v.mp4"), "--out", str(tmp_path / "o")]
+    proc = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while not (tmp_path / "o" / "summary.json").exists() and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert proc.poll() is None, "the video ended before the signal: filming took too little time for the test"
+    time.sleep(0.5)   # inside the replay
+    sig = getattr(signal, signum)
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 128 + sig, err
+    assert err.strip().splitlines() == [f"interrupted: the run's files were written to {tmp_path / 'o'}/; "
+                                        "the media were not"]
+    assert sorted(p.name for p in (tmp_path / "o").iterdir()) == ["growth.csv", "pivots.json", "structure.json",
+                                                                  "summary.json"]
+    assert [p.name for p in tmp_path.iterdir() if p.name != "o"] == []

@@ -245,8 +245,8 @@ def test_a_misaligned_cube_bridge_is_not_replayed_for_media(tmp_path):
            "--snapshot", str(tmp_path / "s.png")]
     out = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     assert out.returncode == 2 and len(out.stderr.strip().splitlines()) == 1, out.stderr
-    assert "replay one lattice" in out.stderr and not (tmp_path / "s.png").exists()
-    assert not (tmp_path / "o" / "summary.json").exists()
+    assert "one lattice" in out.stderr and not (tmp_path / "s.png").exists()
+    assert not (tmp_path / "o").exists()   # refused before anything is created, the output folder too
 
 
 def test_the_one_lattice_loop_refuses_a_moved_far_ledge():

@@ -69,6 +69,9 @@ class RobotKind:
         media: the scenario command's media it makes (of ``video``, ``snapshot``, ``view``).
         check: ``check(scenario)`` raising ``ScenarioError`` for what the robot does not take,
             a callable or a ``"module:function"`` name, or None; run before anything is written.
+        media_check: ``media_check(scenario, media)`` raising ``ScenarioError`` for media (of
+            ``media``) the robot cannot make of this scenario, a callable or a ``"module:function"``
+            name, or None; run before anything is written.
     """
 
     name: str
@@ -84,6 +87,7 @@ class RobotKind:
     command: str | Callable
     media: tuple[str, ...] = ("video", "snapshot", "view")
     check: str | Callable | None = None
+    media_check: str | Callable | None = None
 
     def urdf_path(self) -> Path:
         """The robot's URDF file."""
@@ -101,6 +105,11 @@ class RobotKind:
         """Raise ``ScenarioError`` for what this robot does not take in ``scenario`` (its ``check``)."""
         if self.check is not None:
             _resolve(self.check)(scenario)
+
+    def validate_media(self, scenario, media: tuple[str, ...]) -> None:
+        """Raise ``ScenarioError`` if this robot cannot make ``media`` (``"video"``, ...) of ``scenario``."""
+        if self.media_check is not None and media:
+            _resolve(self.media_check)(scenario, media)
 
 
 ROBOTS.register("fireant3d", RobotKind(
@@ -120,4 +129,5 @@ ROBOTS.register("cube", RobotKind(
     truss="its 8 corners as nodes, fully connected (28 bars); a face bond links the 4 corner pairs",
     mass=cube.MASS, urdf=cube.urdf_path,
     build="rb_bullet.sim.cube_build:build", command="rb_bullet.lattice_run:run",
-    media=("video", "snapshot"), check="rb_bullet.core.lattice_build:check"))
+    media=("video", "snapshot"), check="rb_bullet.core.lattice_build:check",
+    media_check="rb_bullet.lattice_run:check_media"))

@@ -238,6 +238,12 @@ def main(argv=None) -> int:
     ``--unpack PACKED... FOLDER``: write packed files' records into a sweep folder (to resume the sweep).
     """
     args = sys.argv[1:] if argv is None else argv
+    if args[:1] in (["-h"], ["--help"]):
+        print(f"usage: python -m rb_bullet.experiments.archive SOURCE... DEST{SUFFIX}\n"
+              f"       python -m rb_bullet.experiments.archive --unpack PACKED{SUFFIX}... FOLDER\n\n"
+              "Pack the records of sweep folders (or packed files) SOURCE into DEST; --unpack writes\n"
+              "packed records into a sweep folder, to resume the sweep there.")
+        return 0
     if args[:1] == ["--unpack"]:
         packed, folder = args[1:-1], args[-1:]
         if not packed or not folder or folder[0].endswith(SUFFIX) or not all(p.endswith(SUFFIX) for p in packed):
@@ -254,8 +260,15 @@ def main(argv=None) -> int:
     if len(args) < 2 or not args[-1].endswith(SUFFIX):
         print(f"usage: python -m rb_bullet.experiments.archive SOURCE... DEST{SUFFIX}", file=sys.stderr)
         return 2
+    missing = [src for src in args[:-1] if not Path(src).exists()]
+    if missing:
+        print(f"error: no such sweep folder or packed file: {missing[0]}", file=sys.stderr)
+        return 2
     try:
-        n = pack(load(*args[:-1]), args[-1])
+        records = load(*args[:-1])
+        if not records:
+            raise ValueError(f"no records under {', '.join(args[:-1])}")
+        n = pack(records, args[-1])
     except _FAILS as e:
         print(f"error: cannot pack the records: {' '.join(str(e).split()) or type(e).__name__}", file=sys.stderr)
         return 2

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..cli import Parser, pos_int
+from ..cli import Parser, check_new_file, die, pos_int
 from ..core.config import RECORD_BASE
 
 #: The readings its records were made under, kept so that the stored records resume and rerun as they were
@@ -123,7 +123,10 @@ def _load(paths) -> list[dict]:
 def _pack(args) -> int:
     from . import archive
 
-    n = archive.pack(_load([args.out]), args.dest)
+    recs = _load([args.out])
+    if not recs:
+        raise ValueError(f"no records under {args.out}")
+    n = archive.pack(recs, args.dest)
     print(f"packed {n} records into {args.dest}")
     return 0
 
@@ -211,7 +214,6 @@ def _report(args) -> int:
         n = len({r["seed"] for r in recs})
         f.suptitle(f"ReactiveBuild with K robots at once (medians over {n} seeds)", fontsize=10)
         f.tight_layout()
-        Path(args.figure).parent.mkdir(parents=True, exist_ok=True)
         f.savefig(args.figure, dpi=110)
         print(f"wrote {args.figure}")
     return 0
@@ -239,5 +241,23 @@ def main(argv=None) -> int:
         if bad or args.seeds < 1 or args.workers < 1 or any(k < 1 for k in args.ks):
             print(f"error: cells are {', '.join(CELLS)}; seeds, workers and K at least 1", file=sys.stderr)
             return 2
-    return {"run": _run, "pack": _pack, "report": _report}[args.cmd](args)
+        out = Path(args.out)
+        if out.exists() and not out.is_dir() or not out.resolve().parent.is_dir():
+            die(f"--out {out}: not a folder, or its parent folder does not exist")
+        return _run(args)
+    try:   # reading and writing records: what goes wrong is the input's, in one line
+        for flag, path in (("--records", p) for p in getattr(args, "records", [])):
+            if not Path(path).exists():
+                raise ValueError(f"{flag} {path}: no such sweep folder or packed file")
+        if args.cmd == "pack":
+            if not Path(args.out).is_dir():
+                raise ValueError(f"--out {args.out}: not a sweep folder")
+            check_new_file(args.dest, "--dest", ".gz")
+        else:
+            check_new_file(args.figure, "--figure", (".png", ".pdf", ".svg"))
+        return {"pack": _pack, "report": _report}[args.cmd](args)
+    except KeyError as e:
+        die(f"a record lacks the field {e.args[0]!r}: not a record of this study")
+    except (OSError, EOFError, ValueError) as e:   # archive errors are ValueErrors
+        die(" ".join(str(e).split()) or type(e).__name__)
 

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..cli import Parser, die
+from ..cli import Parser, check_new_file, die
 from . import analysis as an
 from . import table1 as t1
 from .archive import reading
@@ -243,15 +243,17 @@ def main(argv=None) -> int:
 
     out = Path(args.out)
     try:
+        check_new_file(args.out, "--out")
         records = load_checked(args.records)
         before = load_checked(args.before) if args.before else None
         check_records(records)
         check_records(before or [], "--before")
-        if not out.resolve().parent.is_dir():
-            raise ValueError(f"--out {out}: parent folder does not exist")
-        note = Path(args.note_file).read_text().strip() if args.note_file else None
     except (OSError, ValueError) as e:
         die(" ".join(str(e).split()))
+    try:
+        note = Path(args.note_file).read_text().strip() if args.note_file else None
+    except (OSError, UnicodeDecodeError) as e:
+        die(f"--note-file {args.note_file}: cannot read it: {getattr(e, 'strerror', None) or e}")
     if not an.ok(records):
         die(f"no finished records under {', '.join(args.records)}")
     command = "python tools/fidelity.py " + " ".join(sys.argv[1:] if argv is None else argv)

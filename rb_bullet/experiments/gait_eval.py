@@ -27,7 +27,7 @@ from collections import Counter
 from dataclasses import replace
 from pathlib import Path
 
-from ..cli import Parser, nonneg_int
+from ..cli import Parser, check_new_file, nonneg_int
 from ..core.atomic import atomic_write
 from ..core.config import JOINTS, MEASURES, POLICIES, GaitParams
 from ..core.version import __version__
@@ -164,8 +164,10 @@ def main(argv=None) -> int:
     worlds = _choices(a.worlds, WORLDS, "--worlds")
     if a.seeds < 1 or a.first_seed < 0:
         _bad("--seeds must be >= 1 and --first-seed >= 0")
-    if a.out is not None and not a.out.parent.is_dir():
-        _bad(f"--out {a.out}: parent folder {a.out.parent} does not exist")
+    try:
+        check_new_file(None if a.out is None else str(a.out), "--out")
+    except ValueError as e:
+        _bad(str(e))
     gaits = rows_of(a)
     seeds = list(range(a.first_seed, a.first_seed + a.seeds))
     rows = []

@@ -30,7 +30,10 @@ import sys
 import time
 from pathlib import Path
 
-from ..cli import Parser, nonneg_int, pos_int
+from ..cli import Parser, check_new_file, nonneg_int, pos_int
+
+#: The default record and figure paths (their folders are made; an explicit path's must exist).
+RECORD, PNG = Path("runs/join_cost.jsonl"), Path("docs/join_cost.png")
 
 
 def _maxrss_mib() -> float:
@@ -76,7 +79,7 @@ def run(args) -> int:
                "metric": res.metric()}
         fh.write(json.dumps(end) + "\n")
     if args.out is not None:
-        args.out.mkdir(parents=True, exist_ok=True)
+        args.out.mkdir(exist_ok=True)
         output.write(res, args.out)
     print(f"{sc.name} {len(res.rows)} robots seed {sc.seed}: {res.wall_s:.1f} s wall, "
           f"peak memory {end['maxrss_mib']:.0f} MiB, {sc.metric} {res.metric():.1f}; records in {args.record}")
@@ -143,20 +146,41 @@ def main(argv=None) -> int:
                    help="cg: conjugate gradients at every size, no factor kept across joins")
     p.add_argument("--factor-from", type=int, default=None,
                    help="free tetrahedra from which the factor is kept (default truss_factor.FACTOR_FROM)")
-    p.add_argument("--record", type=Path, default=Path("runs/join_cost.jsonl"))
+    p.add_argument("--record", type=Path, default=RECORD)
     p.add_argument("--out", type=Path, default=None)
     p.add_argument("--plot", type=Path, nargs="+", default=None, help="record files to plot (no run)")
-    p.add_argument("--png", type=Path, default=Path("docs/join_cost.png"))
+    p.add_argument("--png", type=Path, default=PNG)
     p.add_argument("--window", type=pos_int, default=50)
     args = p.parse_args(argv)
     if args.robots < 1 or args.window < 1 or (args.factor_from is not None and args.factor_from < 0):
         print("join_cost.py: --robots and --window must be positive, --factor-from >= 0", file=sys.stderr)
+        return 2
+    try:   # an explicit output path's folder must exist (the defaults' runs/ and docs/ are made)
+        if args.record != RECORD:
+            check_new_file(str(args.record), "--record")
+        if args.out is not None and (args.out.exists() and not args.out.is_dir()
+                                     or not args.out.resolve().parent.is_dir()):
+            raise ValueError(f"--out {args.out}: not a folder, or its parent folder does not exist")
+        if args.png != PNG:
+            check_new_file(str(args.png), "--png", (".png", ".pdf", ".svg"))
+    except ValueError as e:
+        print(f"join_cost.py: {e}", file=sys.stderr)
         return 2
     if args.plot:
         missing = [str(x) for x in args.plot if not x.is_file()]
         if missing:
             print(f"join_cost.py: no such record file: {', '.join(missing)}", file=sys.stderr)
             return 2
+        for path in args.plot:
+            try:
+                rows, _ = read(path)
+            except (OSError, EOFError, ValueError) as e:   # JSON and UTF-8 errors are ValueErrors
+                print(f"join_cost.py: {path}: not a join-cost record file ({' '.join(str(e).split())})",
+                      file=sys.stderr)
+                return 2
+            if not rows or not all("n" in r and "wall_s" in r for r in rows):
+                print(f"join_cost.py: {path}: no joins recorded in it (lines with n and wall_s)", file=sys.stderr)
+                return 2
         return plot(args)
     return run(args)
 

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..cli import Parser, die, pos_float
+from ..cli import Parser, check_new_file, die, pos_float
 from . import analysis as an
 from . import claims
 from . import table1 as t1
@@ -281,8 +281,10 @@ def main(argv=None) -> int:
     from .archive import reading as archive_reading
 
     out = Path(args.out)
-    if not out.resolve().parent.is_dir():
-        die(f"--out {out}: parent folder does not exist")
+    try:
+        check_new_file(args.out, "--out")
+    except ValueError as e:
+        die(str(e))
     if args.draw and not args.figures:
         die("--draw needs a --figures folder to draw into")
     if args.draw and (Path(args.figures).exists() and not Path(args.figures).is_dir()

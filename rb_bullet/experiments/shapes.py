@@ -23,13 +23,15 @@ from pathlib import Path
 
 import numpy as np
 
-from ..cli import Parser, die, nonneg_int
+from ..cli import Parser, check_new_file, die, nonneg_int
 from . import analysis as an
 from .sweep import PAPER_F
 
 KS = (1, 3, 5, 10, 20, 30, 50, 100)
 #: Random draws of k structures per k, and their seed: the command's defaults (and ``rb-bullet results --draw``'s).
 DRAWS, SEED = 40, 0
+#: What --figure may be: the formats matplotlib writes that the docs use.
+FIGURE_SUFFIXES = (".png", ".pdf", ".svg")
 
 
 def exponent(rs: list[dict], structure: str, align: str) -> float:
@@ -169,9 +171,8 @@ def main(argv=None) -> int:
     try:
         if args.draws < 1:
             raise ValueError(f"--draws {args.draws}: give at least 1")
-        for p in (out, fig):
-            if p is not None and not p.resolve().parent.is_dir():
-                raise ValueError(f"{p}: parent folder does not exist")
+        check_new_file(args.out, "--out")
+        check_new_file(args.figure, "--figure", FIGURE_SUFFIXES)
         records = load_checked(args.records, one_reading=True)
         check_records(records)
         records = an.ok(records)
@@ -189,7 +190,7 @@ def main(argv=None) -> int:
                 if fig.resolve().is_relative_to(out.resolve().parent) else str(fig)
         atomic_write(out, render(tab, args.draws, command, rel))
     except OSError as e:
-        die(f"cannot write: {e.strerror or e}")
+        die(f"--out {out} or --figure {fig}: cannot write: {e.strerror or e}")
     print(f"wrote {out}" + (f" and {fig}" if fig else ""))
     return 0
 

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ...cli import Parser
+from ...cli import Parser, check_new_file
 from . import climb, fem, media, runs  # noqa: F401  (each registers its sections)
 from .common import SECTIONS, write_json
 
@@ -92,6 +92,17 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     if args.render_robots < 1 or min(args.render_size) < 2 or any(v % 2 for v in args.render_size):
         print("bench.py: --render-robots must be positive and --render-size even", file=sys.stderr)
+        return 2
+    counts = {"--mesh-repeats": args.mesh_repeats, "--tower-repeats": args.tower_repeats,
+              "--tower-max": args.tower_max, "--crowd-seeds": args.crowd_seeds, "--video-repeats": args.video_repeats}
+    bad = [f"{flag} {n}" for flag, n in counts.items() if n < 1]
+    if bad:
+        print(f"bench.py: {', '.join(bad)}: give a positive count", file=sys.stderr)
+        return 2
+    try:
+        check_new_file(str(args.report), "--report")
+    except ValueError as e:
+        print(f"bench.py: {e}", file=sys.stderr)
         return 2
     report = {"machine": {"python": platform.python_version(), "platform": platform.platform(),
                           "cpus": os.cpu_count(), "numpy": np.__version__},
