@@ -150,7 +150,7 @@ def _main(argv=None) -> int:
         elif args.name:
             sc = get(args.name)
         else:
-            raise ScenarioError("name a scenario (tower, chain, cantilever, bridge) or use --scenario-file or --list")
+            raise ScenarioError(f"name a scenario ({', '.join(registry())}) or use --scenario-file or --list")
         readings = parse_readings(args.model)
         for key in ("policy", "joints"):   # the flags that set a reading, as --model KEY=... does
             flag = getattr(args, key)

@@ -107,6 +107,7 @@ SCENARIO_ROWS = [
     (["scenario", "--scenario-file", "far_goal.toml"], "goal.point must be <= 1e+06, got 1e+308"),
     (["scenario", "--scenario-file", "/dev/zero"], "scenario file /dev/zero is not a regular file"),
     (["scenario", "--scenario-file", "."], "scenario file . is not a regular file"),
+    (["scenario", "--scenario-file", ""], "scenario file: give a file name, got an empty one"),
     (["scenario", "tower", "--out", ""], "--out needs a folder name, got an empty one"),
     (["scenario", "tower", "--snapshot", "s.gif"], "--snapshot must name a .png, .jpg or .jpeg file"),
     (["scenario", "tower", "--video", "x.mp4", "--snapshot", "x.mp4"], "--video and --snapshot name the same file"),
@@ -226,6 +227,7 @@ OUTPUT_ROWS: list = [
     (["tools/join_cost.py", "--plot", "a_file"], "a_file: not a join-cost record file"),
     (["tools/join_cost.py", "--robots", "1", "--out", "no_such_dir/o"], "--out no_such_dir/o: not a folder"),
     (["tools/gait_eval.py", "--out", "empty_run", "--seeds", "1"], "--out empty_run is a folder, not a file"),
+    (["experiments.matrix100", "run", "--out", "a_file", "--dry-run"], "--out a_file exists and is not a folder"),
 ]
 
 # every row runs: a tool missing from the checkout fails its rows (test_every_tool_row_names_a_tool)

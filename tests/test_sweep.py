@@ -584,7 +584,7 @@ def test_environment_keys_are_an_axis():
     assert "environment" not in sweep.run_one(plain)
     with pytest.raises(ValueError, match="unknown environment key 'colour'"):
         sweep.grid("bridge", 1, environment={"colour": 1})
-    with pytest.raises(ValueError, match="gap as gap"):
+    with pytest.raises(ValueError, match="gap with gap \\(--gap\\)"):
         sweep.grid("bridge", 1, environment={"gap": 5.0})
     with pytest.raises(ValueError, match="far_yaw"):     # a gap bridge's key, not a tower's
         sweep.grid("tower", 1, environment={"far_yaw": 5.0})

@@ -219,6 +219,8 @@ def read_text(path: str | Path, what: str = "scenario file", limit: int = MAX_FI
         ScenarioError: not a regular file (a folder, a device, a pipe), larger
             than ``limit`` bytes, unreadable, or not UTF-8.
     """
+    if str(path) == "":
+        raise ScenarioError(f"{what}: give a file name, got an empty one")
     p = Path(path)
     try:
         # stat first: opening a FIFO would block, reading /dev/zero would never end
@@ -245,7 +247,7 @@ def read_text(path: str | Path, what: str = "scenario file", limit: int = MAX_FI
 def load(path: str | Path) -> Scenario:
     """Load and validate a scenario file (a regular UTF-8 file of at most ``MAX_FILE_BYTES``)."""
     p = Path(path)
-    text = read_text(p)
+    text = read_text(path)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:

@@ -132,7 +132,7 @@ def grid(scenario: str, seeds: int | Iterable[int], robots: int | None = None, F
         raise ScenarioError(f"gap applies to a bridge only, not a {base.structure}")
     envs = [dict(e or {}) for e in _as_list(environment)]
     if any("gap" in e for e in envs):
-        raise ScenarioError("give the gap as gap, not as an environment key")
+        raise ScenarioError("give a bridge's gap with gap (--gap), not as an environment key")
     cells = []
     for f, b, j, g, k, s, ld, r, e in product(_as_list(F), _as_list(B), _as_list(J), _as_list(gap),
                                               _as_list(active), _as_list(bond_strength), _as_list(active_load),

@@ -165,6 +165,8 @@ def main(argv=None) -> int:
     out = Path(a.out).resolve()   # the sweeps run from the checkout: a relative --out is the caller's
     if not out.parent.is_dir():
         die(f"--out {a.out}: parent folder {out.parent} does not exist")
+    if out.exists() and not out.is_dir():
+        die(f"--out {a.out} exists and is not a folder")
     if not (code / "tools" / "sweep.py").is_file():
         die(f"--code {a.code}: no tools/sweep.py there (not a checkout of rb_bullet)")
     if a.dry_run:
