@@ -164,6 +164,8 @@ def _main(argv=None) -> int:
         sc = sc.with_overrides(robots=args.robots, F=args.F, B=args.B, J=args.J, gap=args.gap, seed=args.seed,
                                model=readings, active=args.active, active_load=args.active_load,
                                bond_strength=args.bond_strength, robot=args.robot)
+        if args.active_load is not None and sc.active is None:
+            raise ScenarioError("--active-load applies to several robots at once: give --active K too")
         kind = ROBOTS.get(sc.robot)
         kind.validate(sc)
         for flag in ("video", "snapshot", "view"):

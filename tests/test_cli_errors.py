@@ -108,6 +108,7 @@ SCENARIO_ROWS = [
     (["scenario", "--scenario-file", "/dev/zero"], "scenario file /dev/zero is not a regular file"),
     (["scenario", "--scenario-file", "."], "scenario file . is not a regular file"),
     (["scenario", "--scenario-file", ""], "scenario file: give a file name, got an empty one"),
+    (["scenario", "tower", "--active-load", "none"], "--active-load applies to several robots at once"),
     (["scenario", "tower", "--out", ""], "--out needs a folder name, got an empty one"),
     (["scenario", "tower", "--snapshot", "s.gif"], "--snapshot must name a .png, .jpg or .jpeg file"),
     (["scenario", "tower", "--video", "x.mp4", "--snapshot", "x.mp4"], "--video and --snapshot name the same file"),
