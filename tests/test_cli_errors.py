@@ -37,6 +37,8 @@ FILES = {
     "no_summary_run/structure.json": '{"robots": [], "bonds": []}',
     "moon_run/structure.json": '{"robots": [], "bonds": []}',
     "moon_run/summary.json": '{"scenario": "moon", "structure": "moon"}',
+    "lava_run/structure.json": '{"robots": [], "bonds": []}',
+    "lava_run/summary.json": '{"scenario": "tower", "structure": "tower", "environment": {"kind": "lava"}}',
     "good_run/structure.json": ('{"robots": [{"id": 0, "center": [0, 0, 1], "spheres": [[1.2, 0, 1], [-0.6, 1.04, 1], '
                                 '[-0.6, -1.04, 1]], "recruit": 0, "sensed_force": 0.5, "stop_reason": "reversal"}], '
                                 '"bonds": []}'),
@@ -143,6 +145,7 @@ VIEW_ROWS = [
     (["view", "bad_robot_run"], "robot 0 needs a center (3 numbers) and 3 spheres"),
     (["view", "no_summary_run"], "no_summary_run: no summary.json"),
     (["view", "moon_run"], "structure 'moon' is not one of tower, chain, cantilever, bridge"),
+    (["view", "lava_run"], "summary.json: environment is a mesh run's"),
     (["view", "good_run", "--color", "heat"], "unknown --color 'heat'; choose from recruit, stress, sensed"),
     (["view", "good_run", "--out", "no_such_dir/view"], "--out no_such_dir/view: parent folder no_such_dir"),
     (["view", "good_run", "--out", "a_file"], "--out a_file exists and is not a folder"),

@@ -226,7 +226,11 @@ def run_environment(summary: dict) -> Environment:
     """
     kind = summary.get("structure")
     mesh = summary.get("environment")
-    if isinstance(mesh, dict) and mesh.get("kind") == "mesh":  # a mesh run names its mesh file
+    if mesh is not None and not (isinstance(mesh, dict) and mesh.get("kind") == "mesh"):
+        # only a mesh run's summary has an environment (core.output): anything else is not a run's
+        raise ValueError(f"summary.json: environment is a mesh run's ({{\"kind\": \"mesh\", \"path\": ...}}), "
+                         f"got {str(mesh)[:60]!r}")
+    if mesh is not None:  # a mesh run names its mesh file
         try:
             return Environment((EnvSpec(kind="mesh", path=mesh.get("path"), scale=mesh.get("scale", 1.0),
                                         offset=tuple(mesh.get("offset", (0.0, 0.0, 0.0)))).mesh(),))
