@@ -50,6 +50,10 @@ def _short_growth(r):
     (_set("spheres", [["a", "b", "c"]]), "'spheres' is not a list of [x, y, z] numbers"),
     (_set("spheres", [[1.0, 2.0, None]]), "'spheres' is not a list of [x, y, z] numbers"),
     (_set("spheres", [[10 ** 400, 2.0, 3.0]]), "'spheres' is not a list of [x, y, z] numbers"),
+    (_set("value", float("nan")), "'value' is float 'nan', not a finite number"),
+    (_set("peak_stress", float("inf")), "'peak_stress' is float 'inf', not a finite number"),
+    (_set("growth", {"n": [1], "value": [float("nan")], "peak_stress": [1.0]}),
+     "growth 'value' is not a list of numbers"),
 ])
 def test_a_record_of_another_version_is_named(tmp_path, change, says):
     """Case 13: a missing field or a field of another type: one line naming the record, exit 2, no file."""

@@ -195,6 +195,9 @@ GROWTH = ("n", "value", "peak_stress")
 
 
 def _type_ok(v, types) -> bool:
+    """``v`` is of ``types`` (a bool only where bool is named; a float only when finite: NaN is no measure)."""
+    if isinstance(v, float) and not math.isfinite(v):
+        return False
     return isinstance(v, types) and not (isinstance(v, bool) and bool not in types)
 
 
@@ -219,8 +222,10 @@ def check_records(records: list[dict], flag: str = "--records") -> None:
             if k not in r:
                 raise ValueError(f"{flag}: record {r['run_id']} has no {k!r} (a record of another version?)")
             if not _type_ok(r[k], types):
+                what = "not a finite number" if isinstance(r[k], float) else \
+                    f"not {' or '.join(t.__name__ for t in types)}"
                 raise ValueError(f"{flag}: record {r['run_id']}: {k!r} is {type(r[k]).__name__} "
-                                 f"{str(r[k])[:40]!r}, not {' or '.join(t.__name__ for t in types)}")
+                                 f"{str(r[k])[:40]!r}, {what}")
         g = r["growth"]
         for k in GROWTH:
             series = g.get(k)
