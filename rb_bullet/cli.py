@@ -85,11 +85,10 @@ def check_new_file(path: str | None, flag: str, suffix: str | tuple[str, ...] | 
         raise ValueError(f"{flag} {path}: cannot write in {parent}: {why}")
 
 
-def check_out_dir(out: str, flag: str = "--out", parents: bool = False) -> Path:
-    """The output folder ``out``, created if missing and checked writable; else ValueError.
+def check_new_dir(out: str, flag: str = "--out", parents: bool = False) -> Path:
+    """Raise ValueError unless ``out`` can be an output folder: a folder already, or one whose parent exists.
 
-    Its parent must exist, unless ``parents`` (a default such as
-    ``runs/NAME``, whose ``runs/`` is made too).
+    Nothing is created (``check_out_dir`` creates it); with ``parents`` the parent may be missing too.
     """
     if out == "":
         raise ValueError(f"{flag} needs a folder name, got an empty one")
@@ -99,6 +98,16 @@ def check_out_dir(out: str, flag: str = "--out", parents: bool = False) -> Path:
         raise ValueError(f"{flag} {out} exists and is not a folder")
     if not parents and not p.parent.is_dir():
         raise ValueError(f"{flag} {out}: parent folder {p.parent} does not exist")
+    return p
+
+
+def check_out_dir(out: str, flag: str = "--out", parents: bool = False) -> Path:
+    """The output folder ``out``, created if missing and checked writable; else ValueError.
+
+    Its parent must exist, unless ``parents`` (a default such as
+    ``runs/NAME``, whose ``runs/`` is made too).
+    """
+    p = check_new_dir(out, flag, parents)
     try:
         p.mkdir(parents=parents, exist_ok=True)
     except OSError as e:

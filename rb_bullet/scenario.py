@@ -168,11 +168,12 @@ def _main(argv=None) -> int:
             raise ScenarioError("--active-load applies to several robots at once: give --active K too")
         kind = ROBOTS.get(sc.robot)
         kind.validate(sc)
-        for flag in ("video", "snapshot", "view"):
-            if getattr(args, flag) and flag not in kind.media:
+        media = tuple(f for f in ("video", "snapshot", "view") if getattr(args, f))
+        for flag in media:
+            if flag not in kind.media:
                 raise ScenarioError(f"--{flag} is not made for the {sc.robot} robot (it makes "
                                     f"{', '.join('--' + m for m in kind.media) or 'no media'})")
-        kind.validate_media(sc, tuple(f for f in ("video", "snapshot", "view") if getattr(args, f)))
+        kind.validate_media(sc, media)
         from .core.layout import layout
         layout(sc)  # validates the geometry (a goal inside the environment) before anything is written
         # every check before anything is created: bad input leaves no folder behind

@@ -227,9 +227,10 @@ OUTPUT_ROWS: list = [
     (["tools/crowd.py", "report", "--records", "no_such_dir"], "--records no_such_dir: no such sweep folder"),
     (["tools/crowd.py", "pack", "--out", "no_such_dir", "--dest", "c.jsonl.gz"],
      "--out no_such_dir: not a sweep folder"),
-    (["tools/crowd.py", "run", "--out", "a_file"], "--out a_file: not a folder"),
+    (["tools/crowd.py", "run", "--out", "a_file"], "--out a_file exists and is not a folder"),
     (["tools/join_cost.py", "--plot", "a_file"], "a_file: not a join-cost record file"),
-    (["tools/join_cost.py", "--robots", "1", "--out", "no_such_dir/o"], "--out no_such_dir/o: not a folder"),
+    (["tools/join_cost.py", "--robots", "1", "--out", "no_such_dir/o"],
+     "--out no_such_dir/o: parent folder no_such_dir does not exist"),
     (["tools/gait_eval.py", "--out", "empty_run", "--seeds", "1"], "--out empty_run is a folder, not a file"),
     (["experiments.matrix100", "run", "--out", "a_file", "--dry-run"], "--out a_file exists and is not a folder"),
 ]

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..cli import Parser, check_new_file, die, pos_int
+from ..cli import Parser, check_new_dir, check_new_file, die, pos_int
 from ..core.config import RECORD_BASE
 
 #: The readings its records were made under, kept so that the stored records resume and rerun as they were
@@ -241,14 +241,15 @@ def main(argv=None) -> int:
         if bad or args.seeds < 1 or args.workers < 1 or any(k < 1 for k in args.ks):
             print(f"error: cells are {', '.join(CELLS)}; seeds, workers and K at least 1", file=sys.stderr)
             return 2
-        out = Path(args.out)
-        if out.exists() and not out.is_dir() or not out.resolve().parent.is_dir():
-            die(f"--out {out}: not a folder, or its parent folder does not exist")
+        try:
+            check_new_dir(args.out)
+        except ValueError as e:
+            die(str(e))
         return _run(args)
     try:   # reading and writing records: what goes wrong is the input's, in one line
-        for flag, path in (("--records", p) for p in getattr(args, "records", [])):
+        for path in getattr(args, "records", []):
             if not Path(path).exists():
-                raise ValueError(f"{flag} {path}: no such sweep folder or packed file")
+                raise ValueError(f"--records {path}: no such sweep folder or packed file")
         if args.cmd == "pack":
             if not Path(args.out).is_dir():
                 raise ValueError(f"--out {args.out}: not a sweep folder")

@@ -30,7 +30,7 @@ import sys
 import time
 from pathlib import Path
 
-from ..cli import Parser, check_new_file, nonneg_int, pos_int
+from ..cli import Parser, check_new_dir, check_new_file, nonneg_int, pos_int
 
 #: The default record and figure paths (their folders are made; an explicit path's must exist).
 RECORD, PNG = Path("runs/join_cost.jsonl"), Path("docs/join_cost.png")
@@ -158,9 +158,8 @@ def main(argv=None) -> int:
     try:   # an explicit output path's folder must exist (the defaults' runs/ and docs/ are made)
         if args.record != RECORD:
             check_new_file(str(args.record), "--record")
-        if args.out is not None and (args.out.exists() and not args.out.is_dir()
-                                     or not args.out.resolve().parent.is_dir()):
-            raise ValueError(f"--out {args.out}: not a folder, or its parent folder does not exist")
+        if args.out is not None:
+            check_new_dir(str(args.out))
         if args.png != PNG:
             check_new_file(str(args.png), "--png", (".png", ".pdf", ".svg"))
     except ValueError as e:

@@ -25,7 +25,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from ..cli import Parser, die, pos_int
+from ..cli import Parser, check_new_dir, die, pos_int
 from . import archive, grid
 from .records import RecordStore
 
@@ -162,11 +162,10 @@ def main(argv=None) -> int:
     if unknown or not parts:
         die(f"--parts: unknown part(s) {', '.join(unknown) or '(none given)'}; choose from {', '.join(PARTS)}")
     code = Path(a.code).resolve()
-    out = Path(a.out).resolve()   # the sweeps run from the checkout: a relative --out is the caller's
-    if not out.parent.is_dir():
-        die(f"--out {a.out}: parent folder {out.parent} does not exist")
-    if out.exists() and not out.is_dir():
-        die(f"--out {a.out} exists and is not a folder")
+    try:
+        out = check_new_dir(a.out).resolve()   # the sweeps run from the checkout: a relative --out is the caller's
+    except ValueError as e:
+        die(str(e))
     if not (code / "tools" / "sweep.py").is_file():
         die(f"--code {a.code}: no tools/sweep.py there (not a checkout of rb_bullet)")
     if a.dry_run:
