@@ -58,6 +58,10 @@ def check_name(path: str, flag: str) -> None:
                              f"more than a file name may be ({NAME_MAX})")
 
 
+#: What a figure file may be: the formats matplotlib writes that the docs use (``--figure``, ``--png``).
+FIGURE_SUFFIXES = (".png", ".pdf", ".svg")
+
+
 def check_new_file(path: str | None, flag: str, suffix: str | tuple[str, ...] | None = None) -> None:
     """Raise ValueError unless ``path`` (a file a command will write) can be created.
 

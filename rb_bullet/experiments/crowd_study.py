@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..cli import Parser, check_new_dir, check_new_file, die, pos_int
+from ..cli import FIGURE_SUFFIXES, Parser, check_new_dir, check_new_file, die, pos_int
 from ..core.config import RECORD_BASE
 
 #: The readings its records were made under, kept so that the stored records resume and rerun as they were
@@ -255,7 +255,7 @@ def main(argv=None) -> int:
                 raise ValueError(f"--out {args.out}: not a sweep folder")
             check_new_file(args.dest, "--dest", ".gz")
         else:
-            check_new_file(args.figure, "--figure", (".png", ".pdf", ".svg"))
+            check_new_file(args.figure, "--figure", FIGURE_SUFFIXES)
         return {"pack": _pack, "report": _report}[args.cmd](args)
     except KeyError as e:
         die(f"a record lacks the field {e.args[0]!r}: not a record of this study")

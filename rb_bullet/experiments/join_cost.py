@@ -30,7 +30,7 @@ import sys
 import time
 from pathlib import Path
 
-from ..cli import Parser, check_new_dir, check_new_file, nonneg_int, pos_int
+from ..cli import FIGURE_SUFFIXES, Parser, check_new_dir, check_new_file, nonneg_int, pos_int
 
 #: The default record and figure paths (their folders are made; an explicit path's must exist).
 RECORD, PNG = Path("runs/join_cost.jsonl"), Path("docs/join_cost.png")
@@ -161,7 +161,7 @@ def main(argv=None) -> int:
         if args.out is not None:
             check_new_dir(str(args.out))
         if args.png != PNG:
-            check_new_file(str(args.png), "--png", (".png", ".pdf", ".svg"))
+            check_new_file(str(args.png), "--png", FIGURE_SUFFIXES)
     except ValueError as e:
         print(f"join_cost.py: {e}", file=sys.stderr)
         return 2

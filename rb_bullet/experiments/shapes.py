@@ -23,15 +23,13 @@ from pathlib import Path
 
 import numpy as np
 
-from ..cli import Parser, check_new_file, die, nonneg_int
+from ..cli import FIGURE_SUFFIXES, Parser, check_new_file, die, nonneg_int
 from . import analysis as an
 from .sweep import PAPER_F
 
 KS = (1, 3, 5, 10, 20, 30, 50, 100)
 #: Random draws of k structures per k, and their seed: the command's defaults (and ``rb-bullet results --draw``'s).
 DRAWS, SEED = 40, 0
-#: What --figure may be: the formats matplotlib writes that the docs use.
-FIGURE_SUFFIXES = (".png", ".pdf", ".svg")
 
 
 def exponent(rs: list[dict], structure: str, align: str) -> float:
