@@ -74,6 +74,7 @@ nav:
   - Results:
       - Summary: results-summary.md
       - "Scorecard (generated)": results.md
+      - "Scorecard, 10 a cell (generated)": results10.md
       - "Readings side by side (generated)": fidelity.md
       - "Shapes (generated)": shapes.md
       - "The matrix at 100 seeds (in progress)": matrix100.md

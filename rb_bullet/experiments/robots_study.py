@@ -10,7 +10,7 @@ The cube's records are made by the sweep, one folder, then packed::
 
 FireAnt3D's side is read from stored records of today's defaults (``SOURCES``): the towers and
 chains of 100 robots (``m100-tower-F``, ``m100-chain-F``), the cantilevers of 60 robots and the
-bridges of at most 100 robots of the scorecard's matrix (``results-matrix``, ``docs/results.md``).
+bridges of at most 100 robots of the scorecard's matrix (``results-matrix``, ``docs/results10.md``).
 A record is found by its run id (``experiments.sweep.preset`` at ``MODEL``, seeds 0 .. n-1), so a
 file's other runs are never mixed in. The cantilevers are compared at N = 60 robots (each cube run's
 growth list read at its 60th module; a module's first 60 joins do not depend on the budget), the
