@@ -12,6 +12,9 @@ and for the tower:
                            (at common heights, the scorecard's, and each tower from its own top)
 and for the chain:
   chain_profile.png        the same from the chain's tip, below z = -3
+and for Table 1's bridges (where two or more of its cells were run):
+  table1_bridge.png        success rate (95% bootstrap interval over bridges) and Weibull median against the gap,
+                           ours solid beside the paper's dashed; its F rows and its B and J rows at F = 10
 Bad input: one line on stderr, exit status 2.
 """
 from __future__ import annotations
@@ -27,7 +30,8 @@ os.environ.setdefault("MPLBACKEND", "Agg")  # before matplotlib is imported (in 
 
 #: The names (without ``.png``) of the figures drawn from a scorecard's records: ``make_figures``'s and the shape
 #: against k (``experiments.shapes``). The scorecard links these only, not a folder's other figures.
-RECORD_FIGURES = re.compile(r"(growth|final_vs_F|bj)_(tower|chain|cantilever)|(tower|chain)_profile|shape_vs_k")
+RECORD_FIGURES = re.compile(r"(growth|final_vs_F|bj)_(tower|chain|cantilever)|(tower|chain)_profile|shape_vs_k"
+                            r"|table1_bridge")
 
 LABEL = {"height": "height (sphere radii)", "depth": "depth below the edge (sphere radii)",
          "reach": "reach beyond the edge (sphere radii)"}
@@ -212,6 +216,94 @@ def bj_axes(cells: dict, structure: str):
     return fig
 
 
+#: Table 1's rows as the figure groups them: (title, {label: (F, B, J)}).
+TABLE1_PANELS = (("its F rows (B=3, J=5)", {"F=5": (5.0, 3.0, 5), "F=10": (10.0, 3.0, 5), "F=25": (25.0, 3.0, 5)}),
+                 ("its B and J rows (F=10)", {"B=1.5": (10.0, 1.5, 5), "B=3, J=5": (10.0, 3.0, 5),
+                                             "B=6": (10.0, 6.0, 5), "J=2": (10.0, 3.0, 2), "J=10": (10.0, 3.0, 10)}))
+
+
+def _success_interval(records: list[dict], draws: int = 1000) -> tuple[float, float, float]:
+    """A cell's success rate (crossed with fewer than 100 robots) and its 95% bootstrap interval over bridges."""
+    import numpy as np
+
+    from .intervals import bootstrap
+    from .table1 import SUCCESS_BELOW
+
+    hit = np.array([bool(r.get("crossed")) and r["robots_to_cross"] < SUCCESS_BELOW for r in records], float)
+    return bootstrap({0: hit}, lambda c: float(c[0].mean()), draws)
+
+
+def table1_figure(records: list[dict], path: Path) -> bool:
+    """Table 1 as two rows of panels: success rate and Weibull median against the gap, ours beside the paper's.
+
+    Returns False (and draws nothing) where fewer than two of Table 1's cells were run.
+    """
+    import matplotlib.pyplot as plt
+
+    fig = table1_axes(records)
+    if fig is None:
+        return False
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return True
+
+
+def table1_axes(records: list[dict]):
+    """The figure of ``table1_figure``, not saved (None where fewer than two of Table 1's cells were run).
+
+    Axes [0, :] the success rate, [1, :] the Weibull median; column 0 Table 1's F rows, column 1 its B and J
+    rows. In each, per row of the table: ours (an errorbar line), then the paper's (a dashed line).
+    """
+    import matplotlib.pyplot as plt
+
+    from .table1 import SUCCESS_BELOW, table
+
+    rows = {(t["paper"]["F"], t["paper"]["B"], t["paper"]["J"], t["paper"]["gap"]): t for t in table(records)}
+    if sum(t["ours"] is not None for t in rows.values()) < 2:
+        return None
+    ran = [r for r in an.ok(records) if r.get("scenario") == "bridge"]
+    gaps = sorted({k[3] for k in rows})
+    fig, axes = plt.subplots(2, len(TABLE1_PANELS), figsize=(11, 7.5), constrained_layout=True, sharey="row")
+    for col, (title, lines) in enumerate(TABLE1_PANELS):
+        for label, (F, B, J) in lines.items():
+            cells = [(g, rows.get((F, B, J, g))) for g in gaps]
+            cells = [(g, t) for g, t in cells if t is not None and t["ours"] is not None]
+            if not cells:
+                continue
+            xs = [g for g, _ in cells]
+            sr = [_success_interval(an.select(ran, F=F, B=B, J=J, gap=g, robots=t["budget"])) for g, t in cells]
+            m = [100 * s[0] for s in sr]
+            err = [[100 * (s[0] - s[1]) for s in sr], [100 * (s[2] - s[0]) for s in sr]]
+            n = cells[0][1]["ours"]["runs"]
+            bar = axes[0, col].errorbar(xs, m, yerr=err, fmt="o-", capsize=3, label=f"{label} ({n} bridges a gap)")
+            color = bar[0].get_color()
+            axes[0, col].plot(xs, [100 * t["paper"]["success_rate"] for _, t in cells], "s--", mfc="none",
+                              color=color, alpha=0.8)
+            med = [(g, t["ours"]["median"]) for g, t in cells if t["ours"]["median"] is not None]
+            within = [(g, v) for g, v in med if v <= SUCCESS_BELOW]
+            beyond = [g for g, v in med if v > SUCCESS_BELOW]
+            axes[1, col].plot([g for g, _ in within], [v for _, v in within], "o-", color=color, label=label)
+            if beyond:
+                axes[1, col].plot(beyond, [SUCCESS_BELOW] * len(beyond), "^", color=color, ms=9)
+            pm = [(g, t["paper"]["median"]) for g, t in cells if t["paper"]["median"] is not None]
+            axes[1, col].plot([g for g, _ in pm], [v for _, v in pm], "s--", mfc="none", color=color, alpha=0.8)
+        axes[0, col].set_title(f"Table 1, {title}", fontsize=10)
+        axes[0, col].set_ylim(-5, 105)
+        axes[0, col].set_ylabel("success rate, % (crossed with < 100 robots)")
+        axes[1, col].set_yscale("log")
+        axes[1, col].set_ylim(3, 150)
+        _plain_log(axes[1, col])
+        axes[1, col].set_ylabel("Weibull median, robots (^: beyond the cap)")
+        for ax in axes[:, col]:
+            ax.set_xticks(gaps)
+            ax.set_xlabel("gap (sphere radii, between the edges' axes)")
+            ax.grid(alpha=0.3, which="both")
+        axes[0, col].legend(fontsize=8, loc="lower left", title="ours solid, 95% interval; the paper's dashed",
+                            title_fontsize=8)
+    fig.suptitle("bridges: Table 1, ours (solid) beside the paper's (dashed, open squares)")
+    return fig
+
+
 def make_figures(records: list[dict], out: Path) -> list[Path]:
     """Write every figure the records allow; returns the paths written."""
     written = []
@@ -236,6 +328,9 @@ def make_figures(records: list[dict], out: Path) -> list[Path]:
             p = out / f"{structure}_profile.png"
             profile_figure(fam, p, structure)
             written.append(p)
+    p = out / "table1_bridge.png"
+    if table1_figure(recs, p):
+        written.append(p)
     return written
 
 
@@ -266,7 +361,7 @@ def main(argv=None) -> int:
     except (KeyError, TypeError) as e:
         die(f"a record lacks what the figures need: {e}")
     if not written:
-        die("no tower, chain or cantilever records at B=3, J=5 to plot")
+        die("no tower, chain or cantilever records at B=3, J=5, nor two of Table 1's cells, to plot")
     for p in written:
         print(p)
     return 0
