@@ -149,7 +149,7 @@ def second_set(cards, rows, second, paper_rows, first=()) -> list[str]:
         L += ["Verdicts that differ (above, then the second set):", ""]
         L += [f"- {c['section']}, {c['claim']}: {c['verdict']}, then {c2['verdict']}" for c, c2 in moved]
         L.append("")
-    L += [t1.markdown(rows2), ""]
+    L += ["Table 1 on the second set:", "", t1.markdown(rows2), ""]
     return L
 
 
