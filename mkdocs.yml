@@ -54,12 +54,10 @@ validation:
   anchors: warn
 
 # results_note.md and results100_note.md are the hand-written parts tools/results.py puts into the scorecards
-# (results10.md, results.md); the pages show them there. results-summary100_draft.md is the results page's
-# "Against the paper" at 100 a cell, drafted until the matrix is complete
+# (results10.md, results.md); the pages show them there
 exclude_docs: |
   results_note.md
   results100_note.md
-  results-summary100_draft.md
 
 nav:
   - Home: index.md
@@ -73,11 +71,11 @@ nav:
   - The model and the paper: model.md
   - Results:
       - Summary: results-summary.md
-      - "Scorecard (generated)": results.md
+      - "Scorecard, 100 a cell (generated)": results.md
       - "Scorecard, 10 a cell (generated)": results10.md
       - "Readings side by side (generated)": fidelity.md
       - "Shapes (generated)": shapes.md
-      - "The matrix at 100 seeds (in progress)": matrix100.md
+      - "The matrix at 100 seeds": matrix100.md
       - Forces under other truss readings: fidelity/resolve.md
   - Experiments:
       - Overview: experiments.md

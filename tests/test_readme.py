@@ -75,72 +75,149 @@ def test_scenarios_page_names_every_key_a_file_accepts():
         assert not missing, f"docs/scenarios.md's [{section}] row does not name {missing}"
 
 
-# The results page's summary of docs/results.md (docs/results-summary.md, "Against the paper"): each figure it
-# quotes, and the scorecard row that holds it. (its phrase, the start of a docs/results.md line, what that line says)
+# The results page's summary of the scorecards (docs/results-summary.md, "Against the paper"): each figure it
+# quotes, and the scorecard row that holds it: (its phrase, the start of a scorecard line, what that line says).
+# PAPER_CLAIMS are docs/results.md's (100 a cell), PAPER_CLAIMS_10 docs/results10.md's (10 a cell).
 PAPER_CLAIMS = [
-    ("height grows as F^0.67", "| tower | final height ~ sqrt(F) |", ["F^0.67 (R^2"]),
-    ("peak stress as F^0.92", "| tower | final peak stress ~ F |", ["F^0.92 (R^2", "**reproduces**"]),
-    ("J=5 close to J=1000 (as in the paper)", "| tower | smaller J taller", ["**reproduces**"]),
-    ("12 claims reproduce, 13 partly and 3 do not", "Verdicts: ", ["reproduces 12, partly 13, does not 3, not run 0"]),
-    ("falls from 16.1 at F = 1 to 5.6 at F = 25", "| tower | skinnier as F rises",
-     ["F=1: 16.1, ", "F=25: 5.6 (4/4 steps", "**reproduces**"]),
-    ("and more stressed ones (6 of 6 steps, as in the paper)", "| tower | smaller J more stressed",
+    ("height grows as F^0.68 (0.68 to 0.69)", "| tower | final height ~ sqrt(F) |", ["F^0.68 (R^2", "**partly**"]),
+    ("height grows as F^0.68 (0.68 to 0.69)", "| tower | final height ~ sqrt(F) | exponent in F |",
+     ["| 0.684 | 0.677 to 0.691 |"]),
+    ("peak stress as F^0.90 (0.88 to 0.93)", "| tower | final peak stress ~ F |", ["F^0.90 (R^2", "**reproduces**"]),
+    ("peak stress as F^0.90 (0.88 to 0.93)", "| tower | final peak stress ~ F | exponent in F |",
+     ["| 0.904 | 0.877 to 0.932 |"]),
+    ("the height grows as N^0.06 at F = 1 to N^0.34 at F = 10 (median N^0.27, 0.25 to 0.30)",
+     "| tower | after N=25, height", ["F=1: N^0.06", "F=10: N^0.34", "**partly**"]),
+    ("(median N^0.27, 0.25 to 0.30)", "| tower | after N=25, height ~ sqrt(N) | median exponent in N |",
+     ["| 0.270 | 0.245 to 0.296 |"]),
+    ("a straight line in N, median R^2 0.925 (0.78 to 0.94; F = 25: 0.83)", "| tower | after N=25, stress ~ N |",
+     ["F=25: N^0.21, R^2 0.825", "**reproduces**"]),
+    ("a straight line in N, median R^2 0.925 (0.78 to 0.94", "| tower | after N=25, stress ~ N | median R^2",
+     ["| 0.925 | 0.782 to 0.939 |"]),
+    ("falls from 16.2 at F = 1 to 5.5 at F = 25", "| tower | skinnier as F rises |",
+     ["F=1: 16.2, ", "F=25: 5.5 (4/4 steps", "**reproduces**"]),
+    ("median d^2.43 (1.92 to 2.48), from d^4.10 at F = 1 to d^1.34 at F = 25; mean R^2 0.94", "| tower | spheres near",
+     ["F=1: d^4.10 ", "F=25: d^1.34 ", "median p 2.43, mean R^2 0.941", "**partly**"]),
+    ("median d^2.43 (1.92 to 2.48)", "| tower | spheres near a height ~ (distance from top)^2 | median exponent",
+     ["| 2.431 | 1.918 to 2.484 |"]),
+    ("each tower from its own top: d^2.14 at F = 1, a spire above it (d^0.55-1.26 for F = 2.5 to 25)",
+     "| tower | spheres near", ["1: 2.14, 2.5: 1.26, 5: 0.97, 10: 0.79, 25: 0.55"]),
+    ("both fall at every step in B, as B^-0.24 to B^-0.33", "| tower | stress falls with B",
+     ["~B^-0.32", "~B^-0.24", "(6/6 steps", "**partly**"]),
+    ("both fall at every step in B, as B^-0.24 to B^-0.33", "| tower | height falls with B",
+     ["~B^-0.33", "~B^-0.26", "(6/6 steps", "**partly**"]),
+    ("J = 5 and J = 1000 13-22% apart in height", "| tower | smaller J taller",
+     ["J=1000: 12.1, J=5: 13.7", "J=1000: 19.3, J=5: 23.6", "(6/6 steps", "**reproduces**"]),
+    ("| smaller J more stressed | 6 of 6 steps (share 0.83 to 1.00) |", "| tower | smaller J more stressed",
      ["(6/6 steps", "**reproduces**"]),
-    ("the stress grows as J falls in 5 of 6 steps (at F = 2.5, J = 1 below J = 2)", "| chain | smaller J more stressed",
-     ["J=2: 201.0, J=1: 172.5", "(5/6 steps", "**partly**"]),
-    ("grows as d^1.96 from the top (median over F: d^2.21 at F = 1 to d^1.40 at F = 25", "| tower | spheres near",
-     ["F=1: d^2.21 ", "F=25: d^1.40 ", "median p 1.96, mean R^2 0.873", "**partly**"]),
-    ("each tower from its own top is a spire (d^0.80-1.21 for F = 2.5 to 25)", "| tower | spheres near",
-     ["2.5: 1.21, 5: 0.97, 10: 0.85, 25: 0.80"]),
-    ("grows more slowly than sqrt(N) (N^0.03-0.38)", "| tower | after N=25, height",
-     ["F=1: N^0.03", "F=10: N^0.38", "**does not**"]),
-    ("(R^2 0.74-0.91 for F = 2.5, 5 and 25", "| tower | after N=25, stress",
-     ["F=2.5: N^0.31, R^2 0.740", "F=25: N^0.44, R^2 0.909", "F=1: N^0.12, R^2 0.148", "F=10: N^0.08, R^2 0.442",
-      "**partly**"]),
-    ("length grows as F^0.71 (paper: F^0.75), stress as F^0.71", "| chain | length ~ F^0.75 |",
-     ["F^0.71 (R^2", "**reproduces**"]),
-    ("stress as F^0.71 (paper: F)", "| chain | final stress ~ F |", ["F^0.71 (R^2", "**does not**"]),
-    ("(the straight line in log N, R^2 0.76-0.995)", "| chain | after N=25, length",
-     ["R^2 0.764", "R^2 0.995", "**reproduces**"]),
-    ("grows as J falls (6 of 6 steps)", "| chain | smaller J longer", ["(6/6 steps", "**reproduces**"]),
-    ("grows as d^1.50 from the tip (median; d^1.31-1.56 at every F", "| chain | shape ~",
-     ["F=1: d^1.56 ", "F=5: d^1.31 ", "median p 1.50", "**partly**"]),
-    ("tip d^0.46-0.68", "| chain | shape ~", ["2.5: 0.56, 5: 0.68, 10: 0.61, 25: 0.46"]),
-    ("(N = 2, 2, 5 for F = 1, 2.5, 5; paper: about 5, 17, 20)", "| cantilever | lengthening stops",
-     ["F=1: N=2 ", "F=2.5: N=2 ", "F=5: N=5 "]),
-    ("at F = 10 and 25 it stalls too, later (N = 20 and 42 of 60 robots", "| cantilever | F = 10 and 25",
-     ["F=10: stall N=20 of 60, F=25: stall N=42 of 60", "**does not**"]),
-    ("a support structure grows behind the edge", "| cantilever | a support structure", ["**reproduces**"]),
-    ("higher F, lower B and lower J cross more reliably", "| bridge | higher F more reliable", ["**reproduces**"]),
-    ("higher F, lower B and lower J cross more reliably", "| bridge | lower B more reliable", ["**reproduces**"]),
-    ("higher F, lower B and lower J cross more reliably", "| bridge | lower J more reliable", ["**reproduces**"]),
-    ("9 of Table 1's 21 cells reproduce", "| bridge | Table 1 cells",
-     ["9 of 21 cells run reproduce, 14 within 30 SR points"]),
-    ("(medians 6.6 / 14.5 and 6.4 / 15.2 robots", "| 10 | 3 | 2 |", ["| 6.6 / ", "| 14.5 / ", "100% (10 of 10"]),
-    ("(medians 6.6 / 14.5 and 6.4 / 15.2 robots", "| 10 | 1.5 | 5 |", ["| 6.4 / ", "| 15.2 / "]),
-    ("F = 10 crosses in 6 of 10 runs within 100 robots", "| 10 | 3 | 5 |",
-     ["60% (6 of 10 crossed, cap 100)", "| - / - / 0% (0 of 10 crossed, cap 100) | 49.0"]),
-    ("at F = 5 the gap of 20 is crossed in 30%", "| 5 | 3 | 5 |", ["30% (3 of 10 crossed"]),
-    ("(gaps 20 / 25 / 30: medians 6.0 / 7.4 / 8.5 robots", "| 25 | 3 | 5 |", ["| 6.0 / ", "| 7.4 / ", "| 8.5 / "]),
-    ("the gap of 25 at F = 10 is crossed in 7 of 10", "| 10 | 3 | 5 |", ["70% (7 of 10 crossed, cap 100)"]),
-    ("d^1.01-1.07 there", "| chain | shape ~", ["F=1: d^1.07 ", "F=2.5: d^1.01 "]),
+    ("| smaller J more stressed | 6 of 6 steps (share 0.83 to 1.00) |",
+     "| tower | smaller J more stressed (J=5 close to J=1000) | share", ["| 1.000 | 0.833 to 1.000 |"]),
+    ("length grows as F^0.66 (0.65 to 0.67)", "| chain | length ~ F^0.75 | exponent in F |",
+     ["| 0.659 | 0.646 to 0.672 |", "reproduces"]),
+    ("stress as F^0.77 (0.75 to 0.80)", "| chain | final stress ~ F | exponent in F |",
+     ["| 0.772 | 0.749 to 0.795 |", "partly"]),
+    ("a straight line in log N, median R^2 0.987 (0.94 to 0.99)", "| chain | after N=25, length ~ log N | median R^2",
+     ["| 0.987 | 0.943 to 0.989 |", "reproduces"]),
+    ("a straight line in log N, median R^2 0.979 (0.92 to 0.98)", "| chain | after N=25, stress ~ log N | median R^2",
+     ["| 0.979 | 0.918 to 0.981 |", "reproduces"]),
+    ("median d^1.77 (1.52 to 1.85), d^1.29 at F = 1 and d^1.62-2.03 above; each chain from its own tip d^0.36-0.52",
+     "| chain | shape ~", ["F=1: d^1.29 ", "F=10: d^2.03 ", "F=25: d^1.62 ", "median p 1.77",
+                           "2.5: 0.51, 5: 0.52, 10: 0.49, 25: 0.36", "**reproduces**"]),
+    ("median d^1.77 (1.52 to 1.85)", "| chain | shape ~ (distance from tip)^1.75 | median exponent",
+     ["| 1.772 | 1.517 to 1.852 |"]),
+    ("stress and length fall at every step in B, as B^-0.19 to B^-0.26", "| chain | stress falls with B",
+     ["~B^-0.19", "~B^-0.26", "(6/6 steps", "**partly**"]),
+    ("stress and length fall at every step in B, as B^-0.19 to B^-0.26", "| chain | length falls with B",
+     ["~B^-0.21", "~B^-0.22", "(6/6 steps", "**partly**"]),
+    ("| J as the tower: longer as J falls | 6 of 6 steps; J = 5 within 3% of J = 1000 |", "| chain | smaller J longer",
+     ["J=1000: 12.8, J=5: 13.0", "J=1000: 21.3, J=5: 21.9", "(6/6 steps", "**reproduces**"]),
+    ("| J as the tower: more stressed as J falls | 6 of 6 steps (share 0.83 to 1.00) |",
+     "| chain | smaller J more stressed (as the tower, J=5 close to J=1000) | share", ["| 1.000 | 0.833 to 1.000 |"]),
+    ("median height 4.9 at F = 1 to 13.0 at F = 10", "| cantilever | a support structure",
+     ["F=1: 4.9, ", "F=10: 13.0, ", "**reproduces**"]),
+    ("the reach stalls early: N = 2, 2, 4 (F = 5: 3 to 5)", "| cantilever | lengthening stops",
+     ["F=1: N=2 ", "F=2.5: N=2 ", "F=5: N=4 ", "**partly**"]),
+    ("the reach stalls early: N = 2, 2, 4 (F = 5: 3 to 5)", "| cantilever | lengthening stops after about N = 5, 17, "
+     "20 for F = 1, 2.5, 5 | median stall N at F=5", ["| 4 | 3 to 5 |"]),
+    ("they stall too, later: N = 28 (20 to 32) and 68 (59 to 74) of 100", "| cantilever | F = 10 and 25",
+     ["F=10: stall N=28 of 100, F=25: stall N=68 of 100", "**does not**"]),
+    ("they stall too, later: N = 28 (20 to 32)", "| cantilever | F = 10 and 25 keep lengthening to the end of the "
+     "run | median stall N at F=10", ["| 20 to 32 |"]),
+    ("as B^-0.19 and B^-0.22", "| cantilever | reach falls with B", ["~B^-0.19", "~B^-0.22", "**partly**"]),
+    ("the reach grows as J falls, 6 of 6 steps; J = 5 within 3% of J = 1000", "| cantilever | smaller J reaches",
+     ["J=1000: 7.8, J=5: 7.9", "J=1000: 11.2, J=5: 11.5", "(6/6 steps", "**reproduces**"]),
+    ("| higher F more reliable over wider gaps | at every step in F | reproduces (reproduces) |",
+     "| bridge | higher F more reliable", ["**reproduces**"]),
+    ("`bridge --gap 25` at F = 10 crosses in 64% (54 to 74%), median 44.9 robots (30.8 to 67.9)",
+     "| bridge | Table 1, F=10 B=3 J=5 gap 25 | success rate", ["| 0.64 | 0.54 to 0.74 |", "does not"]),
+    ("`bridge --gap 25` at F = 10 crosses in 64% (54 to 74%), median 44.9 robots (30.8 to 67.9)",
+     "| bridge | Table 1, F=10 B=3 J=5 gap 25 | Weibull median", ["| 44.9 | 30.8 to 67.9 |"]),
+    ("| F = 10, gap 30: 67% | 2% (0 to 5%) |", "| bridge | Table 1, F=10 B=3 J=5 gap 30 | success rate",
+     ["| 0.02 | 0.00 to 0.05 |"]),
+    ("| F = 5, gap 20: 99% | 39% (30 to 49%) |", "| bridge | Table 1, F=5 B=3 J=5 gap 20 | success rate",
+     ["| 0.39 | 0.30 to 0.49 |"]),
+    ("every bridge crosses, with fewer robots (medians 5.6 / 7.2 / 9.9)", "| 25 | 3 | 5 |",
+     ["| 5.6 / ", "| 7.2 / ", "| 9.9 / ", "100% (100 of 100 crossed, cap 100)"]),
+    ("crossed in 64 of 100 runs (95% interval 54 to 74%), median 44.9 robots", "| 10 | 3 | 5 |",
+     ["64% (64 of 100 crossed, cap 100)", "| 44.9 / "]),
+    ("16 claims reproduce, 11 partly and 1 does not.", "Verdicts: ",
+     ["reproduces 16, partly 11, does not 1, not run 0"]),
+    ("9 of its 21 cells reproduce (8 to 10)", "| bridge | Table 1 cells (median, variance, SR) | cells reproducing",
+     ["| 9 | 8 to 10 |"]),
+    ("9 of its 21 cells reproduce (8 to 10)", "| bridge | Table 1 cells",
+     ["9 of 21 cells run reproduce", "**partly**"]),
+    ("B = 1.5, 3, 6 cross in 99%, 64%, 29% at gap 25 and in 54%, 2%, 0% at gap 30", "| bridge | lower B more reliable",
+     ["B=1.5 gap 25: 99%, B=1.5 gap 30: 54%, B=3 gap 25: 64%, B=3 gap 30: 2%, B=6 gap 25: 29%, B=6 gap 30: 0%",
+      "**reproduces**"]),
+    ("(4 of 4 steps; share 1.00 to 1.00)", "| bridge | lower B more reliable over wider gaps (SR at gaps 25, 30, F=10) "
+     "| share", ["| 1.000 | 1.000 to 1.000 |"]),
+    ("J = 2, 5, 10 cross in 100%, 64%, 62% at gap 25 and in 78%, 2%, 2% at gap 30", "| bridge | lower J more reliable",
+     ["J=2 gap 25: 100%, J=2 gap 30: 78%, J=5 gap 25: 64%, J=5 gap 30: 2%, J=10 gap 25: 62%, J=10 gap 30: 2%",
+      "**reproduces**"]),
+    ("as the paper's (share 0.50 to 1.00)",
+     "| bridge | lower J more reliable over wider gaps (SR at gaps 25, 30, F=10) "
+     "| share", ["| 1.000 | 0.500 to 1.000 |"]),
+    ("medians 6.6 / 15.5 / 57.6; 78% (70 to 86%) at gap 30", "| 10 | 3 | 2 |",
+     ["| 6.6 / ", "| 15.5 / ", "| 57.6 / ", "78% (78 of 100 crossed"]),
+    ("medians 6.6 / 15.5 / 57.6; 78% (70 to 86%) at gap 30", "| bridge | Table 1, F=10 B=3 J=2 gap 30 | success",
+     ["| 0.78 | 0.70 to 0.86 |", "reproduces"]),
+    ("medians 6.4 / 13.3 / 82.9; 54% (43 to 63%) at gap 30", "| 10 | 1.5 | 5 |",
+     ["| 6.4 / ", "| 13.3 / ", "| 82.9 / ", "54% (54 of 100 crossed"]),
+    ("medians 6.4 / 13.3 / 82.9; 54% (43 to 63%) at gap 30", "| bridge | Table 1, F=10 B=1.5 J=5 gap 30 | success",
+     ["| 0.54 | 0.43 to 0.63 |", "does not"]),
+    ("| F = 10, B = 6, gap 25: 97% | 29% (21 to 38%) |", "| bridge | Table 1, F=10 B=6 J=5 gap 25 | success",
+     ["| 0.29 | 0.21 to 0.38 |", "does not"]),
+    ("it stalls at N = 28 (20 to 32) and 68 (59 to 74) of 100", "| cantilever | F = 10 and 25 keep lengthening to the "
+     "end of the run | median stall N at F=25", ["| 59 to 74 |"]),
+]
+
+PAPER_CLAIMS_10 = [
+    ("gave 12 claims reproduced, 13 partly and 3 not, and 9 of Table 1's 21 cells", "Verdicts: ",
+     ["reproduces 12, partly 13, does not 3, not run 0"]),
+    ("gave 12 claims reproduced, 13 partly and 3 not, and 9 of Table 1's 21 cells", "| bridge | Table 1 cells",
+     ["9 of 21 cells run reproduce"]),
     ("the scorecard gives 9 / 17 / 2, the same verdict for 22 of 28 claims, and 6 Table 1 cells", "Second set: ",
      ["reproduces 9, partly 17, does not 2, not run 0; the same verdict for 22 of 28 claims; "
       "Table 1 cells reproducing: 6 (first set 9)"]),
+    ("`bridge --gap 25` at F = 10 | crossed in 64 of 100 runs (95% interval 54 to 74%), median 44.9 robots | 6 of 10",
+     "| 10 | 3 | 5 |", ["60% (6 of 10 crossed, cap 100)"]),
+    ("the gap of 25 at F = 10 is crossed in 7 of 10", "| 10 | 3 | 5 |", ["70% (7 of 10 crossed, cap 100)"]),
 ]
 
 
-def test_readme_quotes_the_scorecard():
-    """Every figure of the results page's "Against the paper" is the one docs/results.md (the scorecard) gives."""
-    readme = " ".join(_page("results-summary").split("\n## Against the paper\n", 1)[1].split("\n## ", 1)[0].split())
-    assert "`docs/results.md`" in readme
-    results = (ROOT / "docs" / "results.md").read_text().splitlines()
-    for phrase, start, fragments in PAPER_CLAIMS:
-        assert phrase in readme, f"docs/results-summary.md no longer says {phrase!r}"
+@pytest.mark.parametrize("page, claims", [("results.md", PAPER_CLAIMS), ("results10.md", PAPER_CLAIMS_10)])
+def test_readme_quotes_the_scorecard(page, claims):
+    """Every figure of the results page's summary is the one the scorecard it cites gives (100 or 10 a cell)."""
+    text = _page("results-summary")
+    summary = " ".join((text.split("\n## Against the paper\n", 1)[1].split("\n## ", 1)[0]
+                        + text.split("\n## The climb\n", 1)[0]).split())
+    assert f"docs/{page}" in summary, f"docs/results-summary.md does not cite docs/{page}"
+    results = (ROOT / "docs" / page).read_text().splitlines()
+    for phrase, start, fragments in claims:
+        assert " ".join(phrase.split()) in summary, f"docs/results-summary.md no longer says {phrase!r}"
         lines = [ln for ln in results if ln.startswith(start)]
-        assert lines, f"docs/results.md has no line starting {start!r}"
+        assert lines, f"docs/{page} has no line starting {start!r}"
         assert any(all(f in ln for f in fragments) for ln in lines), \
-            f"docs/results.md's {start!r} does not say {fragments} (docs/results-summary.md: {phrase!r})"
+            f"docs/{page}'s {start!r} does not say {fragments} (docs/results-summary.md: {phrase!r})"
 
 
 def test_tests_the_readme_names_exist():
@@ -198,15 +275,23 @@ def test_headline_results_are_the_scorecards_and_the_speed_pages(where):
     """The small results table of the README and of the site's start page: each figure is held elsewhere."""
     text = (ROOT / where).read_text()
     results = (ROOT / "docs" / "results.md").read_text()
+    ten = (ROOT / "docs" / "results10.md").read_text()
     speed = _page("speed-summary")
-    assert "12 reproduce, 13 partly, 3 do not" in _row(text, "the paper's 28 claims (section 4)")
-    assert "Verdicts: reproduces 12, partly 13, does not 3, not run 0" in results
-    assert "9 of 21 reproduce" in _row(text, "Table 1 cells")
+    claims = _row(text, "the paper's 28 claims (section 4), 100 structures a cell")
+    assert "16 reproduce, 11 partly, 1 does not (at 10 a cell: 12 / 13 / 3)" in claims
+    assert "Verdicts: reproduces 16, partly 11, does not 1, not run 0" in results
+    assert "Verdicts: reproduces 12, partly 13, does not 3, not run 0" in ten
+    assert "9 of 21 reproduce (at 10 a cell: 9)" in _row(text, "Table 1 cells, 100 bridges a cell")
     assert any(ln.startswith("| bridge | Table 1 cells") and "| 9 of 21 cells run reproduce" in ln
                for ln in results.splitlines())
+    assert any(ln.startswith("| bridge | Table 1 cells") and "| 9 of 21 cells run reproduce" in ln
+               for ln in ten.splitlines())
     bridge = _row(text, "the default bridge (`bridge --gap 25`, F = 10)")
-    assert "crossed in 6 of 10 runs, within 100 robots" in bridge and "100%, median 17.8 robots" in bridge
-    assert any(ln.startswith("| 10 | 3 | 5 |") and "60% (6 of 10 crossed, cap 100) | 17.8 / 14.1 / 100% |" in ln
+    assert "crossed in 64 of 100 runs within 100 robots (95% interval 54 to 74%)" in bridge
+    assert "100%, median 17.8 robots" in bridge
+    assert any(ln.startswith("| 10 | 3 | 5 |") and "64% (64 of 100 crossed, cap 100) | 17.8 / 14.1 / 100% |" in ln
+               for ln in results.splitlines())
+    assert any(ln.startswith("| bridge | Table 1, F=10 B=3 J=5 gap 25 | success rate") and "| 0.54 to 0.74 |" in ln
                for ln in results.splitlines())
     tower100 = _row(text, "a 100-robot tower, wall time (`tools/bench.py tower`)")
     assert "8.7-10.1 s (median 9.6)" in tower100 and "8.7-10.1 s (median 9.6)" in speed

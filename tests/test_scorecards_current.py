@@ -1,5 +1,7 @@
-"""The committed scorecards are what their own commands make of the stored records (docs/results.md at 100 a
-cell, docs/results10.md at 10 a cell): a clean clone regenerates both, line for line."""
+"""The committed scorecards are what their own commands make of the stored records.
+
+docs/results.md (100 a cell) and docs/results10.md (10 a cell): a clean clone regenerates both, line for line.
+"""
 from __future__ import annotations
 
 import re
@@ -26,7 +28,7 @@ def _body(text: str) -> list[str]:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["results10.md"])
+@pytest.mark.parametrize("name", ["results10.md", "results.md"])
 def test_the_committed_scorecard_is_what_its_command_makes(name, tmp_path, monkeypatch):
     from rb_bullet.experiments import scorecard
 

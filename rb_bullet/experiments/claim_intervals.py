@@ -199,7 +199,7 @@ def stall_intervals(recs: list[dict], draws: int = 1000, seed: int = 0) -> list[
         paper, text = ((STALL_PAPER[F], STALL_CLAIM) if F in STALL_PAPER else
                        ((0.8 * budget, float(budget)), KEEPS_CLAIM))
         out.append(_row("cantilever", text, f"median stall N at F={F:g} (of {budget} robots)", fig[i], lo[i], hi[i],
-                        paper, len(rs), fmt="{:g}"))
+                        paper, len(rs), fmt="{:.0f}"))
     return out
 
 
