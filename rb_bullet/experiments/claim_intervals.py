@@ -244,12 +244,11 @@ def table1_statistic(cells: dict) -> np.ndarray:
     out = []
     for a in cells.values():
         crossed = a[:, 0] > 0
-        out += [weibull_median(a[crossed, 1], a[~crossed, 2]),
-                float(np.mean(crossed & (a[:, 1] < t1.SUCCESS_BELOW)))]
+        out += [weibull_median(a[crossed, 1], a[~crossed, 2]), success_rate(a)]
     return np.array(out)
 
 
-def _table1_cells(recs: list[dict], paper_rows=None) -> tuple[dict, dict]:
+def table1_cells(recs: list[dict], paper_rows=None) -> tuple[dict, dict]:
     """({(F, B, J, gap): rows as ``table1_statistic`` takes them}, {the same key: ``table1.table``'s row})."""
     paper_rows = t1.read_paper() if paper_rows is None else paper_rows
     bridges = [r for r in recs if r.get("scenario") == "bridge"]
@@ -269,7 +268,7 @@ def _table1_cells(recs: list[dict], paper_rows=None) -> tuple[dict, dict]:
 
 def table1_intervals(recs: list[dict], draws: int = 1000, seed: int = 0, paper_rows=None) -> list[dict]:
     """Each Table 1 cell run: its Weibull median and success rate with intervals, and the cell's verdict."""
-    cells, rows = _table1_cells(recs, paper_rows)
+    cells, rows = table1_cells(recs, paper_rows)
     if not cells:
         return []
     fig, lo, hi = bootstrap(cells, table1_statistic, draws, seed)
@@ -289,7 +288,7 @@ def table1_intervals(recs: list[dict], draws: int = 1000, seed: int = 0, paper_r
 
 def table1_count_intervals(recs: list[dict], draws: int = 1000, seed: int = 0, paper_rows=None) -> list[dict]:
     """How many Table 1 cells reproduce (``claims.cell_reproduces``), with its interval over resampled bridges."""
-    cells, rows = _table1_cells(recs, paper_rows)
+    cells, rows = table1_cells(recs, paper_rows)
     if not cells:
         return []
     papers = [row["paper"] for row in rows.values()]
@@ -320,7 +319,7 @@ def support_intervals(recs: list[dict], draws: int = 1000, seed: int = 0) -> lis
                  hi[i], (claims.SUPPORT_GROWN, math.inf), len(cells[F]), fmt="{:.1f}") for i, F in enumerate(cells)]
 
 
-def _sr(a: np.ndarray) -> float:
+def success_rate(a: np.ndarray) -> float:
     """A Table 1 cell's success rate (rows as ``table1_statistic`` takes them)."""
     return float(np.mean((a[:, 0] > 0) & (a[:, 1] < t1.SUCCESS_BELOW)))
 
@@ -341,14 +340,15 @@ def bridge_trend_intervals(recs: list[dict], draws: int = 1000, seed: int = 0) -
 
     The resamples are Table 1's (the same cells, the same seed).
     """
-    cells = _table1_cells(recs)[0]
+    cells = table1_cells(recs)[0]
     out = []
     for text, steps in BRIDGE_TRENDS.items():
         steps = [(b, w) for b, w in steps if b in cells and w in cells]
         if not steps:
             continue
-        fig, lo, hi = bootstrap(cells, lambda c, s=steps: float(np.mean([_sr(c[b]) >= _sr(c[w]) for b, w in s])),
-                                draws, seed)
+        fig, lo, hi = bootstrap(
+            cells, lambda c, s=steps: float(np.mean([success_rate(c[b]) >= success_rate(c[w]) for b, w in s])),
+            draws, seed)
         keys = {k for st in steps for k in st}
         out.append(_row("bridge", text, f"share of {len(steps)} steps the paper's way", fig, lo, hi, 1.0,
                         sum(len(cells[k]) for k in keys)))

@@ -222,17 +222,6 @@ TABLE1_PANELS = (("its F rows (B=3, J=5)", {"F=5": (5.0, 3.0, 5), "F=10": (10.0,
                                              "B=6": (10.0, 6.0, 5), "J=2": (10.0, 3.0, 2), "J=10": (10.0, 3.0, 10)}))
 
 
-def _success_interval(records: list[dict], draws: int = 1000) -> tuple[float, float, float]:
-    """A cell's success rate (crossed with fewer than 100 robots) and its 95% bootstrap interval over bridges."""
-    import numpy as np
-
-    from .intervals import bootstrap
-    from .table1 import SUCCESS_BELOW
-
-    hit = np.array([bool(r.get("crossed")) and r["robots_to_cross"] < SUCCESS_BELOW for r in records], float)
-    return bootstrap({0: hit}, lambda c: float(c[0].mean()), draws)
-
-
 def table1_figure(records: list[dict], path: Path) -> bool:
     """Table 1 as two rows of panels: success rate and Weibull median against the gap, ours beside the paper's.
 
@@ -256,22 +245,22 @@ def table1_axes(records: list[dict]):
     """
     import matplotlib.pyplot as plt
 
-    from .table1 import SUCCESS_BELOW, table
+    from .claim_intervals import success_rate, table1_cells
+    from .intervals import bootstrap
 
-    rows = {(t["paper"]["F"], t["paper"]["B"], t["paper"]["J"], t["paper"]["gap"]): t for t in table(records)}
-    if sum(t["ours"] is not None for t in rows.values()) < 2:
+    runs, rows = table1_cells(an.ok(records))  # only the cells run, keyed (F, B, J, gap)
+    if len(rows) < 2:
         return None
-    ran = [r for r in an.ok(records) if r.get("scenario") == "bridge"]
     gaps = sorted({k[3] for k in rows})
     fig, axes = plt.subplots(2, len(TABLE1_PANELS), figsize=(11, 7.5), constrained_layout=True, sharey="row")
     for col, (title, lines) in enumerate(TABLE1_PANELS):
         for label, (F, B, J) in lines.items():
-            cells = [(g, rows.get((F, B, J, g))) for g in gaps]
-            cells = [(g, t) for g, t in cells if t is not None and t["ours"] is not None]
+            cells = [(g, rows[(F, B, J, g)]) for g in gaps if (F, B, J, g) in rows]
             if not cells:
                 continue
             xs = [g for g, _ in cells]
-            sr = [_success_interval(an.select(ran, F=F, B=B, J=J, gap=g, robots=t["budget"])) for g, t in cells]
+            # each cell's success rate and its 95% interval over that cell's bridges alone
+            sr = [bootstrap({0: runs[(F, B, J, g)]}, lambda c: success_rate(c[0])) for g, _ in cells]
             m = [100 * s[0] for s in sr]
             err = [[100 * (s[0] - s[1]) for s in sr], [100 * (s[2] - s[0]) for s in sr]]
             n = cells[0][1]["ours"]["runs"]
@@ -279,19 +268,19 @@ def table1_axes(records: list[dict]):
             color = bar[0].get_color()
             axes[0, col].plot(xs, [100 * t["paper"]["success_rate"] for _, t in cells], "s--", mfc="none",
                               color=color, alpha=0.8)
-            med = [(g, t["ours"]["median"]) for g, t in cells if t["ours"]["median"] is not None]
-            within = [(g, v) for g, v in med if v <= SUCCESS_BELOW]
-            beyond = [g for g, v in med if v > SUCCESS_BELOW]
+            med = [(g, t["ours"]["median"], t["budget"]) for g, t in cells if t["ours"]["median"] is not None]
+            within = [(g, v) for g, v, cap in med if v <= cap]
+            beyond = [(g, cap) for g, v, cap in med if v > cap]  # beyond the run's robot cap: a marker at the cap
             axes[1, col].plot([g for g, _ in within], [v for _, v in within], "o-", color=color, label=label)
             if beyond:
-                axes[1, col].plot(beyond, [SUCCESS_BELOW] * len(beyond), "^", color=color, ms=9)
+                axes[1, col].plot([g for g, _ in beyond], [cap for _, cap in beyond], "^", color=color, ms=9)
             pm = [(g, t["paper"]["median"]) for g, t in cells if t["paper"]["median"] is not None]
             axes[1, col].plot([g for g, _ in pm], [v for _, v in pm], "s--", mfc="none", color=color, alpha=0.8)
         axes[0, col].set_title(f"Table 1, {title}", fontsize=10)
         axes[0, col].set_ylim(-5, 105)
         axes[0, col].set_ylabel("success rate, % (crossed with < 100 robots)")
         axes[1, col].set_yscale("log")
-        axes[1, col].set_ylim(3, 150)
+        axes[1, col].set_ylim(3, 1.5 * max(t["budget"] for t in rows.values()))
         _plain_log(axes[1, col])
         axes[1, col].set_ylabel("Weibull median, robots (^: beyond the cap)")
         for ax in axes[:, col]:
